@@ -1,0 +1,1 @@
+"""Dagster definitions for gaze-pipeline: thin assets over the ``gaze_pipeline`` library."""

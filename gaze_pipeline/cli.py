@@ -1,0 +1,152 @@
+"""The ``gaze-pipeline`` command line."""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import cv2
+
+from . import __version__
+from .face import FaceDetector, ModelNotFoundError
+from .glances import GlanceError, read_glances
+from .pupil import METHODS
+from .video import VideoError
+
+EPILOG = """\
+The landmark model comes from the face-recognition-models package; nothing is downloaded.
+Paper: Fridman, Lee, Reimer, Victor, "Owl and Lizard: Patterns of Head Pose and Eye Pose in
+Driver Gaze Classification".
+"""
+
+
+def _method_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--method",
+        choices=("default", *METHODS),
+        default="default",
+        help="pupil detection: 'cdf' is the paper's CDF method as written; 'default' (= 'gradient') "
+        "refines its centre with image gradients (Timm & Barth)",
+    )
+
+
+def _method(args: argparse.Namespace) -> str:
+    return "gradient" if args.method == "default" else args.method
+
+
+def cmd_locate(args: argparse.Namespace) -> int:
+    from .draw import draw_pupil_figure
+    from .extract import VisionPath
+
+    detector = FaceDetector(downscale=1.0, upsample=args.upsample, threshold=args.threshold, track=False)
+    vision = VisionPath(detector=detector, method=_method(args))
+    if args.draw:
+        args.draw.mkdir(parents=True, exist_ok=True)
+    status = 0
+    for path in args.images:
+        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            print(f"gaze-pipeline locate: {path}: not an image OpenCV can read", file=sys.stderr)
+            status = 1
+            continue
+        result = vision(image)
+        faces = []
+        if result.face is not None:
+            faces.append(
+                {
+                    "box": [round(v, 1) for v in result.face.as_list()],
+                    "score": round(result.face.score, 3),
+                    "landmarks": result.landmarks.round(1).tolist(),
+                    "pupils": {"right": result.right.as_dict(), "left": result.left.as_dict()},
+                }
+            )
+        print(json.dumps({"image": str(path), "faces": faces}), flush=True)
+        if args.draw:
+            cv2.imwrite(
+                str(args.draw / f"{Path(path).stem}.png"), draw_pupil_figure(image, result, vision.method)
+            )
+    return status
+
+
+def cmd_extract(args: argparse.Namespace) -> int:
+    from .extract import VisionPath, extract_video, write_tables
+
+    glances = read_glances(args.glances) if args.glances else None
+    tables = extract_video(
+        args.video, glances, vision=VisionPath(method=_method(args)), progress=not args.quiet
+    )
+    paths = write_tables(tables, args.out)
+    flags = tables.pruning_flags
+    print(
+        f"{args.video}: {len(flags)} frames at {tables.frames_per_second:.1f} frames/s; "
+        f"face found {flags.face_found.mean():.1%}, pupil found {flags.usable.mean():.1%}"
+    )
+    for name, path in paths.items():
+        print(f"  {name:<14} {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gaze-pipeline",
+        description="Classify where a driver is looking from a driver-facing camera (Owl and Lizard).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "locate",
+        help="find faces, 68 landmarks and both pupils in still images; one JSON line per image",
+        description="Print one JSON object per image: {image, faces: [{box, score, landmarks, pupils}]}. "
+        "'right' is the person's right eye (image left, landmarks 36-41). Pixel coordinates, x = column.",
+    )
+    p.add_argument("images", nargs="+", type=Path, metavar="IMAGE")
+    p.add_argument(
+        "--draw",
+        type=Path,
+        metavar="DIR",
+        help="write DIR/<image>.png with landmarks, pupils and the six pupil-detection steps",
+    )
+    _method_arg(p)
+    p.add_argument(
+        "--upsample",
+        type=int,
+        default=1,
+        help="HOG pyramid upsampling; 1 finds faces down to ~40 px (default 1)",
+    )
+    p.add_argument("--threshold", type=float, default=0.0, help="minimum HOG-SVM face score (default 0)")
+    p.set_defaults(func=cmd_locate)
+
+    p = sub.add_parser(
+        "extract",
+        help="run face detection, alignment, pupil detection and features over a video; write Parquet",
+        description="Write DIR/landmarks.parquet, pupils.parquet, pruning_flags.parquet and features.parquet "
+        "(columns documented in gaze_pipeline/schema.py).",
+    )
+    p.add_argument("video", type=Path, metavar="VIDEO", help="any video OpenCV can read (mp4, avi, mkv)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--glances",
+        type=Path,
+        metavar="CSV",
+        help="glance annotations (start_s,end_s,label) to label the frames",
+    )
+    _method_arg(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_extract)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (VideoError, GlanceError, ModelNotFoundError, FileNotFoundError, ValueError) as err:
+        print(f"gaze-pipeline {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""Pictures of the vision path, like the paper's pupil figure: the face with its landmarks and
+pupils, and under it the six steps of the pupil detection for the parameters that won the search."""
+
+import cv2
+import numpy as np
+
+from .extract import FrameResult
+from .face import LEFT_EYE, RIGHT_EYE
+from .pupil import EYE_WIDTH_PX, cdf_steps, crop_eye
+
+STEP_NAMES = ("crop", "masked", "rescaled", "threshold", "opening", "closing")
+_GREEN, _RED, _YELLOW, _WHITE = (60, 200, 60), (40, 40, 230), (0, 220, 255), (255, 255, 255)
+
+
+def draw_landmarks(
+    image: np.ndarray, result: FrameResult, origin: tuple[float, float] = (0, 0), scale: float = 1.0
+) -> np.ndarray:
+    """A BGR copy of an image with the face box, 68 landmarks and both pupils drawn.
+
+    ``image`` may be a crop of the frame starting at ``origin`` and resized by ``scale``; the
+    result's frame coordinates are mapped onto it.
+    """
+    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    if result.face is None:
+        cv2.putText(out, "no face", (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.9, _RED, 2, cv2.LINE_AA)
+        return out
+
+    def px(x: float, y: float) -> tuple[int, int]:
+        return int(round((x - origin[0]) * scale)), int(round((y - origin[1]) * scale))
+
+    f = result.face
+    cv2.rectangle(out, px(f.left, f.top), px(f.right, f.bottom), _YELLOW, 1)
+    for x, y in result.landmarks:
+        cv2.circle(out, px(x, y), 2, _GREEN, -1, cv2.LINE_AA)
+    for pupil in (result.right, result.left):
+        if pupil.found:
+            cv2.drawMarker(out, px(pupil.x, pupil.y), _RED, cv2.MARKER_CROSS, 10, 1, cv2.LINE_AA)
+    return out
+
+
+def _step_strip(image: np.ndarray, eye: np.ndarray, pupil, tile_w: int, method: str) -> np.ndarray:
+    """The six CDF steps of one eye, side by side, each ``tile_w`` wide, labelled."""
+    patch = crop_eye(image, eye, EYE_WIDTH_PX[method])
+    tile_h = tile_w // 2
+    tiles = []
+    if patch is None or pupil.params is None:
+        blank = np.full((tile_h + 18, tile_w * 6, 3), 40, np.uint8)
+        why = pupil.reason or "no steps"
+        cv2.putText(blank, f"pupil not found: {why}", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, _WHITE, 1)
+        return blank
+    steps = cdf_steps(patch, *pupil.params)
+    for name in STEP_NAMES:
+        tile = cv2.resize(
+            (steps[name] * 255).astype(np.uint8), (tile_w, tile_h), interpolation=cv2.INTER_NEAREST
+        )
+        tile = cv2.cvtColor(tile, cv2.COLOR_GRAY2BGR)
+        label = np.full((18, tile_w, 3), 30, np.uint8)
+        cv2.putText(label, name, (4, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _WHITE, 1, cv2.LINE_AA)
+        tiles.append(np.vstack([tile, label]))
+    return np.hstack(tiles)
+
+
+def draw_pupil_figure(
+    image: np.ndarray, result: FrameResult, method: str = "gradient", width: int = 720
+) -> np.ndarray:
+    """The paper's pupil figure for one image; ``method`` is the one that produced ``result``.
+
+    Returns
+    -------
+    ndarray of shape (h, width, 3), uint8 BGR
+        The face (cropped around it when found) with landmarks and pupils, then a row of the six
+        CDF steps for each eye: "right" is the person's right eye (landmarks 36-41).
+    """
+    h, w = image.shape[:2]
+    x0, y0, x1, y1 = 0, 0, w, h
+    if result.face is not None:
+        f = result.face
+        m = 0.35 * f.width
+        x0, y0 = int(max(0, f.left - m)), int(max(0, f.top - m))
+        x1, y1 = int(min(w, f.right + m)), int(min(h, f.bottom + m))
+    scale = width / (x1 - x0)
+    crop = cv2.resize(
+        image[y0:y1, x0:x1], (width, int(round((y1 - y0) * scale))), interpolation=cv2.INTER_LINEAR
+    )
+    rows = [draw_landmarks(crop, result, (x0, y0), scale)]
+    if result.landmarks is not None:
+        tile_w = width // 6
+        for name, eye, pupil in (("right eye", RIGHT_EYE, result.right), ("left eye", LEFT_EYE, result.left)):
+            header = np.full((22, width, 3), 15, np.uint8)
+            params = "" if pupil.params is None else " cdf={:.2f} open={} close={}".format(*pupil.params)
+            cv2.putText(
+                header, name + params, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, _YELLOW, 1, cv2.LINE_AA
+            )
+            strip = _step_strip(image, result.landmarks[eye], pupil, tile_w, method)
+            rows += [header, cv2.copyMakeBorder(strip, 0, 0, 0, width - strip.shape[1], cv2.BORDER_CONSTANT)]
+    return np.vstack(rows)

@@ -1,0 +1,261 @@
+"""Steps 1-4 over a whole video: from frames to the per-frame tables of :mod:`gaze_pipeline.schema`.
+
+The frame loop only fills preallocated NumPy arrays; tables are built once at the end.
+"""
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+from tqdm import tqdm
+
+from .face import LEFT_EYE, RIGHT_EYE, FaceBox, FaceDetector, LandmarkPredictor
+from .features import extract_features
+from .glances import Glances, region_of
+from .io import write_parquet_atomic
+from .pupil import Pupil, detect_pupil
+from .schema import arrow_schema
+from .video import probe_video, read_frames
+
+_NO_FACE = Pupil.missing("no_face")
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Steps 1-3 on one image.
+
+    Attributes
+    ----------
+    face : FaceBox or None
+    landmarks : ndarray of shape (68, 2) or None, pixels
+    right, left : Pupil
+        The person's right eye (landmarks 36-41) and left eye (42-47).
+    """
+
+    face: FaceBox | None
+    landmarks: np.ndarray | None
+    right: Pupil
+    left: Pupil
+
+
+class VisionPath:
+    """Face detection, alignment and pupil detection on one image at a time.
+
+    Parameters
+    ----------
+    detector : FaceDetector, optional
+        Defaults to a video-tuned :class:`FaceDetector` (downscaled, tracking).
+    predictor : LandmarkPredictor, optional
+    method : {"gradient", "cdf"}
+        Pupil detection method, see :func:`gaze_pipeline.pupil.detect_pupil`.
+    """
+
+    def __init__(
+        self,
+        detector: FaceDetector | None = None,
+        predictor: LandmarkPredictor | None = None,
+        method: str = "gradient",
+    ) -> None:
+        self.detector = detector or FaceDetector()
+        self.predictor = predictor or LandmarkPredictor()
+        self.method = method
+
+    def __call__(self, image: np.ndarray) -> FrameResult:
+        face = self.detector(image)
+        if face is None:
+            return FrameResult(None, None, _NO_FACE, _NO_FACE)
+        landmarks = self.predictor(image, face)
+        right = detect_pupil(image, landmarks[RIGHT_EYE], method=self.method)
+        left = detect_pupil(image, landmarks[LEFT_EYE], method=self.method)
+        return FrameResult(face, landmarks, right, left)
+
+
+@dataclass(frozen=True)
+class VisionTables:
+    """The per-frame tables of one video (columns in :mod:`gaze_pipeline.schema`).
+
+    Attributes
+    ----------
+    landmarks, pupils, pruning_flags : DataFrame, one row per frame
+    features : DataFrame, one row per usable frame
+    frames_per_second : float
+        Processing speed of the vision path over this video.
+    """
+
+    landmarks: pd.DataFrame
+    pupils: pd.DataFrame
+    pruning_flags: pd.DataFrame
+    features: pd.DataFrame
+    frames_per_second: float
+
+    def items(self) -> list[tuple[str, pd.DataFrame]]:
+        return [
+            ("landmarks", self.landmarks),
+            ("pupils", self.pupils),
+            ("pruning_flags", self.pruning_flags),
+            ("features", self.features),
+        ]
+
+
+class _Columns:
+    """Preallocated per-frame arrays, grown by doubling when a video has more frames than declared."""
+
+    def __init__(self, n: int) -> None:
+        n = max(n, 1)
+        self.timestamp = np.zeros(n)
+        self.box = np.full((n, 5), np.nan)
+        self.landmarks = np.full((n, 68, 2), np.nan)
+        self.pupil_xy = np.full((n, 2, 2), np.nan)
+        self.found = np.zeros((n, 2), bool)
+        self.openness = np.full((n, 2), np.nan)
+        self.blob_area = np.zeros((n, 2))
+        self.reason = np.full((n, 2), None, dtype=object)
+
+    def ensure(self, i: int) -> None:
+        if i < len(self.timestamp):
+            return
+        for name, arr in vars(self).items():
+            grown = np.empty((2 * len(arr), *arr.shape[1:]), arr.dtype)
+            grown[: len(arr)] = arr
+            grown[len(arr) :] = None if arr.dtype == object else (np.nan if arr.dtype.kind == "f" else 0)
+            setattr(self, name, grown)
+
+    def store(self, i: int, timestamp_s: float, result: FrameResult) -> None:
+        self.ensure(i)
+        self.timestamp[i] = timestamp_s
+        if result.face is not None:
+            self.box[i] = (*result.face.as_list(), result.face.score)
+            self.landmarks[i] = result.landmarks
+        for e, pupil in enumerate((result.right, result.left)):
+            self.pupil_xy[i, e] = (pupil.x, pupil.y)
+            self.found[i, e] = pupil.found
+            self.openness[i, e] = pupil.openness
+            self.blob_area[i, e] = pupil.blob_area
+            self.reason[i, e] = pupil.reason
+
+
+def _table(name: str, columns: dict) -> pd.DataFrame:
+    # Through Arrow so the dtypes are exactly the documented schema's.
+    return pa.Table.from_pydict(columns, schema=arrow_schema(name)).to_pandas()
+
+
+def build_tables(cols: _Columns, n: int, glances: Glances | None, fps: float) -> VisionTables:
+    """Turn the filled arrays of ``n`` frames into the four tables."""
+    frame = np.arange(n, dtype=np.int64)
+    key = {"frame": frame, "timestamp_s": cols.timestamp[:n]}
+    face_found = ~np.isnan(cols.box[:n, 0])
+    xy = {f"{a}{i}": cols.landmarks[:n, i, k] for i in range(68) for k, a in enumerate("xy")}
+    landmarks = _table(
+        "landmarks",
+        key
+        | {"face_found": face_found}
+        | {f"face_{s}": cols.box[:n, j] for j, s in enumerate(("left", "top", "right", "bottom", "score"))}
+        | xy,
+    )
+    pupil_cols = {}
+    for e, eye in enumerate(("right", "left")):
+        pupil_cols |= {
+            f"{eye}_x": cols.pupil_xy[:n, e, 0],
+            f"{eye}_y": cols.pupil_xy[:n, e, 1],
+            f"{eye}_found": cols.found[:n, e],
+            f"{eye}_reason": cols.reason[:n, e],
+            f"{eye}_openness": cols.openness[:n, e],
+            f"{eye}_blob_area": cols.blob_area[:n, e],
+        }
+    pupils = _table("pupils", key | pupil_cols)
+
+    labels = glances.label_at(cols.timestamp[:n]) if glances is not None else np.full(n, None, object)
+    right_found = cols.found[:n, 0]
+    usable = face_found & right_found
+    pruning = _table(
+        "pruning_flags",
+        key
+        | {
+            "face_found": face_found,
+            "eye_closed": cols.reason[:n, 0] == "closed",
+            "alignment_failure": cols.reason[:n, 0] == "no_blob",
+            "pupil_found": right_found,
+            "usable": usable,
+            "label": labels,
+        },
+    )
+
+    idx = np.flatnonzero(usable)
+    feats = extract_features(cols.landmarks[idx], cols.pupil_xy[idx, 0], cols.pupil_xy[idx, 1])
+    features = _table(
+        "features",
+        {"frame": frame[idx], "timestamp_s": cols.timestamp[idx]}
+        | feats
+        | {"label": labels[idx], "region": region_of(labels[idx])},
+    )
+    return VisionTables(landmarks, pupils, pruning, features, fps)
+
+
+def extract_video(
+    video: str | Path,
+    glances: Glances | None = None,
+    *,
+    vision: VisionPath | None = None,
+    progress: bool = True,
+    on_frame: Callable[[int, np.ndarray, FrameResult], None] | None = None,
+) -> VisionTables:
+    """Run steps 1-4 over every frame of a video.
+
+    Parameters
+    ----------
+    video : path of the video
+    glances : Glances, optional
+        Annotations; they fill the ``label`` and ``region`` columns.
+    vision : VisionPath, optional
+        Defaults to the video-tuned path; its face tracker is reset first.
+    progress : bool, default True
+        Show a progress bar with frames/s on stderr.
+    on_frame : callable, optional
+        Called as ``on_frame(index, image, result)`` for every frame (e.g. to keep a few for pictures).
+
+    Returns
+    -------
+    VisionTables
+
+    Raises
+    ------
+    gaze_pipeline.video.VideoError
+        If the video cannot be opened or stops decoding early (names the file and frame).
+    """
+    info = probe_video(video)
+    vision = vision or VisionPath()
+    vision.detector.reset()
+    cols = _Columns(info.frame_count)
+    n = 0
+    start = time.perf_counter()
+    with tqdm(
+        total=info.frame_count or None,
+        unit="frame",
+        desc=Path(video).parent.name or str(video),
+        disable=not progress,
+        dynamic_ncols=True,
+    ) as bar:
+        for frame in read_frames(video):
+            result = vision(frame.image)
+            cols.store(frame.index, frame.timestamp_s, result)
+            if on_frame is not None:
+                on_frame(frame.index, frame.image, result)
+            n = frame.index + 1
+            bar.update(1)
+    fps = n / max(time.perf_counter() - start, 1e-9)
+    return build_tables(cols, n, glances, fps)
+
+
+def write_tables(tables: VisionTables, out_dir: str | Path) -> dict[str, Path]:
+    """Write each table as ``out_dir/<table>.parquet`` (atomically); returns the paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for name, df in tables.items():
+        paths[name] = out_dir / f"{name}.parquet"
+        write_parquet_atomic(df, paths[name], schema=arrow_schema(name))
+    return paths

@@ -1,0 +1,98 @@
+"""Step 4 of the pipeline: feature extraction and normalisation, without calibration.
+
+Head pose is proxied by the 68 landmarks linearly mapped so the bounding box of the eye and nose
+landmarks (27-47) of the current frame is the unit square; eye pose by each pupil expressed in its
+eye's box after rotating the eye so its two corners lie on a horizontal line (paper, "Feature
+Extraction and Normalization"). Both are invariant to translating and scaling the whole face.
+"""
+
+import numpy as np
+
+from .face import NOSE_TIP
+
+#: Landmarks whose bounding box is the unit square: nose 27-35 and both eyes 36-47.
+NORMALISING_LANDMARKS = slice(27, 48)
+#: Corner landmarks (outer, inner) of each eye, in the order of the 6 eye landmarks.
+EYE_CORNERS = (0, 3)
+
+HEAD_FEATURES = tuple(f"{axis}{i}" for i in range(68) for axis in ("x", "y"))
+EYE_FEATURES = ("right_pupil_x", "right_pupil_y")
+
+
+def normalize_landmarks(landmarks: np.ndarray) -> np.ndarray:
+    """Map landmarks so the eyes-and-nose bounding box becomes the unit square.
+
+    Parameters
+    ----------
+    landmarks : ndarray of shape (..., 68, 2)
+        Pixels; leading axes are frames.
+
+    Returns
+    -------
+    ndarray of shape (..., 68, 2)
+        Unitless; the eye and nose landmarks lie in [0, 1]^2.
+    """
+    box = landmarks[..., NORMALISING_LANDMARKS, :]
+    lo = box.min(axis=-2, keepdims=True)
+    hi = box.max(axis=-2, keepdims=True)
+    return (landmarks - lo) / (hi - lo)
+
+
+def normalize_pupil(pupil: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """Express a pupil in its eye's bounding box after levelling the eye corners.
+
+    Parameters
+    ----------
+    pupil : ndarray of shape (..., 2)
+        Pupil centre, pixels (NaN where not found).
+    eye : ndarray of shape (..., 6, 2)
+        The eye's six landmarks, pixels.
+
+    Returns
+    -------
+    ndarray of shape (..., 2)
+        (0, 0) is the levelled eye box's top-left, (1, 1) its bottom-right; NaN where the pupil is.
+    """
+    outer = eye[..., EYE_CORNERS[0], :]
+    axis = eye[..., EYE_CORNERS[1], :] - outer
+    angle = -np.arctan2(axis[..., 1], axis[..., 0])
+    c, s = np.cos(angle)[..., None], np.sin(angle)[..., None]
+
+    def level(p: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+        # Rotate by -angle about the outer corner, so the corners lie on a horizontal line.
+        x, y = p[..., 0], p[..., 1]
+        return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+    levelled_eye = level(eye - outer[..., None, :], c, s)
+    lo = levelled_eye.min(axis=-2)
+    hi = levelled_eye.max(axis=-2)
+    # An eye with no height (fully closed landmarks) has no box to normalise in.
+    span = np.where(hi - lo > 0, hi - lo, np.nan)
+    return (level(pupil - outer, c[..., 0], s[..., 0]) - lo) / span
+
+
+def extract_features(landmarks: np.ndarray, right_pupil: np.ndarray, left_pupil: np.ndarray) -> dict:
+    """All per-frame features of step 4, vectorised over frames.
+
+    Parameters
+    ----------
+    landmarks : ndarray of shape (n, 68, 2), pixels
+    right_pupil, left_pupil : ndarray of shape (n, 2), pixels (NaN where not found)
+
+    Returns
+    -------
+    dict of str to ndarray of shape (n,)
+        ``x0, y0 ... x67, y67`` (head), ``right_pupil_x/y`` and ``left_pupil_x/y`` (eye), and
+        ``nose_tip_x/y`` (the owlness input; equal to ``x30, y30``).
+    """
+    head = normalize_landmarks(landmarks)
+    right = normalize_pupil(right_pupil, landmarks[:, 36:42, :])
+    left = normalize_pupil(left_pupil, landmarks[:, 42:48, :])
+    out = {}
+    for i in range(68):
+        out[f"x{i}"] = head[:, i, 0]
+        out[f"y{i}"] = head[:, i, 1]
+    out["right_pupil_x"], out["right_pupil_y"] = right[:, 0], right[:, 1]
+    out["left_pupil_x"], out["left_pupil_y"] = left[:, 0], left[:, 1]
+    out["nose_tip_x"], out["nose_tip_y"] = head[:, NOSE_TIP, 0], head[:, NOSE_TIP, 1]
+    return out

@@ -1,0 +1,131 @@
+"""Glance annotations: the study's 11 labels, their intervals, and the paper's 6 gaze regions.
+
+A drive's ``glances.csv`` has a header ``start_s,end_s,label`` and one row per glance interval,
+in seconds from the start of the video; intervals are half-open ``[start_s, end_s)``, sorted and
+non-overlapping. Frames outside every interval have no label.
+"""
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: The 11 annotation classes of the study.
+LABELS = (
+    "road",
+    "center_stack",
+    "instrument_cluster",
+    "rearview_mirror",
+    "left",
+    "right",
+    "left_blindspot",
+    "right_blindspot",
+    "passenger",
+    "uncodable",
+    "other",
+)
+
+#: The paper's 6 gaze regions, in its order.
+REGIONS = ("road", "center_stack", "instrument_cluster", "rearview_mirror", "left", "right")
+
+#: The paper's 11 -> 6 mapping; labels absent here (uncodable, other) are excluded.
+DEFAULT_REGION_OF_LABEL = {
+    "road": "road",
+    "center_stack": "center_stack",
+    "instrument_cluster": "instrument_cluster",
+    "rearview_mirror": "rearview_mirror",
+    "left": "left",
+    "left_blindspot": "left",
+    "right": "right",
+    "right_blindspot": "right",
+    "passenger": "right",
+}
+
+
+class GlanceError(ValueError):
+    """A glance annotation file that does not follow the format; the message names file and line."""
+
+
+@dataclass(frozen=True)
+class Glances:
+    """Parsed glance intervals.
+
+    Attributes
+    ----------
+    start_s, end_s : ndarray of shape (n,), float64
+    label : tuple of str, length n
+    """
+
+    start_s: np.ndarray
+    end_s: np.ndarray
+    label: tuple[str, ...]
+
+    def label_at(self, timestamps_s: np.ndarray) -> np.ndarray:
+        """The label of each timestamp (``None`` outside every interval), as an object array."""
+        timestamps_s = np.asarray(timestamps_s, dtype=np.float64)
+        out = np.full(timestamps_s.shape, None, dtype=object)
+        if not len(self.label):
+            return out
+        i = np.searchsorted(self.start_s, timestamps_s, side="right") - 1
+        inside = (i >= 0) & (timestamps_s < self.end_s[np.clip(i, 0, None)])
+        labels = np.array(self.label, dtype=object)
+        out[inside] = labels[i[inside]]
+        return out
+
+
+def read_glances(path: str | Path) -> Glances:
+    """Read and validate a ``glances.csv``.
+
+    Raises
+    ------
+    GlanceError
+        On a missing column, a label outside :data:`LABELS`, a non-numeric or negative time, an
+        empty or reversed interval, or an interval that overlaps the one before it.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError as err:
+        raise GlanceError(f"{path}: no such glance annotation file") from err
+    rows = csv.reader(text.splitlines())
+    header = [h.strip() for h in next(rows, [])]
+    if header != ["start_s", "end_s", "label"]:
+        raise GlanceError(f"{path}:1: header must be 'start_s,end_s,label', got {','.join(header)!r}")
+    starts, ends, labels = [], [], []
+    for line_no, row in enumerate(rows, start=2):
+        if not row or not "".join(row).strip():
+            continue
+        if len(row) != 3:
+            raise GlanceError(f"{path}:{line_no}: expected 3 fields start_s,end_s,label, got {len(row)}")
+        try:
+            start, end = float(row[0]), float(row[1])
+        except ValueError as err:
+            raise GlanceError(f"{path}:{line_no}: start_s and end_s must be numbers, got {row[:2]}") from err
+        label = row[2].strip()
+        if label not in LABELS:
+            raise GlanceError(f"{path}:{line_no}: unknown label {label!r}; use one of {', '.join(LABELS)}")
+        if not (0 <= start < end) or not np.isfinite(end):
+            raise GlanceError(f"{path}:{line_no}: interval [{start}, {end}) is empty, reversed or negative")
+        if ends and start < ends[-1] - 1e-9:
+            raise GlanceError(
+                f"{path}:{line_no}: interval starts at {start} s, before the previous one ends "
+                f"({ends[-1]} s); intervals must be sorted and must not overlap"
+            )
+        starts.append(start)
+        ends.append(end)
+        labels.append(label)
+    return Glances(np.array(starts, dtype=np.float64), np.array(ends, dtype=np.float64), tuple(labels))
+
+
+def write_glances(path: str | Path, glances: Glances) -> None:
+    """Write intervals in the ``glances.csv`` format."""
+    lines = ["start_s,end_s,label"]
+    lines += [f"{s:.3f},{e:.3f},{lab}" for s, e, lab in zip(glances.start_s, glances.end_s, glances.label)]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def region_of(labels: np.ndarray, mapping: dict[str, str] | None = None) -> np.ndarray:
+    """Map study labels to the paper's regions; labels without a region (and ``None``) give ``None``."""
+    mapping = DEFAULT_REGION_OF_LABEL if mapping is None else mapping
+    return np.array([mapping.get(lab) if lab is not None else None for lab in labels], dtype=object)

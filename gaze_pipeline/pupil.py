@@ -1,0 +1,339 @@
+"""Step 3 of the pipeline: pupil detection inside the eye found by face alignment.
+
+The paper's method (``method="cdf"``, after Asadifard & Shanbezadeh's CDF analysis) takes six steps:
+
+1. crop the eye from its six landmarks;
+2. remove the pixels outside the eye polygon;
+3. rescale intensity so the 2nd percentile becomes 0 and the 98th becomes 1;
+4. threshold by the intensity CDF: the darkest ``cdf_threshold`` share of the eye becomes the blob;
+5. an opening, then 6. a closing, with square windows;
+
+searching the 3 x 3 x 3 grid of (CDF threshold, opening size, closing size) exhaustively for the
+largest circle-shaped blob, whose centroid is the pupil. Two pruning rules flag failures: an eye whose
+height is below 10 % of its width is closed; a best blob under 5 px is an alignment failure.
+
+The default (``method="gradient"``) keeps those steps and rules, then refines the centre with
+Timm & Barth's means of gradients: the centre is the point that the normalised image gradients
+of the iris boundary point away from most consistently, weighted by darkness, searched only near
+the blob. The CDF blob's centroid is biased wherever the eyelid covers part of the iris or a glint
+punches a hole in it; the gradient vote is not.
+
+All work happens on an eye patch resampled to a fixed eye width (:data:`EYE_WIDTH_PX`, per method),
+so the morphology windows mean the same thing for every face size; areas are reported in frame
+pixels. The gradient method works on a finer patch because the vote peaks within a pixel or two of
+the true centre and a coarse grid of candidates misses it (measured in benchmarks/pupil_realdata.py).
+"""
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+#: Reason codes carried by a pupil that was not found.
+REASONS = {
+    "no_face": "no face was detected in the frame",
+    "outside_frame": "the eye lies (partly) outside the frame",
+    "closed": "eye height below 10% of its width: the eye is closed",
+    "no_blob": "no circle-shaped blob of at least 5 px: face alignment likely missed the eye",
+}
+
+METHODS = ("gradient", "cdf")
+
+#: Width of the resampled eye patch per method, pixels (corner to corner).
+EYE_WIDTH_PX = {"cdf": 40, "gradient": 100}
+#: Margin around the eye landmarks' bounding box in the patch, as a fraction of the eye width.
+EYE_MARGIN = 0.15
+
+#: The paper's search grid: 3 values each of the CDF threshold, opening and closing window sizes.
+CDF_THRESHOLDS = (0.10, 0.15, 0.20)
+OPENING_SIZES = (1, 3, 5)
+CLOSING_SIZES = (1, 3, 5)
+
+
+@dataclass(frozen=True)
+class Pupil:
+    """A pupil centre in frame pixels.
+
+    Attributes
+    ----------
+    x, y : float
+        Centre, pixels in the frame (NaN when not found).
+    found : bool
+    reason : str or None
+        One of :data:`REASONS` when not found.
+    openness : float
+        Eye height over eye width (NaN when unknown).
+    blob_area : float
+        Area of the chosen blob, frame pixels (0 when none).
+    params : tuple of (float, int, int) or None
+        The (CDF threshold, opening, closing) that gave the chosen blob.
+    """
+
+    x: float
+    y: float
+    found: bool
+    reason: str | None
+    openness: float = float("nan")
+    blob_area: float = 0.0
+    params: tuple[float, int, int] | None = None
+
+    @classmethod
+    def missing(cls, reason: str, openness: float = float("nan"), blob_area: float = 0.0) -> "Pupil":
+        return cls(float("nan"), float("nan"), False, reason, openness, blob_area)
+
+    def as_dict(self) -> dict:
+        return {
+            "x": None if not self.found else round(self.x, 2),
+            "y": None if not self.found else round(self.y, 2),
+            "found": self.found,
+            "reason": self.reason,
+        }
+
+
+def eye_openness(eye: np.ndarray) -> float:
+    """Eye height over eye width from its six landmarks.
+
+    Parameters
+    ----------
+    eye : ndarray of shape (6, 2)
+        Landmarks in dlib order: outer corner, two upper lid points, inner corner, two lower lid points.
+
+    Returns
+    -------
+    float
+        Mean lid-to-lid distance divided by the corner-to-corner distance.
+    """
+    width = np.linalg.norm(eye[3] - eye[0])
+    height = 0.5 * (np.linalg.norm(eye[1] - eye[5]) + np.linalg.norm(eye[2] - eye[4]))
+    return float(height / width) if width > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class EyePatch:
+    """An eye resampled to a fixed width.
+
+    Attributes
+    ----------
+    image : ndarray of shape (h, w), float32
+        Grayscale values 0..255.
+    mask : ndarray of shape (h, w), bool
+        Inside the eye polygon.
+    affine : ndarray of shape (2, 3)
+        Maps frame pixels to patch pixels.
+    scale : float
+        Patch pixels per frame pixel.
+    eye_width : int
+        Corner-to-corner eye width in patch pixels.
+    """
+
+    image: np.ndarray
+    mask: np.ndarray
+    affine: np.ndarray
+    scale: float
+    eye_width: int
+
+    def to_frame(self, x: float, y: float) -> tuple[float, float]:
+        inverse = cv2.invertAffineTransform(self.affine)
+        fx, fy = inverse @ np.array([x, y, 1.0])
+        return float(fx), float(fy)
+
+
+def crop_eye(image: np.ndarray, eye: np.ndarray, width_px: int = EYE_WIDTH_PX["cdf"]) -> EyePatch | None:
+    """Step 1: cut the eye out of the frame, resampled so it is ``width_px`` wide corner to corner.
+
+    Returns ``None`` when the eye's box leaves the frame.
+    """
+    width = np.linalg.norm(eye[3] - eye[0])
+    if width < 2:
+        return None
+    lo = eye.min(axis=0) - EYE_MARGIN * width
+    hi = eye.max(axis=0) + EYE_MARGIN * width
+    h, w = image.shape[:2]
+    if lo[0] < 0 or lo[1] < 0 or hi[0] > w - 1 or hi[1] > h - 1:
+        return None
+    scale = width_px / width
+    size = np.ceil((hi - lo) * scale).astype(int) + 1
+    affine = np.array([[scale, 0, -lo[0] * scale], [0, scale, -lo[1] * scale]])
+    patch = cv2.warpAffine(image, affine, (int(size[0]), int(size[1])), flags=cv2.INTER_LINEAR)
+    polygon = (eye - lo) * scale
+    mask = np.zeros(patch.shape, np.uint8)
+    cv2.fillPoly(mask, [np.round(polygon * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+    return EyePatch(patch.astype(np.float32), mask.astype(bool), affine, scale, width_px)
+
+
+def rescale_intensity(patch: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Steps 2 and 3: blank the pixels outside the polygon (to 1, bright) and map the 2nd/98th
+    percentiles of the pixels inside to 0/1, clipped."""
+    inside = patch[mask]
+    lo, hi = np.percentile(inside, (2, 98))
+    out = np.clip((patch - lo) / max(hi - lo, 1e-6), 0, 1)
+    out[~mask] = 1.0
+    return out.astype(np.float32)
+
+
+def _kernel(size: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+
+
+def cdf_steps(patch: EyePatch, cdf_threshold: float, opening: int, closing: int) -> dict[str, np.ndarray]:
+    """The six intermediate images of the CDF method for one parameter set (for drawing).
+
+    Returns
+    -------
+    dict of str to ndarray of shape (h, w), float32 in [0, 1]
+        ``crop``, ``masked``, ``rescaled``, ``threshold``, ``opening``, ``closing``; the blob is 1.
+    """
+    crop = patch.image / 255.0
+    masked = np.where(patch.mask, crop, 1.0)
+    rescaled = rescale_intensity(patch.image, patch.mask)
+    binary = _threshold(rescaled, patch.mask, cdf_threshold)
+    opened = cv2.morphologyEx(binary, cv2.MORPH_OPEN, _kernel(opening)) if opening > 1 else binary
+    closed = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, _kernel(closing)) if closing > 1 else opened
+    return {
+        "crop": crop.astype(np.float32),
+        "masked": masked.astype(np.float32),
+        "rescaled": rescaled,
+        "threshold": binary.astype(np.float32),
+        "opening": opened.astype(np.float32),
+        "closing": closed.astype(np.float32),
+    }
+
+
+def _threshold(rescaled: np.ndarray, mask: np.ndarray, cdf_threshold: float) -> np.ndarray:
+    # The pupil is the dark end of the eye's intensity CDF.
+    level = np.quantile(rescaled[mask], cdf_threshold)
+    return ((rescaled <= level) & mask).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class _Blob:
+    area: int
+    cx: float
+    cy: float
+    labels: np.ndarray
+    label: int
+    params: tuple[float, int, int]
+
+
+def _largest_round_blob(binary: np.ndarray, params, max_aspect: float) -> _Blob | None:
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=8)
+    best = None
+    for i in range(1, n):
+        w, h, area = stats[i, cv2.CC_STAT_WIDTH], stats[i, cv2.CC_STAT_HEIGHT], stats[i, cv2.CC_STAT_AREA]
+        if max(w, h) > max_aspect * min(w, h):
+            continue
+        if best is None or area > best.area:
+            best = _Blob(int(area), float(centroids[i, 0]), float(centroids[i, 1]), labels, i, params)
+    return best
+
+
+def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> _Blob | None:
+    """Steps 3-6 over the 27-combination grid: the largest circle-shaped blob, or ``None``.
+
+    "Circle-shaped" is a bounding box whose sides differ by at most ``max_aspect`` times.
+    """
+    rescaled = rescale_intensity(patch.image, patch.mask)
+    best = None
+    for t in CDF_THRESHOLDS:
+        binary = _threshold(rescaled, patch.mask, t)
+        for o in OPENING_SIZES:
+            opened = cv2.morphologyEx(binary, cv2.MORPH_OPEN, _kernel(o)) if o > 1 else binary
+            for c in CLOSING_SIZES:
+                closed = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, _kernel(c)) if c > 1 else opened
+                blob = _largest_round_blob(closed, (t, o, c), max_aspect)
+                if blob is not None and (best is None or blob.area > best.area):
+                    best = blob
+    return best
+
+
+def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1) -> tuple[float, float]:
+    """Timm & Barth's means-of-gradients centre, searched in the blob's neighbourhood.
+
+    The centre ``c`` maximises the mean over strong gradients ``g_i`` at ``x_i`` of
+    ``max(0, d_i . g_i)^2`` with ``d_i = (x_i - c) / |x_i - c|``: dark-to-bright edges all around
+    ``c``. Only outward gradients vote, so a glint's edges do not; no darkness weight, since the
+    candidates already lie on the dark CDF blob.
+
+    Parameters
+    ----------
+    patch : EyePatch
+    blob : the CDF blob found on ``patch``.
+    search_radius : float, default 0.1
+        Candidates are the pixels within this fraction of the eye width of the blob.
+
+    Returns
+    -------
+    (x, y) : patch pixels
+    """
+    smooth = cv2.GaussianBlur(patch.image, (0, 0), 1.0)
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = np.hypot(gx, gy)
+    # Eyelid edges lie on the polygon's border: keep gradients strictly inside it.
+    inner = cv2.erode(patch.mask.astype(np.uint8), _kernel(3)).astype(bool)
+    if inner.sum() < 10:
+        inner = patch.mask
+    mags = magnitude[inner]
+    ys, xs = np.nonzero(inner & (magnitude > mags.mean() + 0.3 * mags.std()))
+    # Every other strong gradient halves the cost and, measured, loses nothing.
+    ys, xs = ys[::2], xs[::2]
+    if len(xs) < 3:
+        return blob.cx, blob.cy
+    gxs = gx[ys, xs] / magnitude[ys, xs]
+    gys = gy[ys, xs] / magnitude[ys, xs]
+
+    blob_mask = (blob.labels == blob.label).astype(np.uint8)
+    r = max(1, int(round(search_radius * patch.eye_width)))
+    cy, cx = np.nonzero(cv2.dilate(blob_mask, _kernel(2 * r + 1)).astype(bool) & patch.mask)
+    dx = xs[None, :].astype(np.float32) - cx[:, None].astype(np.float32)
+    dy = ys[None, :].astype(np.float32) - cy[:, None].astype(np.float32)
+    dot = np.maximum(dx * gxs + dy * gys, 0)
+    norm2 = dx * dx + dy * dy
+    norm2[norm2 == 0] = np.inf
+    best = int(np.argmax((dot * dot / norm2).sum(axis=1)))
+    return float(cx[best]), float(cy[best])
+
+
+def detect_pupil(
+    image: np.ndarray,
+    eye: np.ndarray,
+    *,
+    method: str = "gradient",
+    closed_ratio: float = 0.10,
+    min_blob_area: float = 5.0,
+) -> Pupil:
+    """Find the pupil of one eye.
+
+    Parameters
+    ----------
+    image : ndarray of shape (height, width), uint8
+        Grayscale frame.
+    eye : ndarray of shape (6, 2)
+        The eye's six landmarks in frame pixels (36-41 for the person's right eye, 42-47 left).
+    method : {"gradient", "cdf"}, default "gradient"
+        ``"cdf"`` is the paper's method as written; ``"gradient"`` refines its centre with image
+        gradients (see the module docstring).
+    closed_ratio : float, default 0.10
+        An eye whose height is below this fraction of its width is closed (paper: 10 %).
+    min_blob_area : float, default 5.0
+        A best blob smaller than this (frame pixels) means alignment missed the eye (paper: 5 px).
+
+    Returns
+    -------
+    Pupil
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    openness = eye_openness(eye)
+    if openness < closed_ratio:
+        return Pupil.missing("closed", openness)
+    patch = crop_eye(image, eye, EYE_WIDTH_PX[method])
+    if patch is None:
+        return Pupil.missing("outside_frame", openness)
+    blob = search_cdf_blob(patch)
+    area = 0.0 if blob is None else blob.area / patch.scale**2
+    if blob is None or area < min_blob_area:
+        return Pupil.missing("no_blob", openness, area)
+    px, py = (blob.cx, blob.cy) if method == "cdf" else refine_by_gradients(patch, blob)
+    x, y = patch.to_frame(px, py)
+    return Pupil(x, y, True, None, openness, area, blob.params)

@@ -1,0 +1,93 @@
+"""The columns of every per-frame table, documented in one place.
+
+Each table is keyed by ``frame`` (0-based index in the video) and carries ``timestamp_s``
+(``frame / fps``). Pixel coordinates are x = column, y = row, origin at the frame's top-left.
+In the warehouse each table also gains the hive partition column ``driver``.
+"""
+
+import pyarrow as pa
+
+_KEY = [
+    ("frame", pa.int64(), "0-based frame index in the video"),
+    ("timestamp_s", pa.float64(), "frame / fps, seconds from the start of the video"),
+]
+
+_LANDMARK_XY = [
+    (f"{axis}{i}", pa.float64(), f"landmark {i} {axis}, pixels (NaN without a face)")
+    for i in range(68)
+    for axis in ("x", "y")
+]
+
+_PUPIL = [
+    col
+    for eye in ("right", "left")
+    for col in (
+        (
+            f"{eye}_x",
+            pa.float64(),
+            f"{eye} pupil centre x, pixels (NaN when not found); right = person's right",
+        ),
+        (f"{eye}_y", pa.float64(), f"{eye} pupil centre y, pixels (NaN when not found)"),
+        (f"{eye}_found", pa.bool_(), f"the {eye} pupil passed detection and pruning"),
+        (
+            f"{eye}_reason",
+            pa.string(),
+            f"why the {eye} pupil was not found: no_face, outside_frame, closed, no_blob",
+        ),
+        (f"{eye}_openness", pa.float64(), f"{eye} eye height / width (NaN without a face)"),
+        (f"{eye}_blob_area", pa.float64(), f"area of the chosen {eye} pupil blob, frame pixels"),
+    )
+]
+
+_NORMALISED_XY = [
+    (f"{axis}{i}", pa.float64(), f"landmark {i} {axis}, eyes-and-nose box = unit square")
+    for i in range(68)
+    for axis in ("x", "y")
+]
+
+TABLES: dict[str, list[tuple[str, pa.DataType, str]]] = {
+    "landmarks": _KEY
+    + [
+        ("face_found", pa.bool_(), "a face passed the HOG detector's score threshold"),
+        ("face_left", pa.float64(), "detected face box, pixels"),
+        ("face_top", pa.float64(), "detected face box, pixels"),
+        ("face_right", pa.float64(), "detected face box, pixels"),
+        ("face_bottom", pa.float64(), "detected face box, pixels"),
+        ("face_score", pa.float64(), "HOG-SVM score of the face"),
+    ]
+    + _LANDMARK_XY,
+    "pupils": _KEY + _PUPIL,
+    "pruning_flags": _KEY
+    + [
+        ("face_found", pa.bool_(), "pruning step 1: a face was detected"),
+        ("eye_closed", pa.bool_(), "right eye height < 10% of its width"),
+        ("alignment_failure", pa.bool_(), "no right-eye blob of >= 5 px: alignment likely missed the eye"),
+        ("pupil_found", pa.bool_(), "pruning step 2: the right pupil (the paper's eye) was found"),
+        ("usable", pa.bool_(), "face_found and pupil_found: the frame goes on to classification"),
+        ("label", pa.string(), "study glance label at this frame (null outside annotations)"),
+    ],
+    "features": _KEY
+    + _NORMALISED_XY
+    + [
+        ("right_pupil_x", pa.float64(), "right pupil in its levelled eye box, 0 = outer corner side"),
+        ("right_pupil_y", pa.float64(), "right pupil in its levelled eye box, 0 = top"),
+        ("left_pupil_x", pa.float64(), "left pupil in its levelled eye box (NaN when not found)"),
+        ("left_pupil_y", pa.float64(), "left pupil in its levelled eye box (NaN when not found)"),
+        ("nose_tip_x", pa.float64(), "nose tip (landmark 30) in the unit square: the owlness head input"),
+        ("nose_tip_y", pa.float64(), "nose tip (landmark 30) in the unit square"),
+        ("label", pa.string(), "study glance label (one of the 11; null when unannotated)"),
+        ("region", pa.string(), "the paper's gaze region (one of the 6; null when excluded)"),
+    ],
+}
+
+
+def arrow_schema(table: str) -> pa.Schema:
+    """The pyarrow schema of a per-frame table, with each column's description as field metadata."""
+    return pa.schema(
+        [pa.field(name, dtype, metadata={"description": doc}) for name, dtype, doc in TABLES[table]]
+    )
+
+
+def describe(table: str) -> dict[str, str]:
+    """Column name to description."""
+    return {name: doc for name, _, doc in TABLES[table]}

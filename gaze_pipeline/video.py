@@ -1,0 +1,148 @@
+"""Step 0 of the pipeline: stream grayscale frames from a driver-facing camera video.
+
+Frames are decoded one at a time with OpenCV, so a video of any length is never held in memory.
+"""
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+
+
+class VideoError(RuntimeError):
+    """A video that cannot be opened, or that stops decoding before its last frame."""
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One decoded frame.
+
+    Attributes
+    ----------
+    index : int
+        0-based frame number in the file.
+    timestamp_s : float
+        ``index / fps``, seconds from the start of the video.
+    image : ndarray of shape (height, width), uint8
+        The grayscale frame.
+    """
+
+    index: int
+    timestamp_s: float
+    image: np.ndarray
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What the container says about a video: frame rate, declared frame count and size in pixels."""
+
+    path: Path
+    fps: float
+    frame_count: int
+    width: int
+    height: int
+
+
+def _open(path: Path) -> cv2.VideoCapture:
+    if not path.is_file():
+        raise VideoError(f"{path}: no such video file")
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise VideoError(
+            f"{path}: OpenCV cannot open this video (corrupt, truncated before its index, or an "
+            "unsupported codec); re-export it as mp4 (H.264/mp4v) or avi (MJPG)"
+        )
+    return capture
+
+
+def probe_video(path: str | Path) -> VideoInfo:
+    """Read a video's frame rate, declared frame count and frame size without decoding it.
+
+    Raises
+    ------
+    VideoError
+        If the file is missing or OpenCV cannot open it.
+    """
+    path = Path(path)
+    capture = _open(path)
+    try:
+        fps = capture.get(cv2.CAP_PROP_FPS)
+        if not fps or not np.isfinite(fps) or fps <= 0:
+            raise VideoError(f"{path}: the container declares no frame rate; cannot time its frames")
+        return VideoInfo(
+            path=path,
+            fps=float(fps),
+            frame_count=int(capture.get(cv2.CAP_PROP_FRAME_COUNT)),
+            width=int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
+            height=int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)),
+        )
+    finally:
+        capture.release()
+
+
+def read_frames(path: str | Path, *, tolerance_frames: int = 2) -> Iterator[Frame]:
+    """Yield every frame of a video as grayscale, in order.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any file OpenCV can decode (mp4, avi, mkv, ...).
+    tolerance_frames : int, default 2
+        Containers often declare a frame count a frame or two off; decoding that ends within this
+        many frames of the declared count is a normal end, anything earlier is a truncated video.
+
+    Yields
+    ------
+    Frame
+
+    Raises
+    ------
+    VideoError
+        If the file cannot be opened, or decoding stops before the declared last frame; the message
+        names the file and the first frame that could not be decoded.
+    """
+    path = Path(path)
+    info = probe_video(path)
+    capture = _open(path)
+    index = 0
+    try:
+        while True:
+            ok, image = capture.read()
+            if not ok:
+                break
+            if image.ndim == 3:
+                image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            yield Frame(index=index, timestamp_s=index / info.fps, image=image)
+            index += 1
+    finally:
+        capture.release()
+    if index == 0:
+        raise VideoError(f"{path}: no frame could be decoded (frame 0); the file is corrupt")
+    if info.frame_count > 0 and index < info.frame_count - tolerance_frames:
+        raise VideoError(
+            f"{path}: decoding stopped at frame {index} of {info.frame_count} declared "
+            f"(t = {index / info.fps:.2f} s); the file is truncated or corrupt from there on"
+        )
+
+
+def find_video(drive_dir: str | Path) -> Path:
+    """Return the single ``video.*`` file of a drive folder.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the folder has no ``video.<mp4|avi|mkv|mov>``, or more than one.
+    """
+    drive_dir = Path(drive_dir)
+    found = sorted(p for p in drive_dir.glob("video.*") if p.suffix.lower() in VIDEO_SUFFIXES)
+    if len(found) != 1:
+        what = "no" if not found else f"{len(found)}"
+        raise FileNotFoundError(
+            f"{drive_dir}: {what} video file(s) named video.{{{','.join(s[1:] for s in VIDEO_SUFFIXES)}}}; "
+            "a drive folder holds exactly one"
+        )
+    return found[0]

@@ -1,0 +1,103 @@
+import json
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaze_pipeline.cli import main
+from gaze_pipeline.extract import extract_video
+from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, FaceDetector
+from gaze_pipeline.features import extract_features, normalize_landmarks
+from gaze_pipeline.schema import TABLES
+
+from .conftest import write_video
+
+
+def test_astronaut_one_face_68_points_pupils_inside_eyes(astronaut, vision):
+    result = vision(astronaut)
+    assert result.face is not None
+    assert result.landmarks.shape == (68, 2)
+    for eye, pupil in ((RIGHT_EYE, result.right), (LEFT_EYE, result.left)):
+        assert pupil.found
+        polygon = result.landmarks[eye].astype(np.float32)
+        assert cv2.pointPolygonTest(polygon, (pupil.x, pupil.y), False) >= 0
+    # The person's right eye is on the image's left.
+    assert result.right.x < result.left.x
+
+
+def test_only_the_largest_face_is_kept(astronaut):
+    small = cv2.resize(astronaut, None, fx=0.6, fy=0.6)
+    canvas = np.full((600, 1000), 90, np.uint8)
+    canvas[50:562, 0:512] = astronaut
+    canvas[100 : 100 + small.shape[0], 600 : 600 + small.shape[1]] = small
+    face = FaceDetector(downscale=1.0, upsample=1, track=False)(canvas)
+    assert face is not None and face.right < 512
+
+
+@pytest.mark.parametrize("scale,shift", [(1.7, (30.0, -12.5)), (0.45, (-100.0, 250.0))])
+def test_features_invariant_to_translation_and_scale(astronaut, vision, scale, shift):
+    r = vision(astronaut)
+    lm = r.landmarks[None]
+    pr = np.array([[r.right.x, r.right.y]])
+    pl = np.array([[r.left.x, r.left.y]])
+    base = extract_features(lm, pr, pl)
+    moved = extract_features(lm * scale + shift, pr * scale + shift, pl * scale + shift)
+    for name in base:
+        np.testing.assert_allclose(moved[name], base[name], atol=1e-6, err_msg=name)
+
+
+def test_eyes_and_nose_fill_the_unit_square(astronaut, vision):
+    norm = normalize_landmarks(vision(astronaut).landmarks)
+    box = norm[27:48]
+    np.testing.assert_allclose(box.min(axis=0), [0, 0], atol=1e-12)
+    np.testing.assert_allclose(box.max(axis=0), [1, 1], atol=1e-12)
+
+
+def test_extract_writes_documented_tables(tmp_path, astronaut_frames):
+    video = write_video(tmp_path / "video.mp4", astronaut_frames)
+    (tmp_path / "glances.csv").write_text("start_s,end_s,label\n0,0.2,road\n0.2,1,left_blindspot\n")
+    out = tmp_path / "out"
+    assert (
+        main(
+            ["extract", str(video), "--out", str(out), "--glances", str(tmp_path / "glances.csv"), "--quiet"]
+        )
+        == 0
+    )
+    for name, cols in TABLES.items():
+        df = pd.read_parquet(out / f"{name}.parquet")
+        assert list(df.columns) == [c[0] for c in cols], name
+    flags = pd.read_parquet(out / "pruning_flags.parquet")
+    assert len(flags) == len(astronaut_frames) and flags.face_found.all()
+    feats = pd.read_parquet(out / "features.parquet")
+    assert len(feats) == flags.usable.sum() > 0
+    assert set(feats.region) == {"road", "left"}  # left_blindspot maps to left
+
+
+def test_tracking_follows_the_face_like_full_detection(tmp_path, astronaut_frames):
+    video = write_video(tmp_path / "video.mp4", astronaut_frames)
+    tables = extract_video(video, progress=False)
+    assert tables.landmarks.face_found.all()
+    # The face moved 3 px right per frame; the fitted nose tip follows within 2 px.
+    dx = np.diff(tables.landmarks.x30.to_numpy())
+    assert np.all(np.abs(dx - 3) <= 2)
+
+
+def test_locate_prints_json_and_draws(tmp_path, astronaut, capsys):
+    path = tmp_path / "astronaut.png"
+    cv2.imwrite(str(path), astronaut)
+    assert main(["locate", str(path), "--draw", str(tmp_path / "draw"), "--method", "cdf"]) == 0
+    record = json.loads(capsys.readouterr().out.strip())
+    assert record["image"] == str(path)
+    (face,) = record["faces"]
+    assert len(face["box"]) == 4 and len(face["landmarks"]) == 68
+    assert face["pupils"]["right"]["found"] and face["pupils"]["right"]["reason"] is None
+    picture = cv2.imread(str(tmp_path / "draw" / "astronaut.png"))
+    assert picture is not None and picture.shape[1] == 720
+
+
+def test_locate_reports_unreadable_image(tmp_path, capsys):
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not an image")
+    assert main(["locate", str(bad)]) == 1
+    assert "bad.png" in capsys.readouterr().err
