@@ -11,6 +11,7 @@ from . import __version__
 from .face import FaceDetector, ModelNotFoundError
 from .glances import GlanceError, read_glances
 from .pupil import METHODS
+from .synth.face_model import SourcePhotoError
 from .video import VideoError
 
 EPILOG = """\
@@ -86,6 +87,21 @@ def cmd_extract(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_synth(args: argparse.Namespace) -> int:
+    from .synth import render_population
+
+    drives = render_population(
+        args.drivers, args.seconds, args.seed, args.out, args.faces, jobs=args.jobs, progress=not args.quiet
+    )
+    frames = sum(d.frames for d in drives)
+    cpu = sum(d.seconds_spent for d in drives)
+    print(
+        f"rendered {len(drives)} drives ({frames} frames, {frames / max(cpu, 1e-9):.0f} frames/s per core) "
+        f"into {args.out}"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gaze-pipeline",
@@ -136,6 +152,29 @@ def build_parser() -> argparse.ArgumentParser:
     _method_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_extract)
+
+    p = sub.add_parser(
+        "synth",
+        help="render sample drives (video, glances, truth) from a real photo",
+        description="Render drive folders OUT/<driver>/ with video.mp4 (800x600, 30 fps), glances.csv, "
+        "drive.json and truth.parquet. Drivers spread from lizard (eyes move) to owl (head moves). "
+        "The same --seed gives the same truth and frames.",
+    )
+    p.add_argument("--drivers", type=int, default=8, help="number of drivers (default 8)")
+    p.add_argument("--seconds", type=float, default=60.0, help="length of each drive (default 60)")
+    p.add_argument("--seed", type=int, default=0, help="population seed (default 0)")
+    p.add_argument(
+        "--out", type=Path, default=Path("data/drives"), help="drives folder (default data/drives)"
+    )
+    p.add_argument(
+        "--faces",
+        type=Path,
+        metavar="DIR",
+        help="folder of frontal face photos to use instead of the scikit-image astronaut",
+    )
+    p.add_argument("--jobs", type=int, help="drivers rendered in parallel (default: CPU count)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_synth)
     return parser
 
 
@@ -143,7 +182,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (VideoError, GlanceError, ModelNotFoundError, FileNotFoundError, ValueError) as err:
+    except (
+        VideoError,
+        GlanceError,
+        ModelNotFoundError,
+        SourcePhotoError,
+        FileNotFoundError,
+        ValueError,
+    ) as err:
         print(f"gaze-pipeline {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -96,3 +96,29 @@ def extract_features(landmarks: np.ndarray, right_pupil: np.ndarray, left_pupil:
     out["left_pupil_x"], out["left_pupil_y"] = left[:, 0], left[:, 1]
     out["nose_tip_x"], out["nose_tip_y"] = head[:, NOSE_TIP, 0], head[:, NOSE_TIP, 1]
     return out
+
+
+def owlness(nose_tip: np.ndarray, right_pupil: np.ndarray) -> float:
+    """The paper's owlness metric (equation 1), averaged over frames.
+
+    ``M = d_h / (d_h + d_p)`` per frame, with ``d_h`` and ``d_p`` the distances of the nose tip and
+    the right pupil from their mean positions; 1 means gaze shifts move only the head (owl), 0 only
+    the eyes (lizard).
+
+    Parameters
+    ----------
+    nose_tip : ndarray of shape (n, 2)
+        Nose tip in the eyes-and-nose unit square (``nose_tip_x, nose_tip_y``).
+    right_pupil : ndarray of shape (n, 2)
+        Right pupil in its levelled eye box (``right_pupil_x, right_pupil_y``).
+
+    Returns
+    -------
+    float
+        NaN when no frame moved at all.
+    """
+    d_h = np.linalg.norm(nose_tip - np.nanmean(nose_tip, axis=0), axis=1)
+    d_p = np.linalg.norm(right_pupil - np.nanmean(right_pupil, axis=0), axis=1)
+    total = d_h + d_p
+    moved = total > 0
+    return float(np.nanmean(d_h[moved] / total[moved])) if moved.any() else float("nan")

@@ -1,0 +1,190 @@
+"""How a rendered driver looks around: vehicles, gaze strategies and the glance sequence.
+
+A driver's owlness alpha in [0, 1] splits each gaze shift between the head (alpha) and the eyes
+(1 - alpha); the eyes rotate at most ``eye_limit`` degrees in the head, so far targets force the
+head to move. Glances follow a semi-Markov sequence: road glances alternate with off-road glances
+of realistic durations, off-road regions are drawn to keep every region well represented, and
+occasional uncodable / other periods exercise the 11 -> 6 label mapping.
+Angles are degrees: yaw positive to the driver's right, pitch positive up.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..glances import Glances
+
+#: Per vehicle: the camera's placement (yaw and pitch of the driver's road-facing head as the camera
+#: sees it; the camera sits low on the dashboard, right of the steering wheel in the Equinox, left
+#: of centre in the XC60) and the gaze direction (yaw, pitch) of each study label, degrees.
+VEHICLES = {
+    "equinox": {
+        "camera": {"yaw_deg": 8.0, "pitch_deg": 10.0, "distance_mm": 650.0, "focal_px": 900.0},
+        "directions": {
+            "road": (0, 0), "center_stack": (22, -26), "instrument_cluster": (2, -18),
+            "rearview_mirror": (26, 12), "left": (-32, -2), "left_blindspot": (-38, -4),
+            "right": (36, -4), "right_blindspot": (42, -2), "passenger": (32, -10),
+        },
+    },
+    "xc60": {
+        "camera": {"yaw_deg": -5.0, "pitch_deg": 6.0, "distance_mm": 620.0, "focal_px": 880.0},
+        "directions": {
+            "road": (0, 0), "center_stack": (18, -28), "instrument_cluster": (-1, -16),
+            "rearview_mirror": (24, 14), "left": (-34, 0), "left_blindspot": (-40, -3),
+            "right": (38, -3), "right_blindspot": (44, -1), "passenger": (30, -12),
+        },
+    },
+}  # fmt: skip
+
+OFF_ROAD = ("center_stack", "instrument_cluster", "rearview_mirror", "left", "right")
+SUB_LABELS = {
+    "left": (("left", 0.7), ("left_blindspot", 0.3)),
+    "right": (("right", 0.5), ("right_blindspot", 0.2), ("passenger", 0.3)),
+}
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """A driver's gaze strategy.
+
+    Attributes
+    ----------
+    owlness : float
+        Share of a gaze shift made by the head (1 = owl, 0 = lizard).
+    owlness_noise : float
+        Standard deviation of the per-glance owlness.
+    eye_limit_yaw, eye_limit_pitch : float
+        Largest eye-in-head rotation, degrees.
+    direction_noise : float
+        Standard deviation of a glance's target around its region's direction, degrees.
+    head_time_constant_s, gaze_time_constant_s : float
+        First-order lag of the head and of the gaze toward their targets.
+    eye_aperture : float
+        How wide the driver's eyes open, relative to the source photo.
+    """
+
+    owlness: float
+    owlness_noise: float = 0.06
+    eye_limit_yaw: float = 30.0
+    eye_limit_pitch: float = 22.0
+    direction_noise: float = 2.5
+    head_time_constant_s: float = 0.18
+    gaze_time_constant_s: float = 0.035
+    eye_aperture: float = 1.0
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
+    """A semi-Markov glance sequence of ``seconds`` with the study's 11 labels.
+
+    Road glances last ~1.5 s (lognormal), off-road glances mostly 0.5-2 s with some longer; the
+    off-road region is drawn with weights favouring the ones seen least so far; 4 % of glances
+    are uncodable or other.
+    """
+    starts, ends, labels = [], [], []
+    t = 0.0
+    time_in = dict.fromkeys(OFF_ROAD, 0.0)
+    on_road = True
+    while t < seconds:
+        if on_road:
+            label = "road"
+            duration = float(np.clip(rng.lognormal(np.log(1.3), 0.4), 0.5, 4.0))
+        elif rng.random() < 0.04:
+            label = "uncodable" if rng.random() < 0.5 else "other"
+            duration = float(rng.uniform(0.4, 1.0))
+        else:
+            deficit = np.array([1.0 / (0.5 + time_in[r]) for r in OFF_ROAD])
+            region = OFF_ROAD[rng.choice(len(OFF_ROAD), p=deficit / deficit.sum())]
+            duration = float(np.clip(rng.lognormal(np.log(1.1), 0.45), 0.5, 4.0))
+            time_in[region] += duration
+            label = region
+            if region in SUB_LABELS:
+                names, weights = zip(*SUB_LABELS[region])
+                label = names[rng.choice(len(names), p=np.array(weights))]
+        end = min(t + duration, seconds)
+        starts.append(round(t, 3))
+        ends.append(round(end, 3))
+        labels.append(label)
+        t = end
+        on_road = not on_road
+    return Glances(np.array(starts), np.array(ends), tuple(labels))
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Per-frame head and eye angles of a drive, degrees; arrays of shape (n,)."""
+
+    head_yaw: np.ndarray
+    head_pitch: np.ndarray
+    head_roll: np.ndarray
+    eye_yaw: np.ndarray
+    eye_pitch: np.ndarray
+    openness: np.ndarray
+    label: np.ndarray
+
+
+def simulate_motion(
+    rng: np.random.Generator,
+    glances: Glances,
+    strategy: Strategy,
+    vehicle: str,
+    n: int,
+    fps: float,
+    squint: np.ndarray | None = None,
+) -> Motion:
+    """Head and eye trajectories that follow the glance sequence.
+
+    The gaze reaches each glance's target quickly while the head follows more slowly (its share
+    set by the owlness); the eyes make up the difference within their limits. Blinks close the
+    lids for 0.1-0.3 s about every 4 s; looking down lowers the upper lid, and so does ``squint``
+    (shape (n,), bool: frames where the driver squints, e.g. into glare).
+    """
+    directions = VEHICLES[vehicle]["directions"]
+    t = np.arange(n) / fps
+    label = glances.label_at(t)
+    # Per-glance targets: gaze direction and the head's share of it.
+    gaze_target = np.zeros((n, 2))
+    head_target = np.zeros((n, 2))
+    for start, end, lab in zip(glances.start_s, glances.end_s, glances.label):
+        idx = (t >= start) & (t < end)
+        if lab in directions:
+            target = np.array(directions[lab], float) + rng.normal(0, strategy.direction_noise, 2)
+        else:  # uncodable / other: somewhere unremarkable
+            target = rng.uniform([-20, -25], [20, 10])
+        alpha = float(np.clip(rng.normal(strategy.owlness, strategy.owlness_noise), 0, 1))
+        head = alpha * target
+        limit = np.array([strategy.eye_limit_yaw, strategy.eye_limit_pitch]) * 0.9
+        head = target - np.clip(target - head, -limit, limit)  # the eyes can only do so much
+        gaze_target[idx] = target
+        head_target[idx] = head
+    sway = np.cumsum(rng.normal(0, 0.08, (n, 3)), axis=0)
+    sway -= np.linspace(0, 1, n)[:, None] * sway[-1]  # a random walk that returns: no drift
+    gaze = _lag(gaze_target, strategy.gaze_time_constant_s, fps)
+    head = _lag(head_target, strategy.head_time_constant_s, fps) + sway[:, :2]
+    limits = np.array([strategy.eye_limit_yaw, strategy.eye_limit_pitch])
+    eye = np.clip(gaze - head, -limits, limits)
+
+    openness = np.ones(n)
+    blink_t = 0.0
+    while True:
+        blink_t += rng.exponential(4.0)
+        if blink_t >= t[-1]:
+            break
+        half = rng.uniform(0.05, 0.15)
+        openness = np.minimum(openness, np.clip(np.abs(t - blink_t) / half, 0, 1))
+    openness *= np.clip(1 + eye[:, 1] / 40.0, 0.3, 1.0)  # lids follow the eyes down
+    openness *= strategy.eye_aperture
+    if squint is not None:
+        openness[squint] *= 0.3
+    return Motion(head[:, 0], head[:, 1], sway[:, 2] * 0.5, eye[:, 0], eye[:, 1], openness, label)
+
+
+def _lag(target: np.ndarray, tau_s: float, fps: float) -> np.ndarray:
+    k = 1 - np.exp(-1 / (tau_s * fps))
+    out = np.empty_like(target)
+    out[0] = target[0]
+    for i in range(1, len(target)):
+        out[i] = out[i - 1] + k * (target[i] - out[i - 1])
+    return out

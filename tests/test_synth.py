@@ -1,0 +1,133 @@
+import json
+from dataclasses import replace
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaze_pipeline.cli import main
+from gaze_pipeline.extract import extract_video
+from gaze_pipeline.features import extract_features, owlness
+from gaze_pipeline.glances import LABELS, read_glances
+from gaze_pipeline.synth import TRUTH_COLUMNS, plan_population, render_drive
+from gaze_pipeline.synth.face_model import build_face_model, source_photos
+
+
+@pytest.fixture(scope="module")
+def model():
+    name, gray = source_photos(None)[0]
+    return build_face_model(gray, name)
+
+
+def _frames(path):
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            return np.array(out)
+        out.append(f)
+
+
+def test_same_seed_same_truth_and_frames(tmp_path, model):
+    spec = plan_population(2, 5, ["astronaut"])[1]
+    a = render_drive(spec, model, 1.0, tmp_path / "a").path
+    b = render_drive(spec, model, 1.0, tmp_path / "b").path
+    pd.testing.assert_frame_equal(pd.read_parquet(a / "truth.parquet"), pd.read_parquet(b / "truth.parquet"))
+    assert np.array_equal(_frames(a / "video.mp4"), _frames(b / "video.mp4"))
+    assert (a / "glances.csv").read_text() == (b / "glances.csv").read_text()
+    other = render_drive(replace(spec, seed=spec.seed + 1), model, 1.0, tmp_path / "c").path
+    assert not pd.read_parquet(other / "truth.parquet").equals(pd.read_parquet(a / "truth.parquet"))
+
+
+def test_cli_synth_writes_valid_drives(tmp_path):
+    out = tmp_path / "drives"
+    assert (
+        main(
+            [
+                "synth",
+                "--drivers",
+                "2",
+                "--seconds",
+                "2",
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+                "--quiet",
+                "--jobs",
+                "1",
+            ]
+        )
+        == 0
+    )
+    drives = sorted(p.name for p in out.iterdir())
+    assert drives == ["d001", "d002"]  # and no half-rendered temporary folders
+    for d in out.iterdir():
+        glances = read_glances(d / "glances.csv")  # validates vocabulary, order and overlap
+        assert set(glances.label) <= set(LABELS)
+        assert glances.start_s[0] == 0 and glances.end_s[-1] == pytest.approx(2.0)
+        assert np.all(glances.end_s > glances.start_s)
+        truth = pd.read_parquet(d / "truth.parquet")
+        expected = [c for c in TRUTH_COLUMNS if " " not in c and "," not in c]
+        assert set(expected) <= set(truth.columns)
+        assert {f"x{i}" for i in range(68)} <= set(truth.columns)
+        assert len(truth) == 60 and truth.frame.is_monotonic_increasing
+        assert truth.detectable.dtype == bool
+        meta = json.loads((d / "drive.json").read_text())
+        assert meta["driver_id"] == d.name and meta["vehicle"] in ("equinox", "xc60")
+        assert {"seed", "renderer_version", "strategy", "camera"} <= set(meta)
+
+
+def test_glance_sequence_uses_the_eleven_labels(tmp_path, model):
+    spec = plan_population(1, 11, ["astronaut"])[0]
+    from gaze_pipeline.synth.behaviour import glance_sequence
+
+    glances = glance_sequence(np.random.default_rng(0), 600.0)
+    assert set(glances.label) == set(LABELS)
+    durations = glances.end_s[:-1] - glances.start_s[:-1]
+    off_road = np.array([lab != "road" for lab in glances.label[:-1]])
+    assert 0.5 <= np.median(durations[off_road]) <= 2.0
+    assert spec.strategy.owlness > 0
+
+
+def _truth_owlness(truth: pd.DataFrame) -> float:
+    lm = np.stack(
+        [truth[[f"x{i}" for i in range(68)]].to_numpy(), truth[[f"y{i}" for i in range(68)]].to_numpy()],
+        axis=2,
+    )
+    pr = truth[["right_pupil_x", "right_pupil_y"]].to_numpy()
+    f = extract_features(lm, pr, truth[["left_pupil_x", "left_pupil_y"]].to_numpy())
+    open_ = truth.eye_openness.to_numpy() > 0.6
+    nose = np.stack([f["nose_tip_x"], f["nose_tip_y"]], 1)[open_]
+    pupil = np.stack([f["right_pupil_x"], f["right_pupil_y"]], 1)[open_]
+    return owlness(nose, pupil)
+
+
+def test_owl_moves_the_head_lizard_moves_the_eyes(tmp_path, model):
+    base = plan_population(1, 2, ["astronaut"])[0]
+    owl = replace(base, driver_id="owl", strategy=replace(base.strategy, owlness=1.0, owlness_noise=0.0))
+    lizard = replace(
+        base, driver_id="lizard", strategy=replace(base.strategy, owlness=0.0, owlness_noise=0.0)
+    )
+    t_owl = pd.read_parquet(render_drive(owl, model, 8.0, tmp_path).path / "truth.parquet")
+    t_liz = pd.read_parquet(render_drive(lizard, model, 8.0, tmp_path).path / "truth.parquet")
+    # Far targets force even a lizard's head to turn, and an owl's eyes lead its head in every
+    # shift, so neither contrast is total.
+    assert t_owl.head_yaw.abs().mean() > 2 * t_liz.head_yaw.abs().mean()
+    assert t_liz.eye_yaw.abs().mean() > 2 * t_owl.eye_yaw.abs().mean()
+    assert _truth_owlness(t_owl) > _truth_owlness(t_liz) + 0.3
+
+
+def test_vision_path_finds_the_rendered_face(tmp_path, model):
+    spec = plan_population(3, 1, ["astronaut"])[0]
+    drive = render_drive(spec, model, 2.0, tmp_path).path
+    truth = pd.read_parquet(drive / "truth.parquet")
+    tables = extract_video(drive / "video.mp4", progress=False)
+    found = tables.landmarks.face_found.to_numpy()
+    easy = truth.detectable.to_numpy()
+    assert found[easy].mean() >= 0.9
+    ok = found & easy
+    err = np.hypot(tables.landmarks.x30[ok] - truth.x30[ok], tables.landmarks.y30[ok] - truth.y30[ok])
+    assert np.median(err) < 5
