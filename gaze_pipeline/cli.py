@@ -102,6 +102,56 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dagster_env() -> dict[str, str]:
+    """The environment for Dagster: a persistent, absolute DAGSTER_HOME (data/dagster_home unless set)
+    holding the project's dagster.yaml."""
+    import os
+    import shutil
+
+    from .drives import data_dir
+
+    env = dict(os.environ)
+    home = Path(env.get("DAGSTER_HOME") or data_dir() / "dagster_home").resolve()
+    home.mkdir(parents=True, exist_ok=True)
+    project_yaml = Path(__file__).resolve().parents[1] / "assets" / "dagster.yaml"
+    if not (home / "dagster.yaml").exists() and project_yaml.is_file():
+        shutil.copy(project_yaml, home / "dagster.yaml")
+    env["DAGSTER_HOME"] = str(home)
+    return env
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    import subprocess
+    import time
+
+    from .drives import data_dir
+    from .synth import render_population
+
+    start = time.perf_counter()
+    drives = data_dir() / "drives"
+    if not drives.is_dir() or not any(p.is_dir() and not p.name.startswith(".") for p in drives.iterdir()):
+        print(f"rendering {args.drivers} sample drives of {args.seconds:g} s into {drives}")
+        render_population(args.drivers, args.seconds, args.seed, drives, progress=not args.quiet)
+    else:
+        print(f"using the drives already in {drives}")
+    env = _dagster_env()
+    print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
+    cmd = [sys.executable, "-m", "assets.demo", "--preset", args.preset, "--jobs", str(args.jobs)]
+    status = subprocess.run(cmd, env=env, cwd=Path(__file__).resolve().parents[1]).returncode
+    print(f"demo finished in {time.perf_counter() - start:.0f} s; browse the runs with: gaze-pipeline dev")
+    return status
+
+
+def cmd_dev(args: argparse.Namespace) -> int:
+    import os
+
+    env = _dagster_env()
+    root = Path(__file__).resolve().parents[1]
+    print(f"DAGSTER_HOME={env['DAGSTER_HOME']}")
+    os.chdir(root)
+    os.execvpe("dagster", ["dagster", "dev", "-w", str(root / "workspace.yaml"), *args.extra], env)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gaze-pipeline",
@@ -175,11 +225,43 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, help="drivers rendered in parallel (default: CPU count)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_synth)
+
+    p = sub.add_parser(
+        "demo",
+        help="render sample drives if data/drives is empty, then materialize the whole asset graph",
+        description="On a fresh install: render sample drives into data/drives (unless drives are there), "
+        "then materialize every asset through Dagster on the persistent instance in data/dagster_home, so "
+        "`gaze-pipeline dev` shows the runs afterwards. GAZE_DATA_DIR moves data/ elsewhere.",
+    )
+    p.add_argument("--drivers", type=int, default=6, help="sample drivers to render (default 6)")
+    p.add_argument("--seconds", type=float, default=60.0, help="length of each sample drive (default 60)")
+    p.add_argument("--seed", type=int, default=0, help="sample population seed (default 0)")
+    p.add_argument(
+        "--preset",
+        choices=("quick", "paper"),
+        default="quick",
+        help="evaluation preset: quick (minutes on 2 cores) or paper (2000 trees, 100 repeats)",
+    )
+    p.add_argument("--jobs", type=int, default=2, help="drivers processed at once (default 2)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser(
+        "dev",
+        help="start the Dagster UI on the project's persistent instance (dagster dev -w workspace.yaml)",
+        description="Sets DAGSTER_HOME to data/dagster_home (unless set) and runs dagster dev; extra "
+        "arguments go to dagster dev (e.g. -p 3001).",
+    )
+    p.set_defaults(func=cmd_dev)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and args.command != "dev":
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra  # dev passes them on to dagster dev
     try:
         return args.func(args)
     except (

@@ -184,15 +184,38 @@ def build_tables(cols: _Columns, n: int, glances: Glances | None, fps: float) ->
         },
     )
 
-    idx = np.flatnonzero(usable)
-    feats = extract_features(cols.landmarks[idx], cols.pupil_xy[idx, 0], cols.pupil_xy[idx, 1])
-    features = _table(
-        "features",
-        {"frame": frame[idx], "timestamp_s": cols.timestamp[idx]}
-        | feats
-        | {"label": labels[idx], "region": region_of(labels[idx])},
-    )
+    features = build_features(landmarks, pupils, pruning)
     return VisionTables(landmarks, pupils, pruning, features, fps)
+
+
+def build_features(
+    landmarks: pd.DataFrame,
+    pupils: pd.DataFrame,
+    pruning_flags: pd.DataFrame,
+    region_of_label: dict[str, str] | None = None,
+) -> pd.DataFrame:
+    """Step 4 over whole tables: the ``features`` table of the usable frames.
+
+    Parameters
+    ----------
+    landmarks, pupils, pruning_flags : DataFrame
+        One video's tables (:mod:`gaze_pipeline.schema`), row-aligned by frame.
+    region_of_label : dict, optional
+        The 11 -> 6 label mapping; labels it does not name get a null region.
+        Defaults to the paper's (:data:`gaze_pipeline.glances.DEFAULT_REGION_OF_LABEL`).
+    """
+    usable = pruning_flags.usable.to_numpy()
+    xs, ys = [f"x{i}" for i in range(68)], [f"y{i}" for i in range(68)]
+    xy = np.stack([landmarks[xs].to_numpy(), landmarks[ys].to_numpy()], axis=2)[usable]
+    right = pupils[["right_x", "right_y"]].to_numpy()[usable]
+    left = pupils[["left_x", "left_y"]].to_numpy()[usable]
+    labels = pruning_flags.label.to_numpy(dtype=object, na_value=None)[usable]
+    return _table(
+        "features",
+        {"frame": landmarks.frame.to_numpy()[usable], "timestamp_s": landmarks.timestamp_s.to_numpy()[usable]}
+        | extract_features(xy, right, left)
+        | {"label": labels, "region": region_of(labels, region_of_label)},
+    )
 
 
 def extract_video(

@@ -16,7 +16,6 @@ The drive folder — the pipeline's input contract
 
 import json
 import os
-import re
 import shutil
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -41,8 +40,6 @@ from .render import (
     HeadRenderer,
     simulate_lighting,
 )
-
-DRIVER_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 TRUTH_COLUMNS = {
     "frame": "0-based frame index",

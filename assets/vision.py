@@ -1,0 +1,229 @@
+"""Per-driver assets: one pass over the video gives landmarks, pupils and pruning flags; then the
+features with their glance regions; then the roster of drivers with enough data to train on."""
+
+import base64
+
+import cv2
+import dagster as dg
+import numpy as np
+import pandas as pd
+
+from gaze_pipeline.draw import draw_landmarks
+from gaze_pipeline.drives import driver_roster, open_drive
+from gaze_pipeline.extract import VisionPath, build_features, extract_video
+from gaze_pipeline.glances import DEFAULT_REGION_OF_LABEL, LABELS, REGIONS, read_glances
+from gaze_pipeline.schema import arrow_schema, describe
+from gaze_pipeline.video import probe_video
+
+from .resources import drives_dir, warehouse_dir
+
+drivers_partitions = dg.DynamicPartitionsDefinition(name="drivers")
+
+PER_DRIVER_TABLES = ("landmarks", "pupils", "pruning_flags")
+
+
+class VisionConfig(dg.Config):
+    """Steps 1-3. ``pupil_method``: "gradient" (default) or "cdf" (the paper's, as written)."""
+
+    pupil_method: str = "gradient"
+    face_found_warning_floor: float = 0.5
+
+
+class FeaturesConfig(dg.Config):
+    """Step 4. ``region_of_label`` maps the study's 11 labels to the paper's 6 regions; labels it
+    leaves out (by default uncodable and other) are excluded."""
+
+    region_of_label: dict[str, str] = dict(DEFAULT_REGION_OF_LABEL)
+
+
+class RosterConfig(dg.Config):
+    """``min_frames_per_region``: usable frames a driver needs in every region (paper: 120)."""
+
+    min_frames_per_region: int = 120
+
+
+def _schema_metadata(name: str) -> dg.TableSchema:
+    return dg.TableSchema(
+        columns=[
+            dg.TableColumn(f.name, str(f.type), description=describe(name)[f.name])
+            for f in arrow_schema(name)
+        ]
+    )
+
+
+def _preview(df: pd.DataFrame, columns: list[str]) -> dg.MetadataValue:
+    return dg.MetadataValue.md(df[columns].head(8).to_markdown(index=False, floatfmt=".3f"))
+
+
+def table_problems(name: str, df: pd.DataFrame) -> list[str]:
+    """What is wrong with a per-frame table: schema and dtypes, frame order, label vocabulary,
+    finite features. Empty when all is well."""
+    problems = []
+    expected = arrow_schema(name)
+    if list(df.columns) != expected.names:
+        problems.append(f"columns differ from gaze_pipeline.schema.TABLES[{name!r}]")
+    else:
+        import pyarrow as pa
+
+        actual = pa.Schema.from_pandas(df, preserve_index=False)
+        for f in expected:
+            if not actual.field(f.name).type.equals(f.type) and not (
+                pa.types.is_string(f.type) and pa.types.is_large_string(actual.field(f.name).type)
+            ):
+                problems.append(f"{f.name}: dtype {actual.field(f.name).type}, expected {f.type}")
+    frames = df["frame"].to_numpy()
+    if len(frames) > 1 and not np.all(np.diff(frames) > 0):
+        problems.append("frame index is not strictly increasing")
+    if "label" in df:
+        bad = set(df["label"].dropna()) - set(LABELS)
+        if bad:
+            problems.append(f"labels outside the vocabulary: {sorted(bad)}")
+    if "region" in df:
+        bad = set(df["region"].dropna()) - set(REGIONS)
+        if bad:
+            problems.append(f"regions outside the paper's six: {sorted(bad)}")
+    if name == "features":
+        numeric = df.drop(columns=["frame", "timestamp_s", "label", "region", "left_pupil_x", "left_pupil_y"])
+        if not np.isfinite(numeric.to_numpy(dtype=float)).all():
+            problems.append("non-finite values among the features")
+    return problems
+
+
+def _check(asset: str, problems: list[str]) -> dg.AssetCheckResult:
+    return dg.AssetCheckResult(
+        asset_key=asset,
+        check_name="valid_table",
+        passed=not problems,
+        metadata={"problems": dg.MetadataValue.md("\n".join(f"- {p}" for p in problems) or "none")},
+    )
+
+
+def _picture(frames: list[tuple[np.ndarray, object]]) -> dg.MetadataValue:
+    tiles = [cv2.resize(draw_landmarks(image, result), (400, 300)) for image, result in frames]
+    ok, png = cv2.imencode(".png", np.hstack(tiles))
+    return dg.MetadataValue.md(
+        f"![landmarks and pupils](data:image/png;base64,{base64.b64encode(png).decode()})"
+    )
+
+
+@dg.multi_asset(
+    outs={
+        name: dg.AssetOut(
+            io_manager_key="warehouse", description=f"per-frame {name}; columns in gaze_pipeline.schema"
+        )
+        for name in PER_DRIVER_TABLES
+    },
+    partitions_def=drivers_partitions,
+    group_name="vision",
+    check_specs=[dg.AssetCheckSpec("valid_table", asset=name) for name in PER_DRIVER_TABLES]
+    + [dg.AssetCheckSpec("face_found_rate", asset="landmarks")],
+    description="Face detection, 68-point alignment and pupil detection over one driver's video, "
+    "in one pass.",
+)
+def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
+    drive = open_drive(drives_dir() / context.partition_key)
+    keep: list[tuple[np.ndarray, object]] = []
+    step = max(1, probe_video(drive.video).frame_count // 4)
+
+    def keep_some(i, image, result):
+        # Three frames with a face, spread over the drive, for the picture in the UI.
+        if len(keep) < 3 and result.face is not None and i >= step * (len(keep) + 1):
+            keep.append((image, result))
+
+    tables = extract_video(
+        drive.video,
+        read_glances(drive.glances),
+        vision=VisionPath(method=config.pupil_method),
+        progress=False,
+        on_frame=keep_some,
+    )
+    flags = tables.pruning_flags
+    face_rate, pupil_rate = float(flags.face_found.mean()), float(flags.usable.mean())
+    common = {
+        "face_found_rate": face_rate,
+        "pupil_found_rate": pupil_rate,
+        "frames_per_second": float(tables.frames_per_second),
+    }
+    previews = {
+        "landmarks": ["frame", "timestamp_s", "face_found", "face_score", "x30", "y30"],
+        "pupils": ["frame", "right_x", "right_y", "right_found", "right_reason", "left_found"],
+        "pruning_flags": ["frame", "face_found", "eye_closed", "alignment_failure", "usable", "label"],
+    }
+    for name in PER_DRIVER_TABLES:
+        df = getattr(tables, name)
+        metadata = common | {
+            "dagster/row_count": len(df),
+            "dagster/column_schema": _schema_metadata(name),
+            "preview": _preview(df, previews[name]),
+        }
+        if name == "pupils" and keep:
+            metadata["picture"] = _picture(keep)
+        yield dg.Output(df, name, metadata=metadata)
+        yield _check(name, table_problems(name, df))
+    floor = config.face_found_warning_floor
+    yield dg.AssetCheckResult(
+        asset_key="landmarks",
+        check_name="face_found_rate",
+        passed=face_rate >= floor,
+        severity=dg.AssetCheckSeverity.WARN,
+        description=f"driver {context.partition_key}: face found in {face_rate:.1%} of frames "
+        f"(floor {floor:.0%})",
+    )
+
+
+@dg.asset(
+    io_manager_key="warehouse",
+    partitions_def=drivers_partitions,
+    group_name="vision",
+    check_specs=[dg.AssetCheckSpec("valid_table", asset="features")],
+    description="Normalised head and eye features of the frames that passed face and pupil detection, "
+    "with their glance label and the paper's region.",
+)
+def features(
+    config: FeaturesConfig, landmarks: pd.DataFrame, pupils: pd.DataFrame, pruning_flags: pd.DataFrame
+):
+    unknown = set(config.region_of_label) - set(LABELS)
+    if unknown:
+        raise ValueError(f"region_of_label names labels outside the vocabulary: {sorted(unknown)}")
+    df = build_features(landmarks, pupils, pruning_flags, config.region_of_label)
+    per_region = df.region.value_counts().reindex(list(REGIONS), fill_value=0)
+    yield dg.Output(
+        df,
+        metadata={
+            "dagster/row_count": len(df),
+            "dagster/column_schema": _schema_metadata("features"),
+            "usable_share": float(len(df) / max(len(pruning_flags), 1)),
+            "frames_per_region": dg.MetadataValue.md(per_region.to_frame("frames").to_markdown()),
+            "preview": _preview(df, ["frame", "x30", "y30", "right_pupil_x", "right_pupil_y", "region"]),
+        },
+    )
+    yield _check("features", table_problems("features", df))
+
+
+def read_partitions(asset: str) -> pd.DataFrame:
+    """Every driver's Parquet file of a per-driver asset, with the hive ``driver`` column."""
+    files = sorted((warehouse_dir() / asset).glob("driver=*/data.parquet"))
+    frames = [pd.read_parquet(f).assign(driver=f.parent.name.split("=", 1)[1]) for f in files]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["driver", "region"])
+
+
+@dg.asset(
+    name="driver_roster",
+    io_manager_key="warehouse",
+    deps=[features],
+    group_name="vision",
+    automation_condition=dg.AutomationCondition.eager(),
+    description="Per driver: usable frames per region and eligibility for training (paper: >= 120 in each).",
+)
+def driver_roster_asset(config: RosterConfig) -> dg.Output:
+    # Reads the Parquet files directly: loading every partition through the IO manager would hold
+    # them all in memory at once (and returns a bare frame when there is only one).
+    df = driver_roster(read_partitions("features")[["driver", "region"]], config.min_frames_per_region)
+    return dg.Output(
+        df,
+        metadata={
+            "dagster/row_count": len(df),
+            "eligible_drivers": int(df.eligible.sum()),
+            "roster": dg.MetadataValue.md(df.to_markdown(index=False)),
+        },
+    )
