@@ -4,6 +4,16 @@ import dagster as dg
 
 from gaze_pipeline.drives import scan_drives
 
+from .evaluation import (
+    correlation_screen,
+    gaze_decisions,
+    gaze_model,
+    gaze_report,
+    loso_folds,
+    loso_results,
+    owl_lizard_groups,
+    owlness_asset,
+)
 from .resources import drives_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
@@ -13,6 +23,18 @@ process_driver = dg.define_asset_job(
     description="Rematerialize one driver: the vision pass and its features.",
 )
 update_roster = dg.define_asset_job("update_roster", selection=dg.AssetSelection.assets(driver_roster_asset))
+evaluate_driver = dg.define_asset_job(
+    "evaluate_driver",
+    selection=dg.AssetSelection.assets(loso_folds, gaze_decisions),
+    description="One held-out driver: its leave-one-driver-out fold and its decisions.",
+)
+evaluate = dg.define_asset_job(
+    "evaluate",
+    selection=dg.AssetSelection.assets(
+        loso_results, owlness_asset, owl_lizard_groups, correlation_screen, gaze_report, gaze_model
+    ),
+    description="Combine the folds: results, owlness, groups, correlation screen, report and the model.",
+)
 
 
 @dg.sensor(job=process_driver, minimum_interval_seconds=30, default_status=dg.DefaultSensorStatus.RUNNING)
@@ -48,3 +70,13 @@ def rerun_all_drivers(context: dg.ScheduleEvaluationContext):
 nightly_roster = dg.ScheduleDefinition(
     job=update_roster, cron_schedule="0 3 * * *", default_status=dg.DefaultScheduleStatus.STOPPED
 )
+
+
+@dg.schedule(job=evaluate_driver, cron_schedule="30 3 * * *", default_status=dg.DefaultScheduleStatus.STOPPED)
+def nightly_evaluation(context: dg.ScheduleEvaluationContext):
+    """Nightly, after the roster: one fold run per driver; the combined evaluation assets follow at
+    05:00 through their automation condition."""
+    for key in context.instance.get_dynamic_partitions(drivers_partitions.name):
+        yield dg.RunRequest(
+            partition_key=key, run_key=f"eval:{key}:{context.scheduled_execution_time:%Y%m%d}"
+        )

@@ -2,15 +2,25 @@
 
 import dagster as dg
 
-from .automation import new_drives, nightly_roster, process_driver, rerun_all_drivers, update_roster
+from . import evaluation, vision
+from .automation import (
+    evaluate,
+    evaluate_driver,
+    new_drives,
+    nightly_evaluation,
+    nightly_roster,
+    process_driver,
+    rerun_all_drivers,
+    update_roster,
+)
 from .resources import WarehouseIOManager
-from .vision import driver_roster_asset, features, vision_tables
 
 defs = dg.Definitions(
-    assets=[vision_tables, features, driver_roster_asset],
-    jobs=[process_driver, update_roster],
+    assets=dg.load_assets_from_modules([vision, evaluation]),
+    asset_checks=dg.load_asset_checks_from_modules([vision, evaluation]),
+    jobs=[process_driver, update_roster, evaluate_driver, evaluate],
     sensors=[new_drives],
-    schedules=[rerun_all_drivers, nightly_roster],
-    resources={"warehouse": WarehouseIOManager()},
+    schedules=[rerun_all_drivers, nightly_roster, nightly_evaluation],
+    resources={"warehouse": WarehouseIOManager(), "evaluation": evaluation.default_settings()},
     executor=dg.multiprocess_executor.configured({"max_concurrent": 2}),
 )

@@ -10,6 +10,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import dagster as dg
+import pandas as pd
 
 from gaze_pipeline.drives import scan_drives
 
@@ -21,15 +22,15 @@ from .vision import drivers_partitions
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
 
 
-def _materialize_driver(driver: str) -> tuple[str, bool, str]:
-    job = defs.resolve_job_def("process_driver")
+def _materialize_driver(driver: str, job_name: str = "process_driver") -> tuple[str, bool, str]:
+    job = defs.resolve_job_def(job_name)
     result = job.execute_in_process(
         run_config=QUIET, partition_key=driver, instance=dg.DagsterInstance.get(), raise_on_error=False
     )
     if result.success:
         return driver, True, ""
-    failure = result.failure_data_for_node("vision_tables") or result.failure_data_for_node("features")
-    cause = failure.error if failure else None
+    failures = [e.step_failure_data for e in result.all_node_events if e.is_step_failure]
+    cause = failures[0].error if failures else None
     while cause is not None and cause.cause is not None:
         cause = cause.cause  # the library's own error, which names the file and what to do
     return driver, False, cause.message.strip() if cause else "failed (see the run in the Dagster UI)"
@@ -38,7 +39,6 @@ def _materialize_driver(driver: str) -> tuple[str, bool, str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--jobs", type=int, default=2, help="drivers processed at once (default 2)")
-    parser.add_argument("--preset", choices=("quick", "paper"), default="quick", help="evaluation preset")
     args = parser.parse_args(argv)
     instance = dg.DagsterInstance.get()
     valid, invalid = scan_drives(drives_dir())
@@ -50,23 +50,59 @@ def main(argv: list[str] | None = None) -> int:
     keys = [d.driver_id for d in valid]
     instance.add_dynamic_partitions(drivers_partitions.name, keys)
     start = time.perf_counter()
-    failed = []
-    with ProcessPoolExecutor(max(1, args.jobs)) as pool:
-        futures = [pool.submit(_materialize_driver, k) for k in keys]
-        for n, f in enumerate(as_completed(futures), start=1):
-            driver, ok, message = f.result()
-            print(f"[{n}/{len(keys)}] driver {driver}: {'ok' if ok else 'FAILED: ' + message}", flush=True)
-            if not ok:
-                failed.append(driver)
+    failed = _per_driver(keys, "process_driver", args.jobs)
     print(
         f"per-driver assets: {len(keys) - len(failed)}/{len(keys)} drivers "
         f"in {time.perf_counter() - start:.0f} s"
     )
-    downstream = defs.resolve_job_def("update_roster")
-    result = downstream.execute_in_process(run_config=QUIET, instance=instance, raise_on_error=False)
-    print(f"driver_roster: {'ok' if result.success else 'FAILED'}")
+    if not _run("update_roster", instance):
+        return 1
+    roster = pd.read_parquet(warehouse_dir() / "driver_roster.parquet")
+    eligible = sorted(roster.driver[roster.eligible].astype(str))
+    print(
+        f"driver_roster: {len(eligible)} of {len(roster)} drivers eligible (enough usable frames per region)"
+    )
+    if len(eligible) < 2:
+        print("fewer than 2 eligible drivers: skipping the evaluation (render more or longer drives)")
+        return 1 if failed else 0
+    start = time.perf_counter()
+    failed += _per_driver([k for k in keys if k not in failed], "evaluate_driver", args.jobs)
+    print(f"leave-one-driver-out folds and decisions: {time.perf_counter() - start:.0f} s")
+    ok = _run("evaluate", instance)
+    report = warehouse_dir() / "gaze_report" / "report.md"
+    if ok:
+        summary = (
+            pd.read_parquet(warehouse_dir() / "loso_results.parquet").groupby("features").accuracy.mean()
+        )
+        print(f"accuracy, head pose: {summary['head']:.1%}; head + eye pose: {summary['head_eye']:.1%}")
+        print(f"report: {report}")
     print(f"warehouse: {warehouse_dir()}")
-    return 0 if result.success and not failed else 1
+    return 0 if ok and not failed else 1
+
+
+def _per_driver(keys: list[str], job: str, jobs: int) -> list[str]:
+    failed = []
+    with ProcessPoolExecutor(max(1, jobs)) as pool:
+        futures = [pool.submit(_materialize_driver, k, job) for k in keys]
+        for n, f in enumerate(as_completed(futures), start=1):
+            driver, ok, message = f.result()
+            print(
+                f"  {job} [{n}/{len(keys)}] driver {driver}: {'ok' if ok else 'FAILED: ' + message}",
+                flush=True,
+            )
+            if not ok:
+                failed.append(driver)
+    return failed
+
+
+def _run(job: str, instance: dg.DagsterInstance) -> bool:
+    result = defs.resolve_job_def(job).execute_in_process(
+        run_config=QUIET, instance=instance, raise_on_error=False
+    )
+    if not result.success:
+        failures = [e.step_failure_data.error for e in result.all_node_events if e.is_step_failure]
+        print(f"{job}: FAILED: {failures[0].to_string() if failures else 'see the run in the Dagster UI'}")
+    return result.success
 
 
 if __name__ == "__main__":

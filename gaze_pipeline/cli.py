@@ -134,9 +134,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         render_population(args.drivers, args.seconds, args.seed, drives, progress=not args.quiet)
     else:
         print(f"using the drives already in {drives}")
-    env = _dagster_env()
+    env = _dagster_env() | {"GAZE_PRESET": args.preset}
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
-    cmd = [sys.executable, "-m", "assets.demo", "--preset", args.preset, "--jobs", str(args.jobs)]
+    cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
     status = subprocess.run(cmd, env=env, cwd=Path(__file__).resolve().parents[1]).returncode
     print(f"demo finished in {time.perf_counter() - start:.0f} s; browse the runs with: gaze-pipeline dev")
     return status

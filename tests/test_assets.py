@@ -60,7 +60,8 @@ def _materialize(instance, driver, **kw):
 
 def test_definitions_load():
     assert {k.to_user_string() for k in defs.resolve_all_asset_keys()} == {
-        "landmarks", "pupils", "pruning_flags", "features", "driver_roster",
+        "landmarks", "pupils", "pruning_flags", "features", "driver_roster", "loso_folds", "loso_results",
+        "owlness", "owl_lizard_groups", "correlation_screen", "gaze_report", "gaze_model", "gaze_decisions",
     }  # fmt: skip
 
 

@@ -90,7 +90,7 @@ def plan_population(n: int, seed: int, photos: list[str]) -> list[DriverSpec]:
                     eye_aperture=round(float(driver_rng.uniform(0.8, 1.1)), 3),
                 ),
                 identity=Identity.draw(driver_rng),
-                glasses=bool(driver_rng.random() < 0.45),
+                glasses=bool(driver_rng.random() < 0.25),
                 seat_mm=tuple(round(float(v), 1) for v in driver_rng.uniform([-45, -55, -50], [45, 5, 60])),
             )
         )

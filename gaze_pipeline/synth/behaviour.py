@@ -79,9 +79,9 @@ class Strategy:
 def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
     """A semi-Markov glance sequence of ``seconds`` with the study's 11 labels.
 
-    Road glances last ~1.5 s (lognormal), off-road glances mostly 0.5-2 s with some longer; the
-    off-road region is drawn with weights favouring the ones seen least so far; 4 % of glances
-    are uncodable or other.
+    Road glances last ~0.8 s (lognormal, 0.4-3 s), off-road glances mostly 0.5-2 s with some up to
+    4 s; the next off-road region is usually the one seen least so far (so even a short drive has
+    every region; road still takes the largest share, ~35 %); 4 % of glances are uncodable or other.
     """
     starts, ends, labels = [], [], []
     t = 0.0
@@ -90,14 +90,16 @@ def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
     while t < seconds:
         if on_road:
             label = "road"
-            duration = float(np.clip(rng.lognormal(np.log(1.3), 0.4), 0.5, 4.0))
+            duration = float(np.clip(rng.lognormal(np.log(0.75), 0.4), 0.4, 3.0))
         elif rng.random() < 0.04:
             label = "uncodable" if rng.random() < 0.5 else "other"
             duration = float(rng.uniform(0.4, 1.0))
         else:
-            deficit = np.array([1.0 / (0.5 + time_in[r]) for r in OFF_ROAD])
-            region = OFF_ROAD[rng.choice(len(OFF_ROAD), p=deficit / deficit.sum())]
-            duration = float(np.clip(rng.lognormal(np.log(1.1), 0.45), 0.5, 4.0))
+            seen = np.array([time_in[r] for r in OFF_ROAD])
+            least = np.flatnonzero(seen == seen.min())
+            pick = rng.choice(least) if rng.random() < 0.8 else rng.integers(len(OFF_ROAD))
+            region = OFF_ROAD[int(pick)]
+            duration = float(np.clip(rng.lognormal(np.log(1.3), 0.45), 0.5, 4.0))
             time_in[region] += duration
             label = region
             if region in SUB_LABELS:

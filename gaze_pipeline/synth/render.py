@@ -291,12 +291,12 @@ class HeadRenderer:
                 cv2.ellipse(lens, tuple(np.round(centre).astype(int)), axes, 0, 0, 360, 1, -1)
                 m = lens.astype(bool)
                 frame[m] = 0.1 * frame[m] + 0.9 * 250.0
-            cv2.ellipse(frame, tuple(np.round(centre).astype(int)), axes, 0, 0, 360, 60.0, 2, cv2.LINE_AA)
+            cv2.ellipse(frame, tuple(np.round(centre).astype(int)), axes, 0, 0, 360, 70.0, 2, cv2.LINE_AA)
         cv2.line(
             frame,
             tuple(np.round(lm_uv[39] + [3, -4]).astype(int)),
             tuple(np.round(lm_uv[42] + [-3, -4]).astype(int)),
-            60.0,
+            70.0,
             2,
             cv2.LINE_AA,
         )

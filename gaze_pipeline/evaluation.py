@@ -1,0 +1,180 @@
+"""The paper's "Results": accuracy with and without eye pose, the owlness metric, owl / mixed /
+lizard groups, and the search for per-driver variables that explain the accuracy increase."""
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .features import owlness
+from .glances import REGIONS
+
+GROUPS = ("lizard", "mixed", "owl")
+
+
+def owlness_table(features: pd.DataFrame) -> pd.DataFrame:
+    """Per driver, the owlness metric (paper, equation 1) over its usable frames.
+
+    Parameters
+    ----------
+    features : DataFrame
+        The ``features`` table with a ``driver`` column.
+
+    Returns
+    -------
+    DataFrame
+        ``driver``, ``owlness`` (mean of d_h / (d_h + d_p)), ``head_movement`` (mean d_h),
+        ``pupil_movement`` (mean d_p), ``frames``. Distances are in normalised units, in [0, sqrt 2].
+    """
+    rows = []
+    for driver, df in features.groupby("driver", observed=True, sort=True):
+        nose = df[["nose_tip_x", "nose_tip_y"]].to_numpy()
+        pupil = df[["right_pupil_x", "right_pupil_y"]].to_numpy()
+        rows.append(
+            {
+                "driver": str(driver),
+                "owlness": owlness(nose, pupil),
+                "head_movement": float(np.linalg.norm(nose - nose.mean(axis=0), axis=1).mean()),
+                "pupil_movement": float(np.linalg.norm(pupil - pupil.mean(axis=0), axis=1).mean()),
+                "frames": len(df),
+            }
+        )
+    return pd.DataFrame(rows, columns=["driver", "owlness", "head_movement", "pupil_movement", "frames"])
+
+
+def per_driver_accuracy(results: pd.DataFrame) -> pd.DataFrame:
+    """Mean and standard deviation over repeats of each driver's accuracy per feature set, and the
+    increase from adding eye pose: columns ``driver``, ``accuracy_head``, ``std_head``,
+    ``accuracy_head_eye``, ``std_head_eye``, ``increase``."""
+    g = results.groupby(["driver", "features"]).accuracy.agg(["mean", "std"]).unstack("features")
+    out = pd.DataFrame(
+        {
+            "driver": g.index.astype(str),
+            "accuracy_head": g[("mean", "head")].to_numpy(),
+            "std_head": g[("std", "head")].fillna(0).to_numpy(),
+            "accuracy_head_eye": g[("mean", "head_eye")].to_numpy(),
+            "std_head_eye": g[("std", "head_eye")].fillna(0).to_numpy(),
+        }
+    )
+    out["increase"] = out.accuracy_head_eye - out.accuracy_head
+    return out
+
+
+def owl_lizard_groups(
+    owl: pd.DataFrame,
+    accuracy: pd.DataFrame,
+    lizard_below: float | None = None,
+    owl_above: float | None = None,
+):
+    """Split drivers by owlness into lizard (< ``lizard_below``), owl (> ``owl_above``) and mixed.
+
+    The paper gives no threshold values, and the metric's scale depends on the camera and the
+    landmark normalisation; a threshold left ``None`` is the population's owlness tercile (1/3
+    for ``lizard_below``, 2/3 for ``owl_above``), so the groups are the thirds of the drivers.
+
+    Returns
+    -------
+    (per_driver, summary) : DataFrame, DataFrame
+        ``per_driver``: driver, owlness, group, increase (and the two accuracies), and the two
+        thresholds used. ``summary``: per group the number of drivers, mean owlness and mean and
+        standard deviation of the increase.
+    """
+    df = owl[["driver", "owlness"]].merge(accuracy, on="driver")
+    if lizard_below is None:
+        lizard_below = float(df.owlness.quantile(1 / 3))
+    if owl_above is None:
+        owl_above = float(df.owlness.quantile(2 / 3))
+    if not lizard_below <= owl_above:
+        raise ValueError(f"lizard_below ({lizard_below}) must not exceed owl_above ({owl_above})")
+    df["group"] = np.where(
+        df.owlness < lizard_below, "lizard", np.where(df.owlness > owl_above, "owl", "mixed")
+    )
+    summary = (
+        df.groupby("group")
+        .agg(
+            drivers=("driver", "size"),
+            owlness=("owlness", "mean"),
+            increase=("increase", "mean"),
+            increase_std=("increase", "std"),
+        )
+        .reindex(list(GROUPS))
+        .reset_index()
+    )
+    summary["drivers"] = summary.drivers.fillna(0).astype(int)
+    return df.assign(lizard_below=lizard_below, owl_above=owl_above), summary
+
+
+def driver_summaries(
+    features: pd.DataFrame, pruning_flags: pd.DataFrame, owl: pd.DataFrame, accuracy: pd.DataFrame
+) -> pd.DataFrame:
+    """Per-driver variables for the correlation screen: owlness and movement magnitudes, the mean
+    off-centre head and pupil movement per region, detection rates, usable frames and head-only
+    accuracy."""
+    rows = []
+    for driver, df in features.groupby("driver", observed=True, sort=True):
+        nose = df[["nose_tip_x", "nose_tip_y"]].to_numpy()
+        pupil = df[["right_pupil_x", "right_pupil_y"]].to_numpy()
+        road = (df.region == "road").to_numpy()
+        centre_nose = nose[road].mean(axis=0) if road.any() else nose.mean(axis=0)
+        centre_pupil = pupil[road].mean(axis=0) if road.any() else pupil.mean(axis=0)
+        row = {"driver": str(driver)}
+        for r in REGIONS:
+            m = (df.region == r).to_numpy()
+            row[f"head_offset_{r}"] = (
+                float(np.linalg.norm(nose[m] - centre_nose, axis=1).mean()) if m.any() else np.nan
+            )
+            row[f"pupil_offset_{r}"] = (
+                float(np.linalg.norm(pupil[m] - centre_pupil, axis=1).mean()) if m.any() else np.nan
+            )
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    rates = (
+        pruning_flags.groupby("driver", observed=True)
+        .agg(
+            face_found_rate=("face_found", "mean"),
+            pupil_found_rate=("usable", "mean"),
+            eye_closed_rate=("eye_closed", "mean"),
+        )
+        .reset_index()
+    )
+    rates["driver"] = rates.driver.astype(str)
+    out = out.merge(rates, on="driver").merge(owl, on="driver")
+    return out.merge(accuracy[["driver", "accuracy_head", "increase"]], on="driver")
+
+
+def correlation_screen(summaries: pd.DataFrame, target: str = "increase") -> pd.DataFrame:
+    """Pearson r (with its two-sided p-value) of every per-driver variable against ``target``,
+    ranked by |r| — the paper's search for what explains the variation between drivers."""
+    rows = []
+    y = summaries[target].to_numpy(float)
+    for name in summaries.columns:
+        if name in ("driver", target) or not np.issubdtype(summaries[name].dtype, np.number):
+            continue
+        x = summaries[name].to_numpy(float)
+        ok = np.isfinite(x) & np.isfinite(y)
+        if ok.sum() < 3 or np.std(x[ok]) == 0 or np.std(y[ok]) == 0:
+            continue
+        r, p = stats.pearsonr(x[ok], y[ok])
+        rows.append({"variable": name, "r": float(r), "p_value": float(p), "drivers": int(ok.sum())})
+    out = pd.DataFrame(rows, columns=["variable", "r", "p_value", "drivers"])
+    return out.reindex(out.r.abs().sort_values(ascending=False).index).reset_index(drop=True)
+
+
+def overall(results: pd.DataFrame) -> pd.DataFrame:
+    """Per feature set: mean accuracy over drivers and repeats, per-region accuracy, kept share and
+    decision rates (the paper's 89.2 % / 94.6 %, 7.1 %, 2.3 Hz and 1.3 Hz)."""
+    cols = [
+        "accuracy",
+        "kept_share",
+        "natural_kept_share",
+        "decision_rate_detected_hz",
+        "decision_rate_all_hz",
+    ]
+    cols += [f"accuracy_{r}" for r in REGIONS]
+    return results.groupby("features")[cols].mean().reindex(["head", "head_eye"]).reset_index()
+
+
+def confusion(results: pd.DataFrame, feature_set: str) -> pd.DataFrame:
+    """Summed confusion counts of the kept decisions: rows true region, columns predicted."""
+    sub = results[results.features == feature_set]
+    m = np.array([[sub[f"confusion_{t}__{p}"].sum() for p in REGIONS] for t in REGIONS])
+    return pd.DataFrame(m, index=list(REGIONS), columns=list(REGIONS))

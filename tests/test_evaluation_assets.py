@@ -1,0 +1,112 @@
+"""The whole evaluation through Dagster on a tiny rendered population at a tiny preset."""
+
+import shutil
+
+import dagster as dg
+import pandas as pd
+import pytest
+
+from assets.evaluation import (
+    EvaluationSettings,
+    correlation_screen,
+    gaze_decisions,
+    gaze_model,
+    gaze_report,
+    loso_folds,
+    loso_results,
+    owl_lizard_groups,
+    owlness_asset,
+)
+from assets.resources import WarehouseIOManager
+from assets.vision import driver_roster_asset, features, vision_tables
+from gaze_pipeline.synth import plan_population, render_drive
+from gaze_pipeline.synth.face_model import build_face_model, source_photos
+
+DRIVERS = ["d001", "d002", "d003"]
+
+
+@pytest.fixture(scope="module")
+def population(tmp_path_factory):
+    root = tmp_path_factory.mktemp("population")
+    name, gray = source_photos(None)[0]
+    model = build_face_model(gray, name)
+    for spec in plan_population(3, 9, [name]):
+        render_drive(spec, model, 8.0, root)
+    return root
+
+
+def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
+    shutil.copytree(population, tmp_path / "drives")
+    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
+    resources = {
+        "warehouse": WarehouseIOManager(),
+        "evaluation": EvaluationSettings(preset="quick", n_estimators=8, repeats=2, confidence_threshold=2.0),
+    }
+    warehouse = tmp_path / "warehouse"
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", DRIVERS)
+        for d in DRIVERS:
+            assert dg.materialize(
+                [vision_tables, features], partition_key=d, instance=instance, resources=resources
+            ).success
+        assert dg.materialize(
+            [driver_roster_asset],
+            instance=instance,
+            resources=resources,
+            run_config={"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}},
+        ).success
+        roster = pd.read_parquet(warehouse / "driver_roster.parquet")
+        eligible = list(roster.driver[roster.eligible].astype(str))
+        assert eligible == DRIVERS
+        for d in DRIVERS:
+            assert dg.materialize(
+                [loso_folds, gaze_decisions], partition_key=d, instance=instance, resources=resources
+            ).success
+        combined = [
+            loso_results,
+            owlness_asset,
+            owl_lizard_groups,
+            correlation_screen,
+            gaze_report,
+            gaze_model,
+        ]
+        assert dg.materialize(combined, instance=instance, resources=resources).success
+
+    results = pd.read_parquet(warehouse / "loso_results.parquet")
+    assert sorted(results.driver.unique()) == sorted(eligible)
+    assert {
+        "driver",
+        "repeat",
+        "features",
+        "accuracy",
+        "accuracy_road",
+        "kept_share",
+        "decision_rate_all_hz",
+        "confusion_road__left",
+    } <= set(results.columns)
+    assert len(results) == len(eligible) * 2 * 2  # repeats x feature sets
+    assert set(results.features) == {"head", "head_eye"}
+    owl = pd.read_parquet(warehouse / "owlness.parquet")
+    assert list(owl.driver) == DRIVERS and owl.owlness.between(0, 1).all()
+    groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
+    assert set(groups.group) <= {"owl", "mixed", "lizard"}
+    report = (warehouse / "gaze_report" / "report.md").read_text()
+    assert "89.2%" in report and "owlness" in report.lower()
+    for png in (
+        "confusion.png",
+        "region_increase.png",
+        "per_driver_accuracy.png",
+        "owlness_increase.png",
+        "groups.png",
+    ):
+        assert (warehouse / "gaze_report" / png).stat().st_size > 1000
+    assert (warehouse / "gaze_model" / "model.joblib").is_file()
+    decisions = pd.read_parquet(warehouse / "gaze_decisions" / "driver=d001" / "data.parquet")
+    assert {"frame", "region", "confidence", "kept"} <= set(decisions.columns)
+    # Reproducible: the same preset gives the same fold results.
+    fold = pd.read_parquet(warehouse / "loso_folds" / f"driver={eligible[0]}" / "data.parquet")
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", DRIVERS)
+        dg.materialize([loso_folds], partition_key=eligible[0], instance=instance, resources=resources)
+    again = pd.read_parquet(warehouse / "loso_folds" / f"driver={eligible[0]}" / "data.parquet")
+    pd.testing.assert_frame_equal(again, fold)

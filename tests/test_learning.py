@@ -1,0 +1,144 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaze_pipeline.evaluation import correlation_screen, owl_lizard_groups, owlness_table, per_driver_accuracy
+from gaze_pipeline.features import HEAD_FEATURES, owlness
+from gaze_pipeline.glances import REGIONS
+from gaze_pipeline.learning import (
+    Decisions,
+    Preset,
+    balance_by_subsampling,
+    balance_by_supersampling,
+    confidence_ratio,
+    decide,
+    loso_fold,
+)
+
+
+def test_subsampling_equalises_training_classes():
+    y = np.array(["road"] * 500 + ["left"] * 40 + ["right"] * 130)
+    idx = balance_by_subsampling(y, np.random.default_rng(0))
+    _, counts = np.unique(y[idx], return_counts=True)
+    assert set(counts) == {40} and len(set(idx)) == len(idx)
+
+
+def test_supersampling_equalises_test_classes_and_keeps_every_frame():
+    y = np.array(["road"] * 500 + ["left"] * 40 + ["right"] * 130)
+    idx = balance_by_supersampling(y, np.random.default_rng(0))
+    _, counts = np.unique(y[idx], return_counts=True)
+    assert set(counts) == {500}
+    assert set(idx) == set(range(len(y)))
+
+
+class _Fixed:
+    """A stand-in forest whose probabilities are given."""
+
+    def __init__(self, proba):
+        self.proba = np.asarray(proba, float)
+        self.classes_ = np.array(["a", "b", "c"])
+
+    def predict_proba(self, X):
+        return self.proba
+
+
+def test_confidence_of_exactly_ten_is_dropped():
+    # 0.625 / 0.0625 is exactly 10 in binary floating point (the rest of the mass is elsewhere).
+    forest = _Fixed([[0.625, 0.0625, 0.0625], [0.0, 0.9, 0.0], [0.7, 0.0699, 0.0]])
+    assert confidence_ratio(forest.proba)[0] == 10.0
+    d = decide(forest, np.zeros((3, 1)), threshold=10.0)
+    assert isinstance(d, Decisions)
+    assert list(d.region) == ["a", "b", "a"]
+    assert list(d.kept) == [False, True, True]  # 10 is not > 10; p2 = 0 gives an infinite ratio
+    assert np.isinf(d.confidence[1])
+
+
+def test_owlness_pure_head_is_one_pure_pupil_is_zero():
+    rng = np.random.default_rng(0)
+    moving = rng.normal(0.5, 0.1, (200, 2))
+    still = np.full((200, 2), 0.5)
+    assert owlness(moving, still) == pytest.approx(1.0)
+    assert owlness(still, moving) == pytest.approx(0.0)
+    both = owlness(moving, moving)
+    assert both == pytest.approx(0.5)
+
+
+def _population(n_drivers=4, per_region=40, seed=0):
+    """Features where head pose separates the regions only partly and the pupil separates them well."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for d in range(n_drivers):
+        for k, region in enumerate(REGIONS):
+            n = per_region * (3 if region == "road" else 1)
+            row = {f: rng.normal(0, 1, n) for f in HEAD_FEATURES}
+            row["x30"] = rng.normal(0.2 * k, 1.0, n)
+            row["right_pupil_x"] = rng.normal(0.5 * k, 0.2, n)
+            row["right_pupil_y"] = rng.normal(0, 0.2, n)
+            row |= {"driver": f"d{d}", "region": region, "frame": np.arange(n)}
+            rows.append(pd.DataFrame(row))
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_loso_fold_is_seeded_and_eye_pose_helps_when_it_carries_the_signal():
+    features = _population()
+    drivers = sorted(features.driver.unique())
+    preset = Preset(n_estimators=20, max_depth=8, repeats=2, confidence_threshold=1.5)
+    a = loso_fold(features, "d0", drivers, preset, frames_total=1000)
+    b = loso_fold(features, "d0", drivers, preset, frames_total=1000)
+    pd.testing.assert_frame_equal(a, b)
+    assert len(a) == 4 and set(a.features) == {"head", "head_eye"}
+    acc = a.groupby("features").accuracy.mean()
+    assert acc["head_eye"] > acc["head"] + 0.2
+    c = loso_fold(features, "d0", drivers, Preset(**(preset.as_dict() | {"seed": 1})), frames_total=1000)
+    assert not c.accuracy.equals(a.accuracy)
+    confusion = a[[c for c in a.columns if c.startswith("confusion_")]].sum(axis=1)
+    assert (confusion == a.kept_decisions).all()
+
+
+def test_ineligible_held_out_driver_is_refused():
+    features = _population(n_drivers=3)
+    with pytest.raises(ValueError, match="not eligible"):
+        loso_fold(features, "d2", ["d0", "d1"], Preset(n_estimators=2, repeats=1), frames_total=100)
+
+
+def test_groups_and_screen():
+    owl = pd.DataFrame({"driver": ["a", "b", "c", "d"], "owlness": [0.1, 0.5, 0.9, 0.2]})
+    results = pd.DataFrame(
+        {"driver": list("aabbccdd"), "features": ["head", "head_eye"] * 4,
+         "accuracy": [0.6, 0.9, 0.8, 0.85, 0.9, 0.88, 0.7, 0.95]}
+    )  # fmt: skip
+    acc = per_driver_accuracy(results)
+    per_driver, summary = owl_lizard_groups(owl, acc, 0.3, 0.7)
+    assert dict(zip(per_driver.driver, per_driver.group)) == {
+        "a": "lizard",
+        "b": "mixed",
+        "c": "owl",
+        "d": "lizard",
+    }
+    assert list(summary.group) == ["lizard", "mixed", "owl"]
+    assert summary.set_index("group").loc["lizard", "increase"] == pytest.approx((0.3 + 0.25) / 2)
+    screen = correlation_screen(acc.merge(owl, on="driver")[["driver", "owlness", "increase"]])
+    assert screen.variable.tolist() == ["owlness"] and screen.r.iloc[0] < -0.9
+
+
+def test_owlness_table_per_driver():
+    rng = np.random.default_rng(1)
+    f = pd.DataFrame(
+        {"driver": ["owl"] * 100 + ["lizard"] * 100,
+         "nose_tip_x": np.r_[rng.normal(0.5, 0.1, 100), np.full(100, 0.5)],
+         "nose_tip_y": np.full(200, 0.5),
+         "right_pupil_x": np.r_[np.full(100, 0.5), rng.normal(0.5, 0.1, 100)],
+         "right_pupil_y": np.full(200, 0.5)}
+    )  # fmt: skip
+    t = owlness_table(f).set_index("driver")
+    assert t.loc["owl", "owlness"] == pytest.approx(1.0) and t.loc["lizard", "owlness"] == pytest.approx(0.0)
+
+
+def test_default_groups_are_owlness_thirds():
+    owl = pd.DataFrame({"driver": list("abcdef"), "owlness": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]})
+    acc = pd.DataFrame(
+        {"driver": list("abcdef"), "accuracy_head": 0.8, "accuracy_head_eye": 0.9, "increase": 0.1}
+    )
+    per_driver, summary = owl_lizard_groups(owl, acc)
+    assert summary.drivers.tolist() == [2, 2, 2]
+    assert per_driver.lizard_below.iloc[0] == pytest.approx(0.2 + 0.1 * 2 / 3)
