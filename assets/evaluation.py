@@ -13,22 +13,21 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES
 from gaze_pipeline.learning import (
+    FEATURE_SETS,
     PRESETS,
     RESULT_COLUMNS,
     Preset,
-    balance_by_subsampling,
     decide,
     loso_fold,
-    train_forest,
+    train_on_drivers,
 )
 from gaze_pipeline.report import write_report
 
 from .resources import warehouse_dir
 from .vision import driver_roster_asset, drivers_partitions, features, read_partitions
 
-HEAD_EYE = list(HEAD_FEATURES) + list(EYE_FEATURES)
+HEAD_EYE = FEATURE_SETS["head_eye"]
 #: Unpartitioned evaluation assets refresh once a night, after the per-driver folds.
 NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 
@@ -273,13 +272,7 @@ def gaze_report(evaluation: EvaluationSettings) -> dg.MaterializeResult:
 )
 def gaze_model(evaluation: EvaluationSettings) -> dg.MaterializeResult:
     preset = evaluation.resolve()
-    data = read_partitions("features")
-    data = data[data.driver.astype(str).isin(_eligible()) & data.region.notna()]
-    rng = np.random.default_rng([preset.seed, 1])
-    idx = balance_by_subsampling(data.region.to_numpy(), rng)
-    forest = train_forest(
-        data[HEAD_EYE].to_numpy()[idx], data.region.to_numpy()[idx], preset, int(preset.seed)
-    )
+    forest, frames = train_on_drivers(read_partitions("features"), _eligible(), preset, salt=1)
     path = warehouse_dir() / "gaze_model" / "model.joblib"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(".model.joblib.tmp")
@@ -288,7 +281,7 @@ def gaze_model(evaluation: EvaluationSettings) -> dg.MaterializeResult:
     return dg.MaterializeResult(
         metadata={
             "path": dg.MetadataValue.path(str(path)),
-            "training_frames": len(idx),
+            "training_frames": frames,
             "megabytes": path.stat().st_size / 1e6,
         }
     )
@@ -307,13 +300,8 @@ def gaze_decisions(context: dg.AssetExecutionContext, evaluation: EvaluationSett
     preset = evaluation.resolve()
     data = read_partitions("features")
     data["driver"] = data.driver.astype(str)
-    others = data[data.driver.isin([d for d in _eligible() if d != driver]) & data.region.notna()]
     mine = data[data.driver == driver]
-    rng = np.random.default_rng([preset.seed, 2])
-    idx = balance_by_subsampling(others.region.to_numpy(), rng)
-    forest = train_forest(
-        others[HEAD_EYE].to_numpy()[idx], others.region.to_numpy()[idx], preset, int(preset.seed)
-    )
+    forest, _ = train_on_drivers(data, [d for d in _eligible() if d != driver], preset, salt=2)
     d = decide(forest, mine[HEAD_EYE].to_numpy(), preset.confidence_threshold)
     out = pd.DataFrame(
         {

@@ -114,6 +114,26 @@ def train_forest(X: np.ndarray, y: np.ndarray, preset: Preset, random_state: int
     return forest.fit(X, y)
 
 
+def train_on_drivers(
+    features: pd.DataFrame, drivers: list[str], preset: Preset, salt: int, feature_set: str = "head_eye"
+) -> tuple[RandomForestClassifier, int]:
+    """A forest on the given drivers' labelled frames, classes balanced by random sub-sampling.
+
+    Returns the forest and the number of training frames; ``salt`` separates the random draws of
+    different uses of the same preset.
+    """
+    data = features[features.driver.astype(str).isin(drivers) & features.region.notna()]
+    if data.empty:
+        raise ValueError(f"no labelled frames for drivers {drivers}")
+    rng = np.random.default_rng([preset.seed, salt])
+    idx = balance_by_subsampling(data.region.to_numpy(), rng)
+    columns = FEATURE_SETS[feature_set]
+    forest = train_forest(
+        data[columns].to_numpy()[idx], data.region.to_numpy()[idx], preset, int(preset.seed)
+    )
+    return forest, len(idx)
+
+
 def _seed(preset: Preset, driver: str, repeat: int) -> np.random.Generator:
     return np.random.default_rng([preset.seed, zlib.crc32(driver.encode()), repeat])
 

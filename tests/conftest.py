@@ -51,3 +51,36 @@ def requires_realdata(sub: str) -> Path:
     if not path.is_dir():
         pytest.skip(f"{path} is absent: the real annotated photos come with ../shared/realdata")
     return path
+
+
+@pytest.fixture(scope="session")
+def face_model():
+    """The astronaut's face model for rendering, built once."""
+    from gaze_pipeline.synth.face_model import build_face_model, source_photos
+
+    name, gray = source_photos(None)[0]
+    return build_face_model(gray, name)
+
+
+def render_drives(root: Path, model, n: int, seconds: float, seed: int) -> Path:
+    from gaze_pipeline.synth import plan_population, render_drive
+
+    for spec in plan_population(n, seed, [model.name]):
+        render_drive(spec, model, seconds, root)
+    return root
+
+
+@pytest.fixture(scope="session")
+def rendered(tmp_path_factory, face_model) -> Path:
+    """Two short rendered drives, made once per session."""
+    return render_drives(tmp_path_factory.mktemp("rendered"), face_model, 2, 2.0, 4)
+
+
+@pytest.fixture
+def data(tmp_path, rendered, monkeypatch) -> Path:
+    """A data root with copies of the rendered drives, used through GAZE_DATA_DIR."""
+    import shutil
+
+    shutil.copytree(rendered, tmp_path / "drives")
+    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
+    return tmp_path

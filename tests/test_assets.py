@@ -5,7 +5,6 @@ import shutil
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import dagster as dg
 import duckdb
@@ -16,29 +15,8 @@ from assets.automation import new_drives
 from assets.definitions import defs
 from assets.resources import WarehouseIOManager
 from assets.vision import driver_roster_asset, features, vision_tables
-from gaze_pipeline.synth import plan_population, render_drive
-from gaze_pipeline.synth.face_model import build_face_model, source_photos
 
 PER_DRIVER = [vision_tables, features]
-
-
-@pytest.fixture(scope="module")
-def rendered(tmp_path_factory) -> Path:
-    """Two short rendered drives, made once for the module."""
-    root = tmp_path_factory.mktemp("rendered")
-    name, gray = source_photos(None)[0]
-    model = build_face_model(gray, name)
-    for spec in plan_population(2, 4, [name]):
-        render_drive(spec, model, 2.0, root)
-    return root
-
-
-@pytest.fixture
-def data(tmp_path, rendered, monkeypatch) -> Path:
-    """A data root with copies of the rendered drives, used through GAZE_DATA_DIR."""
-    shutil.copytree(rendered, tmp_path / "drives")
-    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
-    return tmp_path
 
 
 @pytest.fixture

@@ -8,12 +8,12 @@ import dagster as dg
 from assets.resources import WarehouseIOManager
 from assets.vision import driver_roster_asset
 
-from .test_assets import PER_DRIVER, data, rendered  # noqa: F401  (fixtures)
+from .test_assets import PER_DRIVER
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "warehouse.md"
 
 
-def test_warehouse_examples_run(data, capsys):  # noqa: F811
+def test_warehouse_examples_run(data, capsys):
     with dg.instance_for_test() as instance:
         instance.add_dynamic_partitions("drivers", ["d001", "d002"])
         for d in ("d001", "d002"):

@@ -19,20 +19,15 @@ from assets.evaluation import (
 )
 from assets.resources import WarehouseIOManager
 from assets.vision import driver_roster_asset, features, vision_tables
-from gaze_pipeline.synth import plan_population, render_drive
-from gaze_pipeline.synth.face_model import build_face_model, source_photos
+
+from .conftest import render_drives
 
 DRIVERS = ["d001", "d002", "d003"]
 
 
 @pytest.fixture(scope="module")
-def population(tmp_path_factory):
-    root = tmp_path_factory.mktemp("population")
-    name, gray = source_photos(None)[0]
-    model = build_face_model(gray, name)
-    for spec in plan_population(3, 9, [name]):
-        render_drive(spec, model, 8.0, root)
-    return root
+def population(tmp_path_factory, face_model):
+    return render_drives(tmp_path_factory.mktemp("population"), face_model, 3, 8.0, 9)
 
 
 def test_evaluation_end_to_end(population, tmp_path, monkeypatch):

@@ -11,13 +11,11 @@ from gaze_pipeline.extract import extract_video
 from gaze_pipeline.features import extract_features, owlness
 from gaze_pipeline.glances import LABELS, read_glances
 from gaze_pipeline.synth import TRUTH_COLUMNS, plan_population, render_drive
-from gaze_pipeline.synth.face_model import build_face_model, source_photos
 
 
 @pytest.fixture(scope="module")
-def model():
-    name, gray = source_photos(None)[0]
-    return build_face_model(gray, name)
+def model(face_model):
+    return face_model
 
 
 def _frames(path):
