@@ -1,6 +1,10 @@
 """Run the vision path over a rendered population and score it against ``truth.parquet``.
 
-    python benchmarks/synth_fidelity.py [--drives data/drives | --drivers 6 --seconds 20]
+    python benchmarks/synth_fidelity.py [--drives data/drives [--warehouse data/warehouse]]
+    python benchmarks/synth_fidelity.py --drivers 6 --seconds 20      # renders its own population
+
+With ``--warehouse`` the tables the Dagster assets already wrote are scored instead of running
+the vision path again.
 
 Prints: face found where |head yaw to camera| <= 25 deg and the light is normal; mean landmark
 error over the inter-ocular distance; pupil error <= 0.05 IOD on open-eye frames with a face;
@@ -20,10 +24,16 @@ from gaze_pipeline.extract import extract_video
 from gaze_pipeline.synth import render_population
 
 
-def score_drive(drive: Path) -> dict:
+def score_drive(drive: Path, warehouse: Path | None = None) -> dict:
     truth = pd.read_parquet(drive / "truth.parquet")
-    tables = extract_video(drive / "video.mp4", progress=False)
-    lm = tables.landmarks
+    if warehouse is None:
+        tables = extract_video(drive / "video.mp4", progress=False)
+        lm, pupils, flags = tables.landmarks, tables.pupils, tables.pruning_flags
+    else:
+        lm, pupils, flags = (
+            pd.read_parquet(warehouse / t / f"driver={drive.name}" / "data.parquet")
+            for t in ("landmarks", "pupils", "pruning_flags")
+        )
     found = lm.face_found.to_numpy()
     xs = [f"x{i}" for i in range(68)]
     ys = [f"y{i}" for i in range(68)]
@@ -31,7 +41,6 @@ def score_drive(drive: Path) -> dict:
     f_xy = np.stack([lm[xs].to_numpy(), lm[ys].to_numpy()], axis=2)
     iod = np.linalg.norm(t_xy[:, 36:42].mean(1) - t_xy[:, 42:48].mean(1), axis=1)
     lm_err = np.linalg.norm(f_xy - t_xy, axis=2).mean(axis=1) / iod
-    pupils = tables.pupils
     p_err = np.hypot(pupils.right_x - truth.right_pupil_x, pupils.right_y - truth.right_pupil_y) / iod
     easy = (np.abs(truth.face_yaw_to_camera) <= 25) & (truth.light == "normal")
     open_eye = found & (truth.eye_openness.to_numpy() > 0.6) & ~truth.lens_reflection.to_numpy()
@@ -43,7 +52,7 @@ def score_drive(drive: Path) -> dict:
         "found": int(found.sum()),
         "open": int(open_eye.sum()),
         "pupil_ok": int(((p_err <= 0.05) & open_eye).sum()),
-        "pupil_found": int(tables.pruning_flags.usable.sum()),
+        "pupil_found": int(flags.usable.sum()),
     }
 
 
@@ -52,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--drives", type=Path, help="an existing rendered population")
+    parser.add_argument("--warehouse", type=Path, help="score the tables already in this warehouse")
     parser.add_argument("--drivers", type=int, default=6)
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--seed", type=int, default=0)
@@ -70,7 +80,11 @@ def main(argv: list[str] | None = None) -> int:
                 f"rendered {len(drives)} x {args.seconds:g} s on 1 core: "
                 f"{frames / wall:.1f} frames/s per core"
             )
-        rows = [score_drive(d) for d in sorted(drives_dir.iterdir()) if (d / "truth.parquet").is_file()]
+        rows = [
+            score_drive(d, args.warehouse)
+            for d in sorted(drives_dir.iterdir())
+            if (d / "truth.parquet").is_file()
+        ]
     s = {k: sum(r[k] for r in rows) for k in rows[0]}
     print(f"drives scored: {len(rows)}, frames: {s['frames']}")
     print(f"face found, |yaw| <= 25 deg and normal light : {s['easy_found'] / s['easy']:.1%} of {s['easy']}")

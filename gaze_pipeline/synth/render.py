@@ -121,7 +121,6 @@ class HeadRenderer:
 
     def __init__(self, model: FaceModel, spec: DriverSpec) -> None:
         self.model = model
-        self.spec = spec
         cam = VEHICLES[spec.vehicle]["camera"]
         self.focal = cam["focal_px"]
         self.camera = rotation(cam["yaw_deg"], cam["pitch_deg"], 0.0)
@@ -131,9 +130,8 @@ class HeadRenderer:
         x, y, z = spec.seat_mm
         self.translation = np.array([x, y, cam["distance_mm"] + z])
         self.background = cabin_background(spec.vehicle)
-        uv = model.uv[model.triangles]
-        self.src_area = _signed_area(uv)
-        self.src_h = np.concatenate([uv, np.ones((*uv.shape[:2], 1), np.float32)], axis=2)
+        self.src_uv = model.uv[model.triangles].astype(np.float64)  # (m, 3, 2) texture triangles
+        self.src_area = _signed_area(self.src_uv)
         rng = np.random.default_rng(spec.seed + 1)
         self.noise_bank = [rng.normal(0, 4.5, (HEIGHT, WIDTH)).astype(np.float32) for _ in range(6)]
         self.defocus = float(rng.uniform(0.5, 1.2))  # lens focus differs per drive
@@ -215,7 +213,7 @@ class HeadRenderer:
         # Per-triangle affine maps from frame pixels back to texture pixels.
         d_h = np.concatenate([dst[order], np.ones((len(order), 3, 1), np.float32)], axis=2)
         affine = np.zeros((len(tri), 3, 2), np.float32)
-        affine[order] = np.linalg.solve(d_h.astype(np.float64), self.src_h[order, :, :2].astype(np.float64))
+        affine[order] = np.linalg.solve(d_h.astype(np.float64), self.src_uv[order])
         yy, xx = np.nonzero(ids)
         a = affine[ids[yy, xx].astype(np.int64) - 1]
         px = (xx + x0).astype(np.float32)
