@@ -13,6 +13,7 @@ import dagster as dg
 import pandas as pd
 
 from gaze_pipeline.drives import scan_drives
+from gaze_pipeline.evaluation import overall
 
 from .definitions import defs
 from .resources import drives_dir, warehouse_dir
@@ -72,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     report = warehouse_dir() / "gaze_report" / "report.md"
     if ok:
         summary = (
-            pd.read_parquet(warehouse_dir() / "loso_results.parquet").groupby("features").accuracy.mean()
+            overall(pd.read_parquet(warehouse_dir() / "loso_results.parquet")).set_index("features").accuracy
         )
         print(f"accuracy, head pose: {summary['head']:.1%}; head + eye pose: {summary['head_eye']:.1%}")
         print(f"report: {report}")

@@ -160,8 +160,9 @@ def correlation_screen(summaries: pd.DataFrame, target: str = "increase") -> pd.
 
 
 def overall(results: pd.DataFrame) -> pd.DataFrame:
-    """Per feature set: mean accuracy over drivers and repeats, per-region accuracy, kept share and
-    decision rates (the paper's 89.2 % / 94.6 %, 7.1 %, 2.3 Hz and 1.3 Hz)."""
+    """Per feature set: accuracy, per-region accuracy, kept share and decision rates, each the mean
+    over drivers of the driver's mean over repeats, so every driver weighs the same (the paper's
+    89.2 % / 94.6 %, 7.1 %, 2.3 Hz and 1.3 Hz)."""
     cols = [
         "accuracy",
         "kept_share",
@@ -170,7 +171,8 @@ def overall(results: pd.DataFrame) -> pd.DataFrame:
         "decision_rate_all_hz",
     ]
     cols += [f"accuracy_{r}" for r in REGIONS]
-    return results.groupby("features")[cols].mean().reindex(["head", "head_eye"]).reset_index()
+    per_driver = results.groupby(["features", "driver"])[cols].mean()
+    return per_driver.groupby("features").mean().reindex(["head", "head_eye"]).reset_index()
 
 
 def confusion(results: pd.DataFrame, feature_set: str) -> pd.DataFrame:
