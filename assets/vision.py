@@ -12,7 +12,7 @@ from gaze_pipeline.draw import draw_landmarks
 from gaze_pipeline.drives import driver_roster, open_drive
 from gaze_pipeline.extract import VisionPath, build_features, extract_video
 from gaze_pipeline.glances import DEFAULT_REGION_OF_LABEL, LABELS, REGIONS, read_glances
-from gaze_pipeline.schema import arrow_schema, describe
+from gaze_pipeline.schema import arrow_schema, describe, table_problems
 from gaze_pipeline.video import probe_video
 
 from .resources import drives_dir, warehouse_dir
@@ -53,40 +53,6 @@ def _schema_metadata(name: str) -> dg.TableSchema:
 
 def _preview(df: pd.DataFrame, columns: list[str]) -> dg.MetadataValue:
     return dg.MetadataValue.md(df[columns].head(8).to_markdown(index=False, floatfmt=".3f"))
-
-
-def table_problems(name: str, df: pd.DataFrame) -> list[str]:
-    """What is wrong with a per-frame table: schema and dtypes, frame order, label vocabulary,
-    finite features. Empty when all is well."""
-    problems = []
-    expected = arrow_schema(name)
-    if list(df.columns) != expected.names:
-        problems.append(f"columns differ from gaze_pipeline.schema.TABLES[{name!r}]")
-    else:
-        import pyarrow as pa
-
-        actual = pa.Schema.from_pandas(df, preserve_index=False)
-        for f in expected:
-            if not actual.field(f.name).type.equals(f.type) and not (
-                pa.types.is_string(f.type) and pa.types.is_large_string(actual.field(f.name).type)
-            ):
-                problems.append(f"{f.name}: dtype {actual.field(f.name).type}, expected {f.type}")
-    frames = df["frame"].to_numpy()
-    if len(frames) > 1 and not np.all(np.diff(frames) > 0):
-        problems.append("frame index is not strictly increasing")
-    if "label" in df:
-        bad = set(df["label"].dropna()) - set(LABELS)
-        if bad:
-            problems.append(f"labels outside the vocabulary: {sorted(bad)}")
-    if "region" in df:
-        bad = set(df["region"].dropna()) - set(REGIONS)
-        if bad:
-            problems.append(f"regions outside the paper's six: {sorted(bad)}")
-    if name == "features":
-        numeric = df.drop(columns=["frame", "timestamp_s", "label", "region", "left_pupil_x", "left_pupil_y"])
-        if not np.isfinite(numeric.to_numpy(dtype=float)).all():
-            problems.append("non-finite values among the features")
-    return problems
 
 
 def _check(asset: str, problems: list[str]) -> dg.AssetCheckResult:

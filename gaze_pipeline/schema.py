@@ -5,7 +5,11 @@ Each table is keyed by ``frame`` (0-based index in the video) and carries ``time
 In the warehouse each table also gains the hive partition column ``driver``.
 """
 
+import numpy as np
+import pandas as pd
 import pyarrow as pa
+
+from .glances import LABELS, REGIONS
 
 _KEY = [
     ("frame", pa.int64(), "0-based frame index in the video"),
@@ -91,3 +95,35 @@ def arrow_schema(table: str) -> pa.Schema:
 def describe(table: str) -> dict[str, str]:
     """Column name to description."""
     return {name: doc for name, _, doc in TABLES[table]}
+
+
+def table_problems(name: str, df: pd.DataFrame) -> list[str]:
+    """What is wrong with a per-frame table: schema and dtypes, frame order, label vocabulary,
+    finite features. Empty when all is well."""
+    problems = []
+    expected = arrow_schema(name)
+    if list(df.columns) != expected.names:
+        problems.append(f"columns differ from gaze_pipeline.schema.TABLES[{name!r}]")
+    else:
+        actual = pa.Schema.from_pandas(df, preserve_index=False)
+        for f in expected:
+            if not actual.field(f.name).type.equals(f.type) and not (
+                pa.types.is_string(f.type) and pa.types.is_large_string(actual.field(f.name).type)
+            ):
+                problems.append(f"{f.name}: dtype {actual.field(f.name).type}, expected {f.type}")
+    frames = df["frame"].to_numpy()
+    if len(frames) > 1 and not np.all(np.diff(frames) > 0):
+        problems.append("frame index is not strictly increasing")
+    if "label" in df:
+        bad = set(df["label"].dropna()) - set(LABELS)
+        if bad:
+            problems.append(f"labels outside the vocabulary: {sorted(bad)}")
+    if "region" in df:
+        bad = set(df["region"].dropna()) - set(REGIONS)
+        if bad:
+            problems.append(f"regions outside the paper's six: {sorted(bad)}")
+    if name == "features":
+        numeric = df.drop(columns=["frame", "timestamp_s", "label", "region", "left_pupil_x", "left_pupil_y"])
+        if not np.isfinite(numeric.to_numpy(dtype=float)).all():
+            problems.append("non-finite values among the features")
+    return problems

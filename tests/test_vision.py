@@ -101,3 +101,17 @@ def test_locate_reports_unreadable_image(tmp_path, capsys):
     bad.write_bytes(b"not an image")
     assert main(["locate", str(bad)]) == 1
     assert "bad.png" in capsys.readouterr().err
+
+
+def test_table_problems_catch_bad_tables(tmp_path, astronaut_frames):
+    from gaze_pipeline.schema import table_problems
+
+    tables = extract_video(write_video(tmp_path / "v.mp4", astronaut_frames[:4]), progress=False)
+    assert table_problems("features", tables.features) == []
+    bad = tables.features.copy()
+    bad.loc[bad.index[0], "label"] = "sky"
+    bad.loc[bad.index[1], "x3"] = np.inf
+    bad["frame"] = bad.frame.to_numpy()[::-1]
+    problems = " | ".join(table_problems("features", bad))
+    assert "sky" in problems and "non-finite" in problems and "strictly increasing" in problems
+    assert "columns differ" in table_problems("pupils", tables.pupils.drop(columns="left_x"))[0]
