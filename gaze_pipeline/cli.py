@@ -149,7 +149,10 @@ def cmd_dev(args: argparse.Namespace) -> int:
     root = Path(__file__).resolve().parents[1]
     print(f"DAGSTER_HOME={env['DAGSTER_HOME']}")
     os.chdir(root)
-    os.execvpe("dagster", ["dagster", "dev", "-w", str(root / "workspace.yaml"), *args.extra], env)
+    # The dagster beside this interpreter, so an unactivated virtual environment works too.
+    beside = Path(sys.executable).with_name("dagster")
+    dagster = str(beside) if beside.is_file() else "dagster"
+    os.execvpe(dagster, [dagster, "dev", "-w", str(root / "workspace.yaml"), *args.extra], env)
 
 
 def build_parser() -> argparse.ArgumentParser:
