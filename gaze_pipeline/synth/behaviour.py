@@ -61,16 +61,19 @@ class Strategy:
         First-order lag of the head and of the gaze toward their targets.
     eye_aperture : float
         How wide the driver's eyes open, relative to the source photo.
+    head_sway_deg : float
+        Standard deviation of the head's postural sway in yaw (pitch: 0.8 of it), degrees.
     """
 
     owlness: float
     owlness_noise: float = 0.06
-    eye_limit_yaw: float = 30.0
-    eye_limit_pitch: float = 22.0
+    eye_limit_yaw: float = 40.0
+    eye_limit_pitch: float = 26.0
     direction_noise: float = 2.5
     head_time_constant_s: float = 0.18
     gaze_time_constant_s: float = 0.035
     eye_aperture: float = 1.0
+    head_sway_deg: float = 4.0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -161,8 +164,9 @@ def simulate_motion(
         head = target - np.clip(target - head, -limit, limit)  # the eyes can only do so much
         gaze_target[idx] = target
         head_target[idx] = head
-    sway = np.cumsum(rng.normal(0, 0.08, (n, 3)), axis=0)
-    sway -= np.linspace(0, 1, n)[:, None] * sway[-1]  # a random walk that returns: no drift
+    # Postural sway: the head wanders a few degrees around where it points (an Ornstein-Uhlenbeck
+    # process, ~1.5 s time constant), which hides small head shifts but not an owl's large ones.
+    sway = _wander(rng, n, fps, np.array([strategy.head_sway_deg, 0.8 * strategy.head_sway_deg, 1.5]), 1.5)
     gaze = _lag(gaze_target, strategy.gaze_time_constant_s, fps)
     head = _lag(head_target, strategy.head_time_constant_s, fps) + sway[:, :2]
     limits = np.array([strategy.eye_limit_yaw, strategy.eye_limit_pitch])
@@ -176,11 +180,23 @@ def simulate_motion(
             break
         half = rng.uniform(0.05, 0.15)
         openness = np.minimum(openness, np.clip(np.abs(t - blink_t) / half, 0, 1))
-    openness *= np.clip(1 + eye[:, 1] / 40.0, 0.3, 1.0)  # lids follow the eyes down
+    openness *= np.clip(1 + eye[:, 1] / 60.0, 0.45, 1.0)  # lids follow the eyes down
     openness *= strategy.eye_aperture
     if squint is not None:
         openness[squint] *= 0.3
-    return Motion(head[:, 0], head[:, 1], sway[:, 2] * 0.5, eye[:, 0], eye[:, 1], openness, label)
+    return Motion(head[:, 0], head[:, 1], sway[:, 2], eye[:, 0], eye[:, 1], openness, label)
+
+
+def _wander(rng: np.random.Generator, n: int, fps: float, sigma: np.ndarray, tau_s: float) -> np.ndarray:
+    """A stationary Ornstein-Uhlenbeck process of shape (n, len(sigma)) with standard deviation
+    ``sigma`` and time constant ``tau_s``."""
+    a = np.exp(-1 / (tau_s * fps))
+    noise = rng.normal(0, 1, (n, len(sigma))) * sigma * np.sqrt(1 - a * a)
+    out = np.empty_like(noise)
+    out[0] = rng.normal(0, 1, len(sigma)) * sigma
+    for i in range(1, n):
+        out[i] = a * out[i - 1] + noise[i]
+    return out
 
 
 def _lag(target: np.ndarray, tau_s: float, fps: float) -> np.ndarray:

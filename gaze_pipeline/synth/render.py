@@ -20,7 +20,7 @@ RENDERER_VERSION = "1.0"
 WIDTH, HEIGHT, FPS = 800, 600, 30.0
 #: The head turns about a pivot behind and below the eyes (the neck), mm in head coordinates.
 _PIVOT = np.array([0.0, 70.0, 95.0])
-_IRIS_MM, _PUPIL_MM, _EYEBALL_MM = 6.0, 2.2, 11.0
+_IRIS_MM, _PUPIL_MM, _EYEBALL_MM = 6.0, 2.2, 12.0
 #: Head orientation relative to the camera beyond which the study's detector fails (notes: 30-40 deg).
 DETECTABLE_YAW, DETECTABLE_PITCH = 30.0, 25.0
 
