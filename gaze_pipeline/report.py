@@ -17,6 +17,12 @@ SHORT = {"road": "road", "center_stack": "center\nstack", "instrument_cluster": 
          "rearview_mirror": "rearview\nmirror", "left": "left", "right": "right"}  # fmt: skip
 
 
+def _save(fig: plt.Figure, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     for ax, fs in zip(axes, ("head", "head_eye")):
@@ -40,9 +46,7 @@ def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
         ax.set_yticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
         ax.set_xlabel("predicted")
         ax.set_ylabel("true")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _region_increase_figure(table: pd.DataFrame, path: Path) -> None:
@@ -54,9 +58,7 @@ def _region_increase_figure(table: pd.DataFrame, path: Path) -> None:
     ax.set_xticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
     ax.set_ylabel("accuracy increase (points)")
     ax.set_title("Increase in accuracy per region from adding eye pose")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
@@ -74,9 +76,7 @@ def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
         ax.set_title(f"{LABEL[fs]}: mean {acc[f'accuracy_{fs}'].mean():.1%}")
         ax.set_ylim(0, 105)
     axes[0].set_ylabel("accuracy (%), error bars: std over repeats")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _owlness_figure(groups: pd.DataFrame, r: float, thresholds: tuple[float, float], path: Path) -> None:
@@ -92,9 +92,7 @@ def _owlness_figure(groups: pd.DataFrame, r: float, thresholds: tuple[float, flo
     ax.set_ylabel("accuracy increase from eye pose (points)")
     ax.set_title(f"Owlness against accuracy increase (Pearson r = {r:.2f})")
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _group_figure(summary: pd.DataFrame, path: Path) -> None:
@@ -111,9 +109,7 @@ def _group_figure(summary: pd.DataFrame, path: Path) -> None:
     ax.axhline(0, color="black", lw=0.6)
     ax.set_ylabel("mean accuracy increase (points)")
     ax.set_title("Accuracy increase by gaze strategy")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def write_report(
