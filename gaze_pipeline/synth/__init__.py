@@ -217,15 +217,14 @@ def render_population(
     from tqdm import tqdm
 
     photos = source_photos(faces_dir)
-    for name, gray in photos:
-        build_face_model(gray, name)  # fail early, in the parent, on an unusable photo
+    # Built here first so an unusable photo fails early, in the parent, before any worker starts.
+    models = {name: build_face_model(gray, name) for name, gray in photos}
     specs = plan_population(drivers, seed, [name for name, _ in photos])
     jobs = max(1, min(jobs or os.cpu_count() or 1, drivers))
     total = drivers * int(round(seconds * FPS))
     done = []
     with tqdm(total=total, unit="frame", desc="rendering drives", disable=not progress) as bar:
         if jobs == 1:
-            models = {name: build_face_model(gray, name) for name, gray in photos}
             for spec in specs:
                 done.append(render_drive(spec, models[spec.photo], seconds, out, bar.update))
         else:
