@@ -51,7 +51,7 @@ TRUTH_COLUMNS = {
     "eye_pitch": "eye-in-head pitch, degrees",
     "face_yaw_to_camera": "head yaw relative to the camera's axis, degrees",
     "face_pitch_to_camera": "head pitch relative to the camera's axis, degrees",
-    "x0 ... y67": "rendered landmark positions, pixels (the upper lids follow blinks)",
+    "x0 ... y67": "rendered landmark positions, pixels (the lids follow blinks and the eyes up and down)",
     "right_pupil_x, right_pupil_y, left_pupil_x, left_pupil_y": "rendered pupil centres, pixels",
     "eye_openness": "lid opening, 1 = open, 0 = shut",
     "lens_reflection": "the driver's glasses reflect over both eyes (pupils invisible)",

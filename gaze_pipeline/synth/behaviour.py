@@ -143,8 +143,8 @@ def simulate_motion(
 
     The gaze reaches each glance's target quickly while the head follows more slowly (its share
     set by the owlness); the eyes make up the difference within their limits. Blinks close the
-    lids for 0.1-0.3 s about every 4 s; looking down lowers the upper lid, and so does ``squint``
-    (shape (n,), bool: frames where the driver squints, e.g. into glare).
+    lids for 0.1-0.3 s about every 4 s, and so does ``squint`` (shape (n,), bool: frames where the
+    driver squints, e.g. into glare); the lids' following of the eyes up and down is the renderer's.
     """
     directions = VEHICLES[vehicle]["directions"]
     t = np.arange(n) / fps
@@ -180,7 +180,6 @@ def simulate_motion(
             break
         half = rng.uniform(0.05, 0.15)
         openness = np.minimum(openness, np.clip(np.abs(t - blink_t) / half, 0, 1))
-    openness *= np.clip(1 + eye[:, 1] / 60.0, 0.45, 1.0)  # lids follow the eyes down
     openness *= strategy.eye_aperture
     if squint is not None:
         openness[squint] *= 0.3

@@ -16,11 +16,14 @@ import numpy as np
 from .behaviour import VEHICLES, Motion, Strategy
 from .face_model import FaceModel, Identity
 
-RENDERER_VERSION = "1.0"
+RENDERER_VERSION = "1.1"
 WIDTH, HEIGHT, FPS = 800, 600, 30.0
 #: The head turns about a pivot behind and below the eyes (the neck), mm in head coordinates.
 _PIVOT = np.array([0.0, 70.0, 95.0])
 _IRIS_MM, _PUPIL_MM, _EYEBALL_MM = 6.0, 2.2, 12.0
+#: Lid-globe synergy: the upper and lower lids follow the eye's vertical rotation by these shares
+#: of the iris's vertical travel, so the iris stays between the lids when the driver looks down.
+_UPPER_LID_FOLLOW, _LOWER_LID_FOLLOW = 0.7, 0.35
 #: Head orientation relative to the camera beyond which the study's detector fails (notes: 30-40 deg).
 DETECTABLE_YAW, DETECTABLE_PITCH = 30.0, 25.0
 
@@ -150,10 +153,14 @@ class HeadRenderer:
     def head_rotation(self, yaw: float, pitch: float, roll: float) -> np.ndarray:
         return self.camera @ rotation(yaw, pitch, roll)
 
-    def eye_landmarks(self, openness: float) -> np.ndarray:
-        """Head-space landmarks with the upper lids lowered for ``openness`` (1 open, 0 shut)."""
+    def eye_landmarks(self, openness: float, eye_pitch: float) -> np.ndarray:
+        """Head-space landmarks with the lids following ``eye_pitch`` (degrees, + up) and the upper
+        lids lowered for ``openness`` (1 open, 0 shut)."""
         pts = self.points[:68].copy()
+        travel = -_EYEBALL_MM * np.sin(np.radians(eye_pitch))  # the iris's drop, mm (y is down)
         for e in (36, 42):
+            pts[[e + 1, e + 2], 1] += _UPPER_LID_FOLLOW * travel
+            pts[[e + 4, e + 5], 1] += _LOWER_LID_FOLLOW * travel
             for upper, lower in ((1, 5), (2, 4)):
                 pts[e + upper] = pts[e + lower] + openness * (pts[e + upper] - pts[e + lower])
         return pts
@@ -167,7 +174,7 @@ class HeadRenderer:
         sx, sy = int(round(10 + shake[0])), int(round(10 + shake[1]))
         frame = self.background[sy : sy + HEIGHT, sx : sx + WIDTH].copy()
         box = self._warp_face(frame, uv, depth)
-        landmarks_3d = self.eye_landmarks(float(motion.openness[i]))
+        landmarks_3d = self.eye_landmarks(float(motion.openness[i]), float(motion.eye_pitch[i]))
         lm_uv, _ = self.project(landmarks_3d, rot, shake)
         eye_rot = rotation(motion.eye_yaw[i], motion.eye_pitch[i], 0.0)
         pupils = [self._draw_eye(frame, lm_uv, start, rot, eye_rot, shake) for start in (36, 42)]
