@@ -169,16 +169,18 @@ def build_tables(cols: _Columns, n: int, glances: Glances | None, fps: float) ->
     pupils = _table("pupils", key | pupil_cols)
 
     labels = glances.label_at(cols.timestamp[:n]) if glances is not None else np.full(n, None, object)
-    right_found = cols.found[:n, 0]
-    usable = face_found & right_found
+    # Eye pose is both pupils: a frame goes on only when each eye gave one.
+    pupils_found = cols.found[:n].all(axis=1)
+    reason = cols.reason[:n]
+    usable = face_found & pupils_found
     pruning = _table(
         "pruning_flags",
         key
         | {
             "face_found": face_found,
-            "eye_closed": cols.reason[:n, 0] == "closed",
-            "alignment_failure": cols.reason[:n, 0] == "no_blob",
-            "pupil_found": right_found,
+            "eye_closed": (reason == "closed").any(axis=1),
+            "alignment_failure": (reason == "no_blob").any(axis=1),
+            "pupil_found": pupils_found,
             "usable": usable,
             "label": labels,
         },

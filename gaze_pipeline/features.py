@@ -16,7 +16,9 @@ NORMALISING_LANDMARKS = slice(27, 48)
 EYE_CORNERS = (0, 3)
 
 HEAD_FEATURES = tuple(f"{axis}{i}" for i in range(68) for axis in ("x", "y"))
-EYE_FEATURES = ("right_pupil_x", "right_pupil_y")
+#: Eye pose: both pupils, two measurements of one gaze (the paper does not say which eyes; its
+#: owlness uses the right pupil, :func:`owlness` too).
+EYE_FEATURES = ("right_pupil_x", "right_pupil_y", "left_pupil_x", "left_pupil_y")
 
 
 def normalize_landmarks(landmarks: np.ndarray) -> np.ndarray:

@@ -64,9 +64,9 @@ TABLES: dict[str, list[tuple[str, pa.DataType, str]]] = {
     "pruning_flags": _KEY
     + [
         ("face_found", pa.bool_(), "pruning step 1: a face was detected"),
-        ("eye_closed", pa.bool_(), "right eye height < 10% of its width"),
-        ("alignment_failure", pa.bool_(), "no right-eye blob of >= 5 px: alignment likely missed the eye"),
-        ("pupil_found", pa.bool_(), "pruning step 2: the right pupil (the paper's eye) was found"),
+        ("eye_closed", pa.bool_(), "an eye's height < 10% of its width"),
+        ("alignment_failure", pa.bool_(), "an eye without a blob of >= 5 px: alignment likely missed it"),
+        ("pupil_found", pa.bool_(), "pruning step 2: both pupils were found"),
         ("usable", pa.bool_(), "face_found and pupil_found: the frame goes on to classification"),
         ("label", pa.string(), "study glance label at this frame (null outside annotations)"),
     ],
@@ -75,8 +75,8 @@ TABLES: dict[str, list[tuple[str, pa.DataType, str]]] = {
     + [
         ("right_pupil_x", pa.float64(), "right pupil in its levelled eye box, 0 = outer corner side"),
         ("right_pupil_y", pa.float64(), "right pupil in its levelled eye box, 0 = top"),
-        ("left_pupil_x", pa.float64(), "left pupil in its levelled eye box (NaN when not found)"),
-        ("left_pupil_y", pa.float64(), "left pupil in its levelled eye box (NaN when not found)"),
+        ("left_pupil_x", pa.float64(), "left pupil in its levelled eye box, 0 = outer corner side"),
+        ("left_pupil_y", pa.float64(), "left pupil in its levelled eye box, 0 = top"),
         ("nose_tip_x", pa.float64(), "nose tip (landmark 30) in the unit square: the owlness head input"),
         ("nose_tip_y", pa.float64(), "nose tip (landmark 30) in the unit square"),
         ("label", pa.string(), "study glance label (one of the 11; null when unannotated)"),
@@ -123,7 +123,7 @@ def table_problems(name: str, df: pd.DataFrame) -> list[str]:
         if bad:
             problems.append(f"regions outside the paper's six: {sorted(bad)}")
     if name == "features":
-        numeric = df.drop(columns=["frame", "timestamp_s", "label", "region", "left_pupil_x", "left_pupil_y"])
+        numeric = df.drop(columns=["frame", "timestamp_s", "label", "region"])
         if not np.isfinite(numeric.to_numpy(dtype=float)).all():
             problems.append("non-finite values among the features")
     return problems

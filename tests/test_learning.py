@@ -72,8 +72,9 @@ def _population(n_drivers=4, per_region=40, seed=0):
             n = per_region * (3 if region == "road" else 1)
             row = {f: rng.normal(0, 1, n) for f in HEAD_FEATURES}
             row["x30"] = rng.normal(0.2 * k, 1.0, n)
-            row["right_pupil_x"] = rng.normal(0.5 * k, 0.2, n)
-            row["right_pupil_y"] = rng.normal(0, 0.2, n)
+            for eye in ("right", "left"):
+                row[f"{eye}_pupil_x"] = rng.normal(0.5 * k, 0.2, n)
+                row[f"{eye}_pupil_y"] = rng.normal(0, 0.2, n)
             row |= {"driver": f"d{d}", "region": region, "frame": np.arange(n)}
             rows.append(pd.DataFrame(row))
     return pd.concat(rows, ignore_index=True)
