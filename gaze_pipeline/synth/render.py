@@ -24,6 +24,9 @@ _IRIS_MM, _PUPIL_MM, _EYEBALL_MM = 6.0, 2.2, 12.0
 #: Lid-globe synergy: the upper and lower lids follow the eye's vertical rotation by these shares
 #: of the iris's vertical travel, so the iris stays between the lids when the driver looks down.
 _UPPER_LID_FOLLOW, _LOWER_LID_FOLLOW = 0.7, 0.35
+#: The cornea: its centre of curvature ahead of the eyeball's centre, its radius, and the half-angle
+#: of the cap it covers, as seen from the eyeball's centre.
+_CORNEA_CENTRE_MM, _CORNEA_RADIUS_MM, _CORNEA_HALF_ANGLE_DEG = 5.7, 7.8, 35.0
 #: Head orientation relative to the camera beyond which the study's detector fails (notes: 30-40 deg).
 DETECTABLE_YAW, DETECTABLE_PITCH = 30.0, 25.0
 
@@ -143,10 +146,14 @@ class HeadRenderer:
         self.glasses = spec.glasses
         self.reflection_phase = float(rng.uniform(0, 2 * np.pi))
 
+    def to_camera(self, points: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """Head-space points (n, 3), mm, to camera space (the camera at the origin), mm."""
+        return (points - self.pivot) @ rot.T + self.pivot + self.translation
+
     def project(
-        self, points: np.ndarray, rot: np.ndarray, shake: np.ndarray
+        self, points: np.ndarray, rot: np.ndarray, shake: np.ndarray, in_camera: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
-        cam = (points - self.pivot) @ rot.T + self.pivot + self.translation
+        cam = points if in_camera else self.to_camera(points, rot)
         uv = self.focal * cam[:, :2] / cam[:, 2:3] + [WIDTH / 2 + shake[0], HEIGHT / 2 + shake[1]]
         return uv, cam[:, 2]
 
@@ -266,8 +273,9 @@ class HeadRenderer:
         cv2.circle(
             eye, tuple(np.round(c).astype(int)), int(_PUPIL_MM * scale * 16), 18.0, -1, cv2.LINE_AA, shift=4
         )
-        if self.glint:
-            g = c + np.array([0.5, -0.6]) * _PUPIL_MM * scale * 16
+        glint = self._glint(centre, rot, eye_rot, shake) if self.glint else None
+        if glint is not None:
+            g = (glint - [x0, y0]) * 16
             cv2.circle(
                 eye,
                 tuple(np.round(g).astype(int)),
@@ -282,6 +290,19 @@ class HeadRenderer:
         upper = np.round((poly[[0, 1, 2, 3]] - [x0, y0]) * 16).astype(np.int32)
         cv2.polylines(roi, [upper], False, 0.3 * local, 2, cv2.LINE_AA, shift=4)
         return iris_uv
+
+    def _glint(self, centre, rot, eye_rot, shake) -> np.ndarray | None:
+        """Where the camera's own illuminator reflects on the cornea, pixels, or ``None`` when that
+        point is off the cornea. The reflection is the point of the corneal sphere whose normal faces
+        the camera: it stays put while the pupil moves with the gaze (what pupil-and-glint eye
+        trackers rely on)."""
+        gaze = eye_rot @ np.array([0, 0, -1.0])
+        cornea = self.to_camera((centre + _CORNEA_CENTRE_MM * gaze)[None], rot)[0]
+        toward_camera = -cornea / np.linalg.norm(cornea)
+        if toward_camera @ (rot @ gaze) < np.cos(np.radians(_CORNEA_HALF_ANGLE_DEG)):
+            return None
+        (uv,), _ = self.project((cornea + _CORNEA_RADIUS_MM * toward_camera)[None], rot, shake, True)
+        return uv
 
     def _draw_glasses(self, frame: np.ndarray, lm_uv: np.ndarray, yaw: float, pitch: float) -> bool:
         """Draw rims (and, at some head angles, lens reflections); returns whether the lenses reflect."""
