@@ -6,9 +6,10 @@ import pandas as pd
 import pytest
 
 from gaze_pipeline.cli import main
-from gaze_pipeline.extract import extract_video
+from gaze_pipeline.extract import FrameResult, _Columns, build_tables, extract_video
 from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, FaceDetector
 from gaze_pipeline.features import extract_features, normalize_landmarks
+from gaze_pipeline.pupil import Pupil
 from gaze_pipeline.schema import TABLES
 
 from .conftest import write_video
@@ -115,3 +116,18 @@ def test_table_problems_catch_bad_tables(tmp_path, astronaut_frames):
     problems = " | ".join(table_problems("features", bad))
     assert "sky" in problems and "non-finite" in problems and "strictly increasing" in problems
     assert "columns differ" in table_problems("pupils", tables.pupils.drop(columns="left_x"))[0]
+
+
+def test_a_frame_needs_both_pupils(astronaut, vision):
+    """Eye pose is both pupils: a frame whose left eye is closed does not go on to classification."""
+    seen = vision(astronaut)
+    cols = _Columns(3)
+    cols.store(0, 0.0, seen)
+    cols.store(1, 1 / 30, FrameResult(seen.face, seen.landmarks, seen.right, Pupil.missing("closed", 0.05)))
+    cols.store(2, 2 / 30, FrameResult(seen.face, seen.landmarks, Pupil.missing("no_blob", 0.3), seen.left))
+    tables = build_tables(cols, 3, None, 30.0)
+    flags = tables.pruning_flags
+    assert flags.usable.tolist() == [True, False, False]
+    assert flags.eye_closed.tolist() == [False, True, False]
+    assert flags.alignment_failure.tolist() == [False, False, True]
+    assert tables.features.frame.tolist() == [0]
