@@ -82,9 +82,10 @@ class Strategy:
 def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
     """A semi-Markov glance sequence of ``seconds`` with the study's 11 labels.
 
-    Road glances last ~0.8 s (lognormal, 0.4-3 s), off-road glances mostly 0.5-2 s with some up to
-    4 s; the next off-road region is usually the one seen least so far (so even a short drive has
-    every region; road still takes the largest share, ~35 %); 4 % of glances are uncodable or other.
+    Road glances last ~0.6 s (lognormal, 0.4-3 s), off-road glances mostly 0.5-2 s with some up to
+    4 s; the next off-road region is nearly always the one seen least so far, so a 60-s drive has
+    ~7 s of each (enough for 120 usable frames) and road still the largest share, ~32 %; 4 % of
+    glances are uncodable or other.
     """
     starts, ends, labels = [], [], []
     t = 0.0
@@ -93,14 +94,14 @@ def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
     while t < seconds:
         if on_road:
             label = "road"
-            duration = float(np.clip(rng.lognormal(np.log(0.75), 0.4), 0.4, 3.0))
+            duration = float(np.clip(rng.lognormal(np.log(0.6), 0.4), 0.4, 3.0))
         elif rng.random() < 0.04:
             label = "uncodable" if rng.random() < 0.5 else "other"
             duration = float(rng.uniform(0.4, 1.0))
         else:
             seen = np.array([time_in[r] for r in OFF_ROAD])
             least = np.flatnonzero(seen == seen.min())
-            pick = rng.choice(least) if rng.random() < 0.8 else rng.integers(len(OFF_ROAD))
+            pick = rng.choice(least) if rng.random() < 0.95 else rng.integers(len(OFF_ROAD))
             region = OFF_ROAD[int(pick)]
             duration = float(np.clip(rng.lognormal(np.log(1.3), 0.45), 0.5, 4.0))
             time_in[region] += duration

@@ -16,7 +16,7 @@ import numpy as np
 from .behaviour import VEHICLES, Motion, Strategy
 from .face_model import FaceModel, Identity
 
-RENDERER_VERSION = "1.1"
+RENDERER_VERSION = "1.2"
 WIDTH, HEIGHT, FPS = 800, 600, 30.0
 #: The head turns about a pivot behind and below the eyes (the neck), mm in head coordinates.
 _PIVOT = np.array([0.0, 70.0, 95.0])
@@ -145,6 +145,8 @@ class HeadRenderer:
         # Eyeglasses: rims, and lens reflections that wash out the eyes at some head angles.
         self.glasses = spec.glasses
         self.reflection_phase = float(rng.uniform(0, 2 * np.pi))
+        # Windows and sky move across the lenses as the car turns: the reflections come and go.
+        self.reflection_period_s = float(rng.uniform(20, 45))
 
     def to_camera(self, points: np.ndarray, rot: np.ndarray) -> np.ndarray:
         """Head-space points (n, 3), mm, to camera space (the camera at the origin), mm."""
@@ -186,7 +188,7 @@ class HeadRenderer:
         eye_rot = rotation(motion.eye_yaw[i], motion.eye_pitch[i], 0.0)
         pupils = [self._draw_eye(frame, lm_uv, start, rot, eye_rot, shake) for start in (36, 42)]
         reflection = self.glasses and self._draw_glasses(
-            frame, lm_uv, motion.head_yaw[i], motion.head_pitch[i]
+            frame, lm_uv, motion.head_yaw[i], motion.head_pitch[i], i / FPS
         )
         if box is not None and i > 0:
             speed = np.hypot(
@@ -304,9 +306,13 @@ class HeadRenderer:
         (uv,), _ = self.project((cornea + _CORNEA_RADIUS_MM * toward_camera)[None], rot, shake, True)
         return uv
 
-    def _draw_glasses(self, frame: np.ndarray, lm_uv: np.ndarray, yaw: float, pitch: float) -> bool:
-        """Draw rims (and, at some head angles, lens reflections); returns whether the lenses reflect."""
-        reflecting = np.sin(np.radians(3 * yaw + 2 * pitch) + self.reflection_phase) > 0.1
+    def _draw_glasses(
+        self, frame: np.ndarray, lm_uv: np.ndarray, yaw: float, pitch: float, t_s: float
+    ) -> bool:
+        """Draw rims (and, at some head angles and times, lens reflections); returns whether the
+        lenses reflect. They reflect about a third of the time, in spells that head turns break up."""
+        drift = 2 * np.pi * t_s / self.reflection_period_s
+        reflecting = np.sin(np.radians(3 * yaw + 2 * pitch) + self.reflection_phase + drift) > 0.5
         for start in (36, 42):
             eye = lm_uv[start : start + 6]
             centre = eye.mean(axis=0)
