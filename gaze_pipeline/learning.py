@@ -154,6 +154,7 @@ def loso_fold(
     frames_total: int,
     fps: float = 30.0,
     n_jobs: int = 1,
+    feature_sets: dict[str, list[str]] | None = None,
 ) -> pd.DataFrame:
     """Every repeat and feature set of one held-out driver.
 
@@ -171,6 +172,8 @@ def loso_fold(
         All frames of the held-out driver's video, for the decision rate over all frames.
     fps : float, default 30
         The video's frame rate.
+    feature_sets : dict of str to list of str, optional
+        Feature set name to columns; default :data:`FEATURE_SETS` (``head`` and ``head_eye``).
 
     Returns
     -------
@@ -193,7 +196,7 @@ def loso_fold(
         train_idx = balance_by_subsampling(train.region.to_numpy(), rng)
         test_idx = balance_by_supersampling(test.region.to_numpy(), rng)
         forest_seed = int(rng.integers(2**31 - 1))
-        for name, columns in FEATURE_SETS.items():
+        for name, columns in (feature_sets or FEATURE_SETS).items():
             forest = train_forest(
                 train[columns].to_numpy()[train_idx],
                 train.region.to_numpy()[train_idx],

@@ -94,6 +94,11 @@ def test_loso_fold_is_seeded_and_eye_pose_helps_when_it_carries_the_signal():
     assert not c.accuracy.equals(a.accuracy)
     confusion = a[[c for c in a.columns if c.startswith("confusion_")]].sum(axis=1)
     assert (confusion == a.kept_decisions).all()
+    # Other feature sets: the pupil alone carries the signal here.
+    pupil = loso_fold(
+        features, "d0", drivers, preset, frames_total=1000, feature_sets={"pupil": ["right_pupil_x"]}
+    )
+    assert set(pupil.features) == {"pupil"} and pupil.accuracy.mean() > acc["head"] + 0.2
 
 
 def test_ineligible_held_out_driver_is_refused():

@@ -1,0 +1,82 @@
+"""The owl / lizard contrast of a materialized warehouse, re-run with a lighter preset or other
+feature sets, without touching the warehouse.
+
+    python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse [--trees 40 --repeats 1]
+    python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse --without-eyelids
+    python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse --drivers 12
+
+``--without-eyelids`` drops the eye-contour landmarks 36-47 from both feature sets (a diagnostic:
+the paper's head features are all 68 landmarks) to measure how much gaze the eyelids carry into
+the head features. ``--drivers N`` keeps the first N eligible drivers, to see how the contrast
+depends on the population's size.
+
+Prints overall accuracy per feature set, the owl / mixed / lizard groups (owlness terciles) with
+their mean accuracy increase, and Pearson r between owlness and the increase.
+"""
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from gaze_pipeline.evaluation import owl_lizard_groups, owlness_table, per_driver_accuracy
+from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES
+from gaze_pipeline.learning import Preset, loso_fold
+
+EYELIDS = {f"{axis}{i}" for i in range(36, 48) for axis in "xy"}
+
+
+def _fold(driver, features, eligible, preset, frames, feature_sets):
+    return loso_fold(features, driver, eligible, preset, frames[driver], feature_sets=feature_sets)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--warehouse", type=Path, default=Path("data/warehouse"))
+    parser.add_argument("--trees", type=int, default=40)
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--drivers", type=int, help="keep the first N eligible drivers")
+    parser.add_argument("--without-eyelids", action="store_true", help="drop landmarks 36-47")
+    parser.add_argument("--jobs", type=int, default=2)
+    args = parser.parse_args(argv)
+
+    roster = pd.read_parquet(args.warehouse / "driver_roster.parquet")
+    eligible = sorted(roster.driver[roster.eligible].astype(str))[: args.drivers]
+    features = pd.concat(
+        pd.read_parquet(args.warehouse / "features" / f"driver={d}" / "data.parquet").assign(driver=d)
+        for d in eligible
+    )
+    frames = {
+        d: len(pd.read_parquet(args.warehouse / "pruning_flags" / f"driver={d}" / "data.parquet"))
+        for d in eligible
+    }
+    head = [f for f in HEAD_FEATURES if not (args.without_eyelids and f in EYELIDS)]
+    feature_sets = {"head": head, "head_eye": head + list(EYE_FEATURES)}
+    preset = Preset(n_estimators=args.trees, repeats=args.repeats)
+    fold = partial(
+        _fold, features=features, eligible=eligible, preset=preset, frames=frames, feature_sets=feature_sets
+    )
+    with ProcessPoolExecutor(args.jobs) as pool:
+        results = pd.concat(list(pool.map(fold, eligible)))
+    people, groups = owl_lizard_groups(owlness_table(features), per_driver_accuracy(results))
+    print(
+        f"{len(eligible)} drivers, {args.trees} trees, {args.repeats} repeats, "
+        f"head features: {len(head) // 2} landmarks"
+    )
+    for name, acc in results.groupby("features").accuracy.mean().items():
+        print(f"accuracy, {name}: {acc:.1%}")
+    print(groups.round(3).to_string(index=False))
+    gap = groups.set_index("group").increase
+    print(f"lizard minus owl increase: {100 * (gap['lizard'] - gap['owl']):+.1f} points")
+    print(f"Pearson r, owlness vs increase: {np.corrcoef(people.owlness, people.increase)[0, 1]:+.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
