@@ -8,6 +8,7 @@ import dagster as dg
 import numpy as np
 import pandas as pd
 
+from gaze_pipeline import io
 from gaze_pipeline.draw import draw_landmarks
 from gaze_pipeline.drives import driver_roster, open_drive
 from gaze_pipeline.extract import VisionPath, build_features, extract_video
@@ -168,9 +169,7 @@ def features(
 
 def read_partitions(asset: str) -> pd.DataFrame:
     """Every driver's Parquet file of a per-driver asset, with the hive ``driver`` column."""
-    files = sorted((warehouse_dir() / asset).glob("driver=*/data.parquet"))
-    frames = [pd.read_parquet(f).assign(driver=f.parent.name.split("=", 1)[1]) for f in files]
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["driver", "region"])
+    return io.read_partitions(warehouse_dir(), asset)
 
 
 @dg.asset(

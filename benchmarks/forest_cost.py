@@ -16,10 +16,10 @@ CHILD = r"""
 import json, pickle, resource, sys, time
 from pathlib import Path
 import numpy as np, pandas as pd
+from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import PRESETS, FEATURE_SETS, balance_by_subsampling, loso_fold, train_forest
 warehouse, what = sys.argv[1], sys.argv[2]
-feats = pd.concat([pd.read_parquet(f).assign(driver=f.parent.name.split("=")[1])
-                   for f in sorted(Path(warehouse, "features").glob("driver=*/data.parquet"))])
+feats = read_partitions(warehouse, "features")
 roster = pd.read_parquet(Path(warehouse, "driver_roster.parquet"))
 eligible = sorted(roster.driver[roster.eligible].astype(str))
 held = eligible[0]

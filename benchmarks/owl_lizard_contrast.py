@@ -25,6 +25,7 @@ import pandas as pd
 
 from gaze_pipeline.evaluation import owl_lizard_groups, owlness_table, per_driver_accuracy
 from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES
+from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import Preset, loso_fold
 
 EYELIDS = {f"{axis}{i}" for i in range(36, 48) for axis in "xy"}
@@ -48,14 +49,8 @@ def main(argv: list[str] | None = None) -> int:
 
     roster = pd.read_parquet(args.warehouse / "driver_roster.parquet")
     eligible = sorted(roster.driver[roster.eligible].astype(str))[: args.drivers]
-    features = pd.concat(
-        pd.read_parquet(args.warehouse / "features" / f"driver={d}" / "data.parquet").assign(driver=d)
-        for d in eligible
-    )
-    frames = {
-        d: len(pd.read_parquet(args.warehouse / "pruning_flags" / f"driver={d}" / "data.parquet"))
-        for d in eligible
-    }
+    features = read_partitions(args.warehouse, "features", eligible)
+    frames = read_partitions(args.warehouse, "pruning_flags", eligible).groupby("driver").size().to_dict()
     head = [f for f in HEAD_FEATURES if not (args.without_eyelids and f in EYELIDS)]
     feature_sets = {"head": head, "head_eye": head + list(EYE_FEATURES)}
     preset = Preset(n_estimators=args.trees, repeats=args.repeats)

@@ -1,4 +1,5 @@
-"""Parquet files written so a crash never leaves a truncated file behind."""
+"""Parquet files written so a crash never leaves a truncated file behind, and the warehouse's
+per-driver tables read back."""
 
 import os
 import tempfile
@@ -27,3 +28,14 @@ def write_parquet_atomic(df: pd.DataFrame, path: str | Path, schema: pa.Schema |
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def read_partitions(warehouse: str | Path, table: str, drivers: list[str] | None = None) -> pd.DataFrame:
+    """Every driver's ``<warehouse>/<table>/driver=<id>/data.parquet`` (or only ``drivers``'), in
+    driver order, with the hive ``driver`` column; empty (columns ``driver``, ``region``) when none."""
+    files = sorted(Path(warehouse, table).glob("driver=*/data.parquet"))
+    if drivers is not None:
+        keep = set(drivers)
+        files = [f for f in files if f.parent.name.split("=", 1)[1] in keep]
+    frames = [pd.read_parquet(f).assign(driver=f.parent.name.split("=", 1)[1]) for f in files]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["driver", "region"])

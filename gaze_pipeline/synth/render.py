@@ -152,12 +152,15 @@ class HeadRenderer:
         """Head-space points (n, 3), mm, to camera space (the camera at the origin), mm."""
         return (points - self.pivot) @ rot.T + self.pivot + self.translation
 
-    def project(
-        self, points: np.ndarray, rot: np.ndarray, shake: np.ndarray, in_camera: bool = False
-    ) -> tuple[np.ndarray, np.ndarray]:
-        cam = points if in_camera else self.to_camera(points, rot)
+    def pinhole(self, cam: np.ndarray, shake: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Camera-space points (n, 3), mm, to pixels (n, 2) and depths (n,), mm."""
         uv = self.focal * cam[:, :2] / cam[:, 2:3] + [WIDTH / 2 + shake[0], HEIGHT / 2 + shake[1]]
         return uv, cam[:, 2]
+
+    def project(
+        self, points: np.ndarray, rot: np.ndarray, shake: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return self.pinhole(self.to_camera(points, rot), shake)
 
     def head_rotation(self, yaw: float, pitch: float, roll: float) -> np.ndarray:
         return self.camera @ rotation(yaw, pitch, roll)
@@ -303,7 +306,7 @@ class HeadRenderer:
         toward_camera = -cornea / np.linalg.norm(cornea)
         if toward_camera @ (rot @ gaze) < np.cos(np.radians(_CORNEA_HALF_ANGLE_DEG)):
             return None
-        (uv,), _ = self.project((cornea + _CORNEA_RADIUS_MM * toward_camera)[None], rot, shake, True)
+        (uv,), _ = self.pinhole((cornea + _CORNEA_RADIUS_MM * toward_camera)[None], shake)
         return uv
 
     def _draw_glasses(
