@@ -35,7 +35,9 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 class EvaluationSettings(dg.ConfigurableResource):
     """The evaluation preset: ``quick`` (default; minutes on 2 cores) or ``paper`` (2000 trees,
     depth 25, 100 repeats, confidence threshold 10). Fields left unset take the preset's value.
-    The environment variable ``GAZE_PRESET`` picks the preset for the code location."""
+    ``eyelids`` says which pose the eye-contour landmarks 36-47 count toward: ``head`` (the paper)
+    or ``eye`` (head pose is then the 56 other landmarks). The environment variables
+    ``GAZE_PRESET`` and ``GAZE_EYELIDS`` set both for the code location."""
 
     preset: str = "quick"
     n_estimators: int | None = None
@@ -43,6 +45,7 @@ class EvaluationSettings(dg.ConfigurableResource):
     repeats: int | None = None
     confidence_threshold: float | None = None
     seed: int = 0
+    eyelids: str = "head"
 
     def resolve(self) -> Preset:
         if self.preset not in PRESETS:
@@ -52,11 +55,14 @@ class EvaluationSettings(dg.ConfigurableResource):
             "n_estimators": self.n_estimators, "max_depth": self.max_depth, "repeats": self.repeats,
             "confidence_threshold": self.confidence_threshold,
         }  # fmt: skip
-        return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | {"seed": self.seed}))
+        fixed = {"seed": self.seed, "eyelids": self.eyelids}
+        return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | fixed))
 
 
 def default_settings() -> EvaluationSettings:
-    return EvaluationSettings(preset=os.environ.get("GAZE_PRESET", "quick"))
+    return EvaluationSettings(
+        preset=os.environ.get("GAZE_PRESET", "quick"), eyelids=os.environ.get("GAZE_EYELIDS", "head")
+    )
 
 
 def _roster() -> pd.DataFrame:

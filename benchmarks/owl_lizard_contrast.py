@@ -2,13 +2,13 @@
 feature sets, without touching the warehouse.
 
     python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse [--trees 40 --repeats 1]
-    python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse --without-eyelids
+    python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse --eyelids eye
     python benchmarks/owl_lizard_contrast.py --warehouse data/warehouse --drivers 12
 
-``--without-eyelids`` drops the eye-contour landmarks 36-47 from both feature sets (a diagnostic:
-the paper's head features are all 68 landmarks) to measure how much gaze the eyelids carry into
-the head features. ``--drivers N`` keeps the first N eligible drivers, to see how the contrast
-depends on the population's size.
+``--eyelids eye`` counts the eye-contour landmarks 36-47 with the eye pose instead of the head pose
+(the paper's head features are all 68 landmarks; see ``gaze_pipeline.learning.compared_features``),
+to measure how much of the eyes' direction the lids carry into the head features. ``--drivers N``
+keeps the first N eligible drivers, to see how the contrast depends on the population's size.
 
 Prints overall accuracy per feature set, the owl / mixed / lizard groups (owlness terciles) with
 their mean accuracy increase, and Pearson r between owlness and the increase.
@@ -24,15 +24,12 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline.evaluation import owl_lizard_groups, owlness_table, per_driver_accuracy
-from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES
 from gaze_pipeline.io import read_partitions
-from gaze_pipeline.learning import Preset, loso_fold
-
-EYELIDS = {f"{axis}{i}" for i in range(36, 48) for axis in "xy"}
+from gaze_pipeline.learning import EYELIDS, Preset, loso_fold
 
 
-def _fold(driver, features, eligible, preset, frames, feature_sets):
-    return loso_fold(features, driver, eligible, preset, frames[driver], feature_sets=feature_sets)
+def _fold(driver, features, eligible, preset, frames):
+    return loso_fold(features, driver, eligible, preset, frames[driver])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,7 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trees", type=int, default=40)
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--drivers", type=int, help="keep the first N eligible drivers")
-    parser.add_argument("--without-eyelids", action="store_true", help="drop landmarks 36-47")
+    parser.add_argument(
+        "--eyelids",
+        choices=EYELIDS,
+        default="head",
+        help="the pose landmarks 36-47 count toward (default head)",
+    )
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args(argv)
 
@@ -51,19 +53,13 @@ def main(argv: list[str] | None = None) -> int:
     eligible = sorted(roster.driver[roster.eligible].astype(str))[: args.drivers]
     features = read_partitions(args.warehouse, "features", eligible)
     frames = read_partitions(args.warehouse, "pruning_flags", eligible).groupby("driver").size().to_dict()
-    head = [f for f in HEAD_FEATURES if not (args.without_eyelids and f in EYELIDS)]
-    feature_sets = {"head": head, "head_eye": head + list(EYE_FEATURES)}
-    preset = Preset(n_estimators=args.trees, repeats=args.repeats)
-    fold = partial(
-        _fold, features=features, eligible=eligible, preset=preset, frames=frames, feature_sets=feature_sets
-    )
+    preset = Preset(n_estimators=args.trees, repeats=args.repeats, eyelids=args.eyelids)
+    fold = partial(_fold, features=features, eligible=eligible, preset=preset, frames=frames)
     with ProcessPoolExecutor(args.jobs) as pool:
         results = pd.concat(list(pool.map(fold, eligible)))
     people, groups = owl_lizard_groups(owlness_table(features), per_driver_accuracy(results))
-    print(
-        f"{len(eligible)} drivers, {args.trees} trees, {args.repeats} repeats, "
-        f"head features: {len(head) // 2} landmarks"
-    )
+    head_pose = "all 68 landmarks" if args.eyelids == "head" else "56 landmarks, eyelids with the eyes"
+    print(f"{len(eligible)} drivers, {args.trees} trees, {args.repeats} repeats, head pose: {head_pose}")
     for name, acc in results.groupby("features").accuracy.mean().items():
         print(f"accuracy, {name}: {acc:.1%}")
     print(groups.round(3).to_string(index=False))

@@ -134,7 +134,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         render_population(args.drivers, args.seconds, args.seed, drives, progress=not args.quiet)
     else:
         print(f"using the drives already in {drives}")
-    env = _dagster_env() | {"GAZE_PRESET": args.preset}
+    env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
     status = subprocess.run(cmd, env=env, cwd=Path(__file__).resolve().parents[1]).returncode
@@ -244,6 +244,14 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("quick", "paper"),
         default="quick",
         help="evaluation preset: quick (minutes on 2 cores) or paper (2000 trees, 100 repeats)",
+    )
+    p.add_argument(
+        "--eyelids",
+        choices=("head", "eye"),
+        default="head",
+        help="which pose the eye-contour landmarks 36-47 count toward: head (the paper; head pose is all "
+        "68 landmarks) or eye (head pose is the 56 others, so the lids' following of the eyes counts "
+        "as eye pose)",
     )
     p.add_argument("--jobs", type=int, default=2, help="drivers processed at once (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -17,10 +17,31 @@ import numpy as np
 import pandas as pd
 from sklearn.ensemble import RandomForestClassifier
 
-from .features import EYE_FEATURES, HEAD_FEATURES
+from .features import EYE_FEATURES, EYELID_FEATURES, HEAD_FEATURES
 from .glances import REGIONS
 
-FEATURE_SETS = {"head": list(HEAD_FEATURES), "head_eye": list(HEAD_FEATURES) + list(EYE_FEATURES)}
+EYELIDS = ("head", "eye")
+
+
+def compared_features(eyelids: str = "head") -> dict[str, list[str]]:
+    """The two feature sets the protocol compares, ``head`` and ``head_eye``.
+
+    Parameters
+    ----------
+    eyelids : {"head", "eye"}, default "head"
+        Which pose the eye-contour landmarks 36-47 count toward. ``"head"`` is the paper's split:
+        head pose is all 68 landmarks. ``"eye"`` leaves head pose the 56 other landmarks, so the
+        increase from eye pose includes what the lids say about where the eyes point. Head + eye is
+        all 68 landmarks and both pupils either way.
+    """
+    if eyelids not in EYELIDS:
+        raise ValueError(f"eyelids must be one of {EYELIDS}, not {eyelids!r}")
+    head = [f for f in HEAD_FEATURES if eyelids == "head" or f not in EYELID_FEATURES]
+    return {"head": head, "head_eye": list(HEAD_FEATURES) + list(EYE_FEATURES)}
+
+
+#: The paper's feature sets.
+FEATURE_SETS = compared_features("head")
 
 
 @dataclass(frozen=True)
@@ -39,6 +60,9 @@ class Preset:
         Decisions with ``p1 / p2 <=`` this are dropped (paper: 10).
     seed : int
         Root of every random draw: the same preset and data give the same results.
+    eyelids : {"head", "eye"}
+        Which pose the eye-contour landmarks count toward (paper: head); see
+        :func:`compared_features`.
     """
 
     n_estimators: int
@@ -46,6 +70,10 @@ class Preset:
     repeats: int = 100
     confidence_threshold: float = 10.0
     seed: int = 0
+    eyelids: str = "head"
+
+    def __post_init__(self) -> None:
+        compared_features(self.eyelids)  # validates
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -127,7 +155,7 @@ def train_on_drivers(
         raise ValueError(f"no labelled frames for drivers {drivers}")
     rng = np.random.default_rng([preset.seed, salt])
     idx = balance_by_subsampling(data.region.to_numpy(), rng)
-    columns = FEATURE_SETS[feature_set]
+    columns = compared_features(preset.eyelids)[feature_set]
     forest = train_forest(
         data[columns].to_numpy()[idx], data.region.to_numpy()[idx], preset, int(preset.seed)
     )
@@ -173,7 +201,8 @@ def loso_fold(
     fps : float, default 30
         The video's frame rate.
     feature_sets : dict of str to list of str, optional
-        Feature set name to columns; default :data:`FEATURE_SETS` (``head`` and ``head_eye``).
+        Feature set name to columns; default ``compared_features(preset.eyelids)`` (``head`` and
+        ``head_eye``).
 
     Returns
     -------
@@ -196,7 +225,7 @@ def loso_fold(
         train_idx = balance_by_subsampling(train.region.to_numpy(), rng)
         test_idx = balance_by_supersampling(test.region.to_numpy(), rng)
         forest_seed = int(rng.integers(2**31 - 1))
-        for name, columns in (feature_sets or FEATURE_SETS).items():
+        for name, columns in (feature_sets or compared_features(preset.eyelids)).items():
             forest = train_forest(
                 train[columns].to_numpy()[train_idx],
                 train.region.to_numpy()[train_idx],

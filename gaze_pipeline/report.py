@@ -133,12 +133,19 @@ def write_report(
     _owlness_figure(groups, r_owl, thresholds, out / "owlness_increase.png")
     _group_figure(group_summary, out / "groups.png")
     t = table.set_index("features")
+    head_pose = (
+        "Head pose is all 68 landmarks, as in the paper."
+        if preset.get("eyelids", "head") == "head"
+        else "Head pose is the 56 landmarks off the eyes: the eye-contour landmarks 36-47 count with the "
+        "eye pose (the paper counts them with the head)."
+    )
     lines = [
         "# Gaze classification report",
         "",
         f"Leave-one-driver-out over {accuracy.driver.nunique()} eligible drivers, "
         f"{preset['repeats']} repeats, random forests of {preset['n_estimators']} trees (depth "
         f"{preset['max_depth']}), confidence threshold {preset['confidence_threshold']:g}. "
+        f"{head_pose} "
         "Accuracies are means over drivers and repeats of the accuracy of the kept decisions on the "
         "class-balanced test set; the confusion matrices pool every kept decision.",
         "",

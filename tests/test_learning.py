@@ -10,6 +10,7 @@ from gaze_pipeline.learning import (
     Preset,
     balance_by_subsampling,
     balance_by_supersampling,
+    compared_features,
     confidence_ratio,
     decide,
     loso_fold,
@@ -99,6 +100,25 @@ def test_loso_fold_is_seeded_and_eye_pose_helps_when_it_carries_the_signal():
         features, "d0", drivers, preset, frames_total=1000, feature_sets={"pupil": ["right_pupil_x"]}
     )
     assert set(pupil.features) == {"pupil"} and pupil.accuracy.mean() > acc["head"] + 0.2
+
+
+def test_eyelids_counted_as_eye_pose_leave_head_pose_without_them():
+    # Only the upper lid (landmark 37) and the pupil say where the eyes point.
+    features = _population()
+    features["y37"] = features.region.map(
+        {r: 0.5 * k for k, r in enumerate(REGIONS)}
+    ) + np.random.default_rng(1).normal(0, 0.2, len(features))
+    drivers = sorted(features.driver.unique())
+    paper = Preset(n_estimators=20, max_depth=8, repeats=1, confidence_threshold=1.5)
+    lids_as_eye = Preset(**(paper.as_dict() | {"eyelids": "eye"}))
+    sets = compared_features("eye")
+    assert len(sets["head"]) == 2 * 56 and "y37" not in sets["head"] and "y30" in sets["head"]
+    assert sets["head_eye"] == compared_features("head")["head_eye"]
+    head_paper = loso_fold(features, "d0", drivers, paper, 1000).set_index("features").accuracy["head"]
+    head_rigid = loso_fold(features, "d0", drivers, lids_as_eye, 1000).set_index("features").accuracy["head"]
+    assert head_rigid < head_paper - 0.2, (head_paper, head_rigid)
+    with pytest.raises(ValueError, match="eyelids"):
+        Preset(n_estimators=2, eyelids="nose")
 
 
 def test_ineligible_held_out_driver_is_refused():
