@@ -11,6 +11,7 @@ from gaze_pipeline.extract import extract_video
 from gaze_pipeline.features import extract_features, owlness
 from gaze_pipeline.glances import LABELS, read_glances
 from gaze_pipeline.synth import TRUTH_COLUMNS, plan_population, render_drive
+from gaze_pipeline.synth.render import FPS, HeadRenderer, simulate_lighting
 
 
 @pytest.fixture(scope="module")
@@ -141,3 +142,19 @@ def test_lids_follow_the_eyes_down_so_the_pupil_stays_between_them(tmp_path, mod
         lids = np.array([[row[f"x{i}"], row[f"y{i}"]] for i in range(36, 42)], np.float32)
         pupil = (float(row.right_pupil_x), float(row.right_pupil_y))
         assert cv2.pointPolygonTest(lids, pupil, True) > 0  # strictly inside the lid opening
+
+
+def test_glasses_reflect_in_short_spells_over_the_whole_drive(model):
+    # Spells of a second or two take frames from every region alike; long or periodic ones would
+    # empty one region of a glasses wearer's drive.
+    rng = np.random.default_rng(0)
+    n = int(60 * FPS)
+    shares, longest = [], []
+    for spec in plan_population(8, 3, ["astronaut"]):
+        lenses = HeadRenderer(model, replace(spec, glasses=True))
+        sway = rng.normal(0, 2.0, (2, n))  # a driver looking at the road
+        reflects = lenses.lenses_reflect(sway[0], sway[1], simulate_lighting(rng, n, FPS).sky)
+        edges = np.flatnonzero(np.diff(np.r_[0, reflects.astype(int), 0]))
+        shares.append(reflects.mean())
+        longest.append((edges[1::2] - edges[::2]).max() / FPS)
+    assert 0.2 < np.mean(shares) < 0.45 and max(longest) < 8.0, (shares, longest)

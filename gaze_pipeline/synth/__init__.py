@@ -123,8 +123,8 @@ def render_drive(
     tmp.mkdir(parents=True)
     rng = np.random.default_rng(spec.seed)
     n = int(round(seconds * FPS))
-    glances = glance_sequence(rng, seconds)
     light = simulate_lighting(rng, n, FPS)
+    glances = glance_sequence(rng, seconds, clear=light.clear(spec.glasses), fps=FPS)
     motion = simulate_motion(rng, glances, spec.strategy, spec.vehicle, n, FPS, squint=light.glare > 0)
     renderer = HeadRenderer(model, spec)
 

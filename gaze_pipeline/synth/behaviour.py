@@ -79,13 +79,25 @@ class Strategy:
         return asdict(self)
 
 
-def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
+def glance_sequence(
+    rng: np.random.Generator, seconds: float, clear: np.ndarray | None = None, fps: float = 30.0
+) -> Glances:
     """A semi-Markov glance sequence of ``seconds`` with the study's 11 labels.
 
     Road glances last ~0.6 s (lognormal, 0.4-3 s), off-road glances mostly 0.5-2 s with some up to
     4 s; the next off-road region is nearly always the one seen least so far, so a 60-s drive has
-    ~7 s of each (enough for 120 usable frames) and road still the largest share, ~32 %; 4 % of
+    ~8 s of each (enough for 120 usable frames) and road still the largest share, ~29 %; 4 % of
     glances are uncodable or other.
+
+    Parameters
+    ----------
+    rng : Generator
+    seconds : float
+    clear : ndarray of bool, shape (n,), optional
+        Frames in light that shows the face (see ``Lighting.clear``); "seen" then counts only
+        those, so a bridge or a glare spell does not take one region's share of a short drive.
+    fps : float, default 30
+        Frame rate of ``clear``.
     """
     starts, ends, labels = [], [], []
     t = 0.0
@@ -103,8 +115,9 @@ def glance_sequence(rng: np.random.Generator, seconds: float) -> Glances:
             least = np.flatnonzero(seen == seen.min())
             pick = rng.choice(least) if rng.random() < 0.95 else rng.integers(len(OFF_ROAD))
             region = OFF_ROAD[int(pick)]
-            duration = float(np.clip(rng.lognormal(np.log(1.3), 0.45), 0.5, 4.0))
-            time_in[region] += duration
+            duration = float(np.clip(rng.lognormal(np.log(1.5), 0.45), 0.5, 4.0))
+            lit = None if clear is None else clear[int(t * fps) : int(min(t + duration, seconds) * fps)]
+            time_in[region] += duration * (float(lit.mean()) if lit is not None and lit.size else 1.0)
             label = region
             if region in SUB_LABELS:
                 names, weights = zip(*SUB_LABELS[region])
@@ -167,7 +180,7 @@ def simulate_motion(
         head_target[idx] = head
     # Postural sway: the head wanders a few degrees around where it points (an Ornstein-Uhlenbeck
     # process, ~1.5 s time constant), which hides small head shifts but not an owl's large ones.
-    sway = _wander(rng, n, fps, np.array([strategy.head_sway_deg, 0.8 * strategy.head_sway_deg, 1.5]), 1.5)
+    sway = wander(rng, n, fps, np.array([strategy.head_sway_deg, 0.8 * strategy.head_sway_deg, 1.5]), 1.5)
     gaze = _lag(gaze_target, strategy.gaze_time_constant_s, fps)
     head = _lag(head_target, strategy.head_time_constant_s, fps) + sway[:, :2]
     limits = np.array([strategy.eye_limit_yaw, strategy.eye_limit_pitch])
@@ -187,7 +200,7 @@ def simulate_motion(
     return Motion(head[:, 0], head[:, 1], sway[:, 2], eye[:, 0], eye[:, 1], openness, label)
 
 
-def _wander(rng: np.random.Generator, n: int, fps: float, sigma: np.ndarray, tau_s: float) -> np.ndarray:
+def wander(rng: np.random.Generator, n: int, fps: float, sigma: np.ndarray, tau_s: float) -> np.ndarray:
     """A stationary Ornstein-Uhlenbeck process of shape (n, len(sigma)) with standard deviation
     ``sigma`` and time constant ``tau_s``."""
     a = np.exp(-1 / (tau_s * fps))

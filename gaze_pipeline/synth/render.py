@@ -13,10 +13,12 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
-from .behaviour import VEHICLES, Motion, Strategy
+from .behaviour import VEHICLES, Motion, Strategy, wander
 from .face_model import FaceModel, Identity
 
-RENDERER_VERSION = "1.2"
+RENDERER_VERSION = "1.3"
+#: Glasses reflect where the lighting's ``sky`` plus the lenses' facing of the window exceeds this.
+_SKY_REFLECTS = 0.55
 WIDTH, HEIGHT, FPS = 800, 600, 30.0
 #: The head turns about a pivot behind and below the eyes (the neck), mm in head coordinates.
 _PIVOT = np.array([0.0, 70.0, 95.0])
@@ -87,6 +89,13 @@ class Lighting:
     glare: np.ndarray  # glare amplitude, grey levels
     glare_xy: np.ndarray  # (n, 2) glare centre, pixels
     shake: np.ndarray  # (n, 2) vibration, pixels
+    sky: np.ndarray  # how much bright window and sky a pair of glasses would mirror, standard units
+
+    def clear(self, glasses: bool) -> np.ndarray:
+        """Frames (bool, shape (n,)) whose light shows the face and eyes: no bridge, no glare and,
+        for a glasses wearer, no bright sky in the lenses."""
+        clear = ~self.dark & (self.glare == 0)
+        return clear & (self.sky <= _SKY_REFLECTS) if glasses else clear
 
     @property
     def condition(self) -> np.ndarray:
@@ -108,7 +117,7 @@ def simulate_lighting(rng: np.random.Generator, n: int, fps: float) -> Lighting:
         ramp = np.clip(np.minimum(t - s + 0.1, s + d + 0.1 - t) / 0.1, 0, 1)
         gain = gain * (1 - (1 - depth) * ramp)
         s += d + rng.uniform(6, 14)
-    # Low sun: a bright flare over the face for 0.5-2 s every 8-20 s.
+    # Low sun: a bright flare over the face for 0.5-2 s every 6-14 s (the driver squints into it).
     glare = np.zeros(n)
     glare_xy = np.zeros((n, 2))
     s = rng.uniform(2, 15)
@@ -117,9 +126,15 @@ def simulate_lighting(rng: np.random.Generator, n: int, fps: float) -> Lighting:
         idx = (t >= s) & (t < s + d)
         glare[idx] = rng.uniform(120, 220)
         glare_xy[idx] = rng.uniform([300, 150], [500, 350])
-        s += d + rng.uniform(8, 20)
+        s += d + rng.uniform(6, 14)
     shake = rng.normal(0, 0.6, (n, 2))
-    return Lighting(gain, gamma, dark, glare, glare_xy, shake)
+    # Windows, sky and passing things move across a glasses wearer's lenses as the car drives: a
+    # smooth random process (1-s time constant, knots every 0.25 s), so reflections come in spells
+    # of a second or so and fall on every gaze region alike (a periodic one could lock onto the
+    # glance cycle).
+    knots = np.arange(0, t[-1] + 0.5, 0.25)
+    sky = np.interp(t, knots, wander(rng, len(knots), 4.0, np.array([1.0]), 1.0)[:, 0])
+    return Lighting(gain, gamma, dark, glare, glare_xy, shake, sky)
 
 
 class HeadRenderer:
@@ -145,8 +160,6 @@ class HeadRenderer:
         # Eyeglasses: rims, and lens reflections that wash out the eyes at some head angles.
         self.glasses = spec.glasses
         self.reflection_phase = float(rng.uniform(0, 2 * np.pi))
-        # Windows and sky move across the lenses as the car turns: the reflections come and go.
-        self.reflection_period_s = float(rng.uniform(20, 45))
 
     def to_camera(self, points: np.ndarray, rot: np.ndarray) -> np.ndarray:
         """Head-space points (n, 3), mm, to camera space (the camera at the origin), mm."""
@@ -190,9 +203,10 @@ class HeadRenderer:
         lm_uv, _ = self.project(landmarks_3d, rot, shake)
         eye_rot = rotation(motion.eye_yaw[i], motion.eye_pitch[i], 0.0)
         pupils = [self._draw_eye(frame, lm_uv, start, rot, eye_rot, shake) for start in (36, 42)]
-        reflection = self.glasses and self._draw_glasses(
-            frame, lm_uv, motion.head_yaw[i], motion.head_pitch[i], i / FPS
-        )
+        reflection = False
+        if self.glasses:
+            reflection = bool(self.lenses_reflect(motion.head_yaw[i], motion.head_pitch[i], light.sky[i]))
+            self._draw_glasses(frame, lm_uv, reflection)
         if box is not None and i > 0:
             speed = np.hypot(
                 motion.head_yaw[i] - motion.head_yaw[i - 1], motion.head_pitch[i] - motion.head_pitch[i - 1]
@@ -309,13 +323,16 @@ class HeadRenderer:
         (uv,), _ = self.pinhole((cornea + _CORNEA_RADIUS_MM * toward_camera)[None], shake)
         return uv
 
-    def _draw_glasses(
-        self, frame: np.ndarray, lm_uv: np.ndarray, yaw: float, pitch: float, t_s: float
-    ) -> bool:
-        """Draw rims (and, at some head angles and times, lens reflections); returns whether the
-        lenses reflect. They reflect about a third of the time, in spells that head turns break up."""
-        drift = 2 * np.pi * t_s / self.reflection_period_s
-        reflecting = np.sin(np.radians(3 * yaw + 2 * pitch) + self.reflection_phase + drift) > 0.5
+    def lenses_reflect(self, yaw, pitch, sky):
+        """Whether the glasses' lenses reflect at head ``yaw``, ``pitch`` (degrees) under the
+        lighting's ``sky`` (:class:`Lighting`); scalars or arrays. The head angle sets how much of
+        the bright window the lenses face, so how often they reflect differs per driver and pose;
+        about 30 % of the time on average, in spells of a second or so."""
+        facing = 0.3 * np.sin(np.radians(3 * np.asarray(yaw) + 2 * np.asarray(pitch)) + self.reflection_phase)
+        return np.asarray(sky) + facing > _SKY_REFLECTS
+
+    def _draw_glasses(self, frame: np.ndarray, lm_uv: np.ndarray, reflecting: bool) -> None:
+        """Draw the rims and bridge, and the lenses washed out where they reflect."""
         for start in (36, 42):
             eye = lm_uv[start : start + 6]
             centre = eye.mean(axis=0)
@@ -335,7 +352,6 @@ class HeadRenderer:
             2,
             cv2.LINE_AA,
         )
-        return bool(reflecting)
 
     def _imaging(self, frame: np.ndarray, light: Lighting, i: int) -> np.ndarray:
         if light.glare[i] > 0:
