@@ -20,10 +20,14 @@ from concurrent.futures import ProcessPoolExecutor
 from functools import partial
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from gaze_pipeline.evaluation import owl_lizard_groups, owlness_table, per_driver_accuracy
+from gaze_pipeline.evaluation import (
+    owl_lizard_groups,
+    owlness_increase_correlation,
+    owlness_table,
+    per_driver_accuracy,
+)
 from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import EYELIDS, Preset, loso_fold
 
@@ -65,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     print(groups.round(3).to_string(index=False))
     gap = groups.set_index("group").increase
     print(f"lizard minus owl increase: {100 * (gap['lizard'] - gap['owl']):+.1f} points")
-    print(f"Pearson r, owlness vs increase: {np.corrcoef(people.owlness, people.increase)[0, 1]:+.2f}")
+    r, left_out = owlness_increase_correlation(people)
+    print(f"Pearson r, owlness vs increase: {r:+.2f} over {len(people) - len(left_out)} drivers", end="")
+    print(f" (left out, accuracy undefined: {', '.join(left_out)})" if left_out else "")
     return 0
 
 

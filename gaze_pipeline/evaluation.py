@@ -103,6 +103,19 @@ def owl_lizard_groups(
     return df.assign(lizard_below=lizard_below, owl_above=owl_above), summary
 
 
+def owlness_increase_correlation(per_driver: pd.DataFrame) -> tuple[float, list[str]]:
+    """Pearson r between owlness and the accuracy increase, over the drivers where the increase is
+    defined; returns r and the drivers left out.
+
+    A driver's accuracy is undefined for a feature set when none of its decisions was confident
+    enough to keep (typically a lizard's head-pose forest), and so is its increase.
+    """
+    ok = np.isfinite(per_driver.owlness.to_numpy(float)) & np.isfinite(per_driver.increase.to_numpy(float))
+    left_out = sorted(per_driver.driver[~ok].astype(str))
+    r = float(np.corrcoef(per_driver.owlness[ok], per_driver.increase[ok])[0, 1]) if ok.sum() > 2 else np.nan
+    return r, left_out
+
+
 def driver_summaries(
     features: pd.DataFrame, pruning_flags: pd.DataFrame, owl: pd.DataFrame, accuracy: pd.DataFrame
 ) -> pd.DataFrame:

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .evaluation import GROUPS, confusion, overall  # noqa: E402
+from .evaluation import GROUPS, confusion, overall, owlness_increase_correlation  # noqa: E402
 from .glances import REGIONS  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
@@ -126,7 +126,13 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     table = overall(results)
-    r_owl = float(np.corrcoef(groups.owlness, groups.increase)[0, 1]) if len(groups) > 2 else float("nan")
+    r_owl, left_out = owlness_increase_correlation(groups)
+    undefined = (
+        f" ({len(groups) - len(left_out)} drivers; left out, with no confident head-pose or head + eye "
+        f"decision in any repeat: {', '.join(left_out)})"
+        if left_out
+        else ""
+    )
     _confusion_figure(results, out / "confusion.png")
     _region_increase_figure(table, out / "region_increase.png")
     _per_driver_figure(accuracy, out / "per_driver_accuracy.png")
@@ -167,7 +173,8 @@ def write_report(
         "",
         "![per-driver accuracy](per_driver_accuracy.png)",
         "",
-        f"## Owl and lizard\n\nPearson r between owlness and the accuracy increase: **{r_owl:.2f}**. "
+        f"## Owl and lizard\n\nPearson r between owlness and the accuracy increase: **{r_owl:.2f}**"
+        f"{undefined}. "
         f"Groups: lizard below {thresholds[0]:g}, owl above {thresholds[1]:g}.",
         "",
         group_summary.to_markdown(index=False, floatfmt=".3f"),

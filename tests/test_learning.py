@@ -2,7 +2,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gaze_pipeline.evaluation import correlation_screen, owl_lizard_groups, owlness_table, per_driver_accuracy
+from gaze_pipeline.evaluation import (
+    correlation_screen,
+    owl_lizard_groups,
+    owlness_increase_correlation,
+    owlness_table,
+    per_driver_accuracy,
+)
 from gaze_pipeline.features import HEAD_FEATURES, owlness
 from gaze_pipeline.glances import REGIONS
 from gaze_pipeline.learning import (
@@ -119,6 +125,20 @@ def test_eyelids_counted_as_eye_pose_leave_head_pose_without_them():
     assert head_rigid < head_paper - 0.2, (head_paper, head_rigid)
     with pytest.raises(ValueError, match="eyelids"):
         Preset(n_estimators=2, eyelids="nose")
+
+
+def test_owlness_correlation_leaves_out_drivers_without_a_confident_decision():
+    # Driver e's head-pose forest kept no decision: its accuracy and increase are undefined.
+    results = pd.DataFrame(
+        {"driver": list("aabbccddee"), "features": ["head", "head_eye"] * 5,
+         "accuracy": [0.6, 0.9, 0.8, 0.9, 0.9, 0.92, 0.7, 0.95, np.nan, 0.99]}
+    )  # fmt: skip
+    owl = pd.DataFrame({"driver": list("abcde"), "owlness": [0.1, 0.5, 0.9, 0.2, 0.05]})
+    per_driver, _ = owl_lizard_groups(owl, per_driver_accuracy(results))
+    r, left_out = owlness_increase_correlation(per_driver)
+    defined = per_driver[per_driver.driver != "e"]
+    assert left_out == ["e"] and r == pytest.approx(np.corrcoef(defined.owlness, defined.increase)[0, 1])
+    assert r < -0.9
 
 
 def test_ineligible_held_out_driver_is_refused():
