@@ -28,8 +28,9 @@ from gaze_pipeline.evaluation import (
     owlness_table,
     per_driver_accuracy,
 )
+from gaze_pipeline.features import EYELIDS
 from gaze_pipeline.io import read_partitions
-from gaze_pipeline.learning import EYELIDS, Preset, loso_fold
+from gaze_pipeline.learning import Preset, loso_fold
 
 
 def _fold(driver, features, eligible, preset, frames):

@@ -9,6 +9,7 @@ import cv2
 
 from . import __version__
 from .face import FaceDetector, ModelNotFoundError
+from .features import EYELIDS
 from .glances import GlanceError, read_glances
 from .pupil import METHODS
 from .synth.face_model import SourcePhotoError
@@ -247,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--eyelids",
-        choices=("head", "eye"),
+        choices=EYELIDS,
         default="head",
         help="which pose the eye-contour landmarks 36-47 count toward: head (the paper; head pose is all "
         "68 landmarks) or eye (head pose is the 56 others, so the lids' following of the eyes counts "

@@ -19,6 +19,8 @@ HEAD_FEATURES = tuple(f"{axis}{i}" for i in range(68) for axis in ("x", "y"))
 #: The eye-contour landmarks 36-47. The paper counts them with the head pose, but the lids follow the
 #: eyes up and down (lid-globe synergy), so they also carry eye pose.
 EYELID_FEATURES = tuple(f"{axis}{i}" for i in range(36, 48) for axis in ("x", "y"))
+#: The poses the eyelid landmarks can count toward (see ``learning.compared_features``).
+EYELIDS = ("head", "eye")
 #: Eye pose: both pupils, two measurements of one gaze (the paper does not say which eyes; its
 #: owlness uses the right pupil, :func:`owlness` too).
 EYE_FEATURES = ("right_pupil_x", "right_pupil_y", "left_pupil_x", "left_pupil_y")

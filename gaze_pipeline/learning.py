@@ -17,10 +17,8 @@ import numpy as np
 import pandas as pd
 from sklearn.ensemble import RandomForestClassifier
 
-from .features import EYE_FEATURES, EYELID_FEATURES, HEAD_FEATURES
+from .features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES
 from .glances import REGIONS
-
-EYELIDS = ("head", "eye")
 
 
 def compared_features(eyelids: str = "head") -> dict[str, list[str]]:

@@ -94,7 +94,7 @@ class Lighting:
     def clear(self, glasses: bool) -> np.ndarray:
         """Frames (bool, shape (n,)) whose light shows the face and eyes: no bridge, no glare and,
         for a glasses wearer, no bright sky in the lenses."""
-        clear = ~self.dark & (self.glare == 0)
+        clear = self.condition == "normal"
         return clear & (self.sky <= _SKY_REFLECTS) if glasses else clear
 
     @property
