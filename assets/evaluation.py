@@ -130,7 +130,8 @@ def loso_folds(context: dg.AssetExecutionContext, evaluation: EvaluationSettings
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="All folds: one row per driver, repeat and feature set (accuracy, per-region accuracy, "
-    "kept share, decision rates, confusion counts).",
+    "kept share, decision rates, confusion counts; accuracy over every decision and at other "
+    "confidence thresholds).",
 )
 def loso_results() -> dg.Output:
     eligible = _eligible()
@@ -143,6 +144,17 @@ def loso_results() -> dg.Output:
         )
     results = folds[folds.driver.astype(str).isin(eligible)].reset_index(drop=True)
     results["driver"] = results.driver.astype(str)
+    # Only accuracies may be undefined (nothing kept); a gap elsewhere is a fold from an older version.
+    results = results.reindex(columns=list(RESULT_COLUMNS))
+    always = [c for c in RESULT_COLUMNS if not c.startswith("accuracy") or c == "accuracy_all"]
+    gaps = results[always].isna()
+    if gaps.any().any():
+        stale = sorted(results.driver[gaps.any(axis=1)].unique())
+        raise ValueError(
+            f"loso_folds for {', '.join(stale)} lack columns this version writes "
+            f"({', '.join(gaps.columns[gaps.any()])}): written by an older gaze-pipeline; "
+            "rematerialize those partitions"
+        )
     table = ev.overall(results)
     return dg.Output(
         results,

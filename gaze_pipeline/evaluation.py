@@ -7,6 +7,7 @@ from scipy import stats
 
 from .features import owlness
 from .glances import REGIONS
+from .learning import CONFIDENCE_SWEEP
 
 GROUPS = ("lizard", "mixed", "owl")
 
@@ -42,20 +43,35 @@ def owlness_table(features: pd.DataFrame) -> pd.DataFrame:
 
 
 def per_driver_accuracy(results: pd.DataFrame) -> pd.DataFrame:
-    """Mean and standard deviation over repeats of each driver's accuracy per feature set, and the
-    increase from adding eye pose: columns ``driver``, ``accuracy_head``, ``std_head``,
-    ``accuracy_head_eye``, ``std_head_eye``, ``increase``."""
-    g = results.groupby(["driver", "features"]).accuracy.agg(["mean", "std"]).unstack("features")
+    """Each driver's accuracy per feature set and the increase from adding eye pose.
+
+    Returns
+    -------
+    DataFrame
+        ``driver``; ``accuracy_head``, ``std_head``, ``accuracy_head_eye``, ``std_head_eye``: mean
+        and standard deviation over repeats of the accuracy of the kept decisions (the paper's);
+        ``increase``: head + eye minus head; ``accuracy_all_head``, ``accuracy_all_head_eye`` and
+        ``increase_all``: the same over every decision, none dropped; ``kept_decisions_head``: the
+        mean number of kept head-pose decisions a repeat, which says how much ``accuracy_head``
+        rests on.
+    """
+    g = results.groupby(["driver", "features"])
+    acc = g.accuracy.agg(["mean", "std"]).unstack("features")
+    every = g.accuracy_all.mean().unstack("features")
     out = pd.DataFrame(
         {
-            "driver": g.index.astype(str),
-            "accuracy_head": g[("mean", "head")].to_numpy(),
-            "std_head": g[("std", "head")].fillna(0).to_numpy(),
-            "accuracy_head_eye": g[("mean", "head_eye")].to_numpy(),
-            "std_head_eye": g[("std", "head_eye")].fillna(0).to_numpy(),
+            "driver": acc.index.astype(str),
+            "accuracy_head": acc[("mean", "head")].to_numpy(),
+            "std_head": acc[("std", "head")].fillna(0).to_numpy(),
+            "accuracy_head_eye": acc[("mean", "head_eye")].to_numpy(),
+            "std_head_eye": acc[("std", "head_eye")].fillna(0).to_numpy(),
         }
     )
     out["increase"] = out.accuracy_head_eye - out.accuracy_head
+    out["accuracy_all_head"] = every["head"].to_numpy()
+    out["accuracy_all_head_eye"] = every["head_eye"].to_numpy()
+    out["increase_all"] = out.accuracy_all_head_eye - out.accuracy_all_head
+    out["kept_decisions_head"] = g.kept_decisions.mean().unstack("features")["head"].to_numpy()
     return out
 
 
@@ -74,9 +90,10 @@ def owl_lizard_groups(
     Returns
     -------
     (per_driver, summary) : DataFrame, DataFrame
-        ``per_driver``: driver, owlness, group, increase (and the two accuracies), and the two
-        thresholds used. ``summary``: per group the number of drivers, mean owlness and mean and
-        standard deviation of the increase.
+        ``per_driver``: driver, owlness, group, the columns of :func:`per_driver_accuracy`, and
+        the two thresholds used. ``summary``: per group the number of drivers, mean owlness, mean
+        and standard deviation of the increase, and mean increase over every decision
+        (``increase_all``).
     """
     df = owl[["driver", "owlness"]].merge(accuracy, on="driver")
     if lizard_below is None:
@@ -95,6 +112,7 @@ def owl_lizard_groups(
             owlness=("owlness", "mean"),
             increase=("increase", "mean"),
             increase_std=("increase", "std"),
+            increase_all=("increase_all", "mean"),
         )
         .reindex(list(GROUPS))
         .reset_index()
@@ -103,16 +121,19 @@ def owl_lizard_groups(
     return df.assign(lizard_below=lizard_below, owl_above=owl_above), summary
 
 
-def owlness_increase_correlation(per_driver: pd.DataFrame) -> tuple[float, list[str]]:
-    """Pearson r between owlness and the accuracy increase, over the drivers where the increase is
-    defined; returns r and the drivers left out.
+def owlness_increase_correlation(
+    per_driver: pd.DataFrame, increase: str = "increase"
+) -> tuple[float, list[str]]:
+    """Pearson r between owlness and an accuracy increase (column ``increase``, or
+    ``increase_all`` for every decision), over the drivers where it is defined; returns r and the
+    drivers left out.
 
     A driver's accuracy is undefined for a feature set when none of its decisions was confident
     enough to keep (typically a lizard's head-pose forest), and so is its increase.
     """
-    ok = np.isfinite(per_driver.owlness.to_numpy(float)) & np.isfinite(per_driver.increase.to_numpy(float))
+    ok = np.isfinite(per_driver.owlness.to_numpy(float)) & np.isfinite(per_driver[increase].to_numpy(float))
     left_out = sorted(per_driver.driver[~ok].astype(str))
-    r = float(np.corrcoef(per_driver.owlness[ok], per_driver.increase[ok])[0, 1]) if ok.sum() > 2 else np.nan
+    r = float(np.corrcoef(per_driver.owlness[ok], per_driver[increase][ok])[0, 1]) if ok.sum() > 2 else np.nan
     return r, left_out
 
 
@@ -175,9 +196,10 @@ def correlation_screen(summaries: pd.DataFrame, target: str = "increase") -> pd.
 def overall(results: pd.DataFrame) -> pd.DataFrame:
     """Per feature set: accuracy, per-region accuracy, kept share and decision rates, each the mean
     over drivers of the driver's mean over repeats, so every driver weighs the same (the paper's
-    89.2 % / 94.6 %, 7.1 %, 2.3 Hz and 1.3 Hz)."""
+    89.2 % / 94.6 %, 7.1 %, 2.3 Hz and 1.3 Hz), and accuracy over every decision."""
     cols = [
         "accuracy",
+        "accuracy_all",
         "kept_share",
         "natural_kept_share",
         "decision_rate_detected_hz",
@@ -193,3 +215,21 @@ def confusion(results: pd.DataFrame, feature_set: str) -> pd.DataFrame:
     sub = results[results.features == feature_set]
     m = np.array([[sub[f"confusion_{t}__{p}"].sum() for p in REGIONS] for t in REGIONS])
     return pd.DataFrame(m, index=list(REGIONS), columns=list(REGIONS))
+
+
+def confidence_tradeoff(results: pd.DataFrame) -> pd.DataFrame:
+    """Accuracy against the share of decisions kept as the confidence threshold rises: per feature
+    set and threshold (1 = every decision, then :data:`~gaze_pipeline.learning.CONFIDENCE_SWEEP`),
+    the mean over drivers of ``accuracy`` and ``kept_share``, and ``drivers``, how many drivers
+    kept a decision at that threshold (the others have no accuracy there)."""
+    rows = []
+    for fs, sub in results.groupby("features", sort=False):
+        per_driver = sub.groupby("driver").mean(numeric_only=True)
+        rows.append({"features": fs, "threshold": 1.0, "accuracy": per_driver.accuracy_all.mean(),
+                     "kept_share": 1.0, "drivers": len(per_driver)})  # fmt: skip
+        for t in CONFIDENCE_SWEEP:
+            acc = per_driver[f"accuracy_above_{t:g}"]
+            rows.append({"features": fs, "threshold": t, "accuracy": acc.mean(),
+                         "kept_share": per_driver[f"kept_share_above_{t:g}"].mean(),
+                         "drivers": int(acc.notna().sum())})  # fmt: skip
+    return pd.DataFrame(rows, columns=["features", "threshold", "accuracy", "kept_share", "drivers"])

@@ -164,10 +164,15 @@ def _seed(preset: Preset, driver: str, repeat: int) -> np.random.Generator:
     return np.random.default_rng([preset.seed, zlib.crc32(driver.encode()), repeat])
 
 
+#: Confidence thresholds at which every fold also scores its decisions, for the trade-off between
+#: accuracy and the share of decisions kept (the paper's threshold of 10 is one point of it).
+CONFIDENCE_SWEEP = (2.0, 5.0, 10.0, 20.0, 50.0)
+
 RESULT_COLUMNS = (
     ["driver", "repeat", "features", "accuracy", "kept_share", "decisions", "kept_decisions"]
     + [f"accuracy_{r}" for r in REGIONS]
-    + ["natural_kept_share", "decision_rate_detected_hz", "decision_rate_all_hz"]
+    + ["natural_kept_share", "decision_rate_detected_hz", "decision_rate_all_hz", "accuracy_all"]
+    + [f"{m}_above_{t:g}" for t in CONFIDENCE_SWEEP for m in ("accuracy", "kept_share")]
     + [f"confusion_{t}__{p}" for t in REGIONS for p in REGIONS]
 )
 
@@ -208,7 +213,9 @@ def loso_fold(
         One row per (repeat, feature set), columns :data:`RESULT_COLUMNS`: ``accuracy`` over kept
         decisions on the class-balanced test set, per-region accuracy, ``kept_share``; the rates
         in decisions per second over the driver's own (unbalanced) usable frames and over all frames
-        of the video; confusion counts ``confusion_<true>__<predicted>`` of kept decisions.
+        of the video; ``accuracy_all`` over every decision, none dropped; ``accuracy_above_<t>``
+        and ``kept_share_above_<t>`` at each threshold of :data:`CONFIDENCE_SWEEP`; confusion
+        counts ``confusion_<true>__<predicted>`` of kept decisions.
     """
     if held_out not in eligible:
         raise ValueError(f"driver {held_out} is not eligible for evaluation")
@@ -257,7 +264,14 @@ def _score(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total
         # all frames (the paper's 2.3 Hz and 1.3 Hz).
         "decision_rate_detected_hz": float(natural_kept.mean() * fps),
         "decision_rate_all_hz": float(natural_kept.sum() / (frames_total / fps)),
+        # Unpruned and at other thresholds: what the threshold trades, and whether a driver's
+        # accuracy rests on a handful of kept decisions.
+        "accuracy_all": float((d.region == truth).mean()),
     }
+    for t in CONFIDENCE_SWEEP:
+        k = d.confidence > t
+        row[f"accuracy_above_{t:g}"] = float((d.region[k] == truth[k]).mean()) if k.any() else float("nan")
+        row[f"kept_share_above_{t:g}"] = float(k.mean())
     for r in REGIONS:
         k = kept & (truth == r)
         row[f"accuracy_{r}"] = float((d.region[k] == r).mean()) if k.any() else float("nan")

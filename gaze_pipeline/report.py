@@ -9,7 +9,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .evaluation import GROUPS, confusion, overall, owlness_increase_correlation  # noqa: E402
+from .evaluation import (  # noqa: E402
+    GROUPS,
+    confidence_tradeoff,
+    confusion,
+    overall,
+    owlness_increase_correlation,
+)
 from .glances import REGIONS  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
@@ -79,18 +85,43 @@ def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
     _save(fig, path)
 
 
-def _owlness_figure(groups: pd.DataFrame, r: float, thresholds: tuple[float, float], path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6, 4))
+def _owlness_figure(
+    groups: pd.DataFrame, thresholds: tuple[float, float], threshold: float, path: Path
+) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
     colors = {"lizard": "#55a868", "mixed": "#8172b2", "owl": "#c44e52"}
-    for g in GROUPS:
-        d = groups[groups.group == g]
-        ax.scatter(d.owlness, d.increase * 100, label=g, color=colors[g], s=22)
-    for t in thresholds:
-        ax.axvline(t, color="grey", ls="--", lw=0.8)
-    ax.axhline(0, color="black", lw=0.6)
-    ax.set_xlabel("owlness M = d_h / (d_h + d_p)")
-    ax.set_ylabel("accuracy increase from eye pose (points)")
-    ax.set_title(f"Owlness against accuracy increase (Pearson r = {r:.2f})")
+    for ax, column, what in (
+        (axes[0], "increase", f"kept decisions (confidence > {threshold:g})"),
+        (axes[1], "increase_all", "every decision"),
+    ):
+        for g in GROUPS:
+            d = groups[groups.group == g]
+            ax.scatter(d.owlness, d[column] * 100, label=g, color=colors[g], s=22)
+        for t in thresholds:
+            ax.axvline(t, color="grey", ls="--", lw=0.8)
+        ax.axhline(0, color="black", lw=0.6)
+        ax.set_xlabel("owlness M = d_h / (d_h + d_p)")
+        r, _ = owlness_increase_correlation(groups, column)
+        ax.set_title(f"{what}: Pearson r = {r:.2f}", fontsize=10)
+    axes[0].set_ylabel("accuracy increase from eye pose (points)")
+    axes[0].legend()
+    _save(fig, path)
+
+
+def _tradeoff_figure(tradeoff: pd.DataFrame, threshold: float, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for fs, color in (("head", "#c44e52"), ("head_eye", "#4c72b0")):
+        d = tradeoff[tradeoff.features == fs]
+        ax.plot(d.kept_share * 100, d.accuracy * 100, "o-", color=color, label=LABEL[fs])
+        for _, row in d.iterrows():
+            name = "all" if row.threshold == 1 else f">{row.threshold:g}"
+            weight = "bold" if row.threshold == threshold else "normal"
+            ax.annotate(name, (row.kept_share * 100, row.accuracy * 100), textcoords="offset points",
+                        xytext=(4, 4), fontsize=7, fontweight=weight)  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_xlabel("share of decisions kept (%)")
+    ax.set_ylabel("accuracy of the kept decisions (%)")
+    ax.set_title("What the confidence threshold trades")
     ax.legend()
     _save(fig, path)
 
@@ -112,6 +143,22 @@ def _group_figure(summary: pd.DataFrame, path: Path) -> None:
     _save(fig, path)
 
 
+def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
+    t = tradeoff.pivot(index="threshold", columns="features")
+    lines = [
+        "| confidence | head: kept | head: accuracy | drivers | head + eye: kept | head + eye: accuracy |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for threshold, row in t.iterrows():
+        name = "every decision" if threshold == 1 else f"> {threshold:g}"
+        lines.append(
+            f"| {name} | {row[('kept_share', 'head')]:.1%} | {row[('accuracy', 'head')]:.1%} "
+            f"| {row[('drivers', 'head')]:.0f} | {row[('kept_share', 'head_eye')]:.1%} "
+            f"| {row[('accuracy', 'head_eye')]:.1%} |"
+        )
+    return "\n".join(lines)
+
+
 def write_report(
     out_dir: str | Path,
     results: pd.DataFrame,
@@ -127,6 +174,9 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     table = overall(results)
     r_owl, left_out = owlness_increase_correlation(groups)
+    r_all, _ = owlness_increase_correlation(groups, "increase_all")
+    threshold = float(preset["confidence_threshold"])
+    tradeoff = confidence_tradeoff(results)
     undefined = (
         f" ({len(groups) - len(left_out)} drivers; left out, with no confident head-pose or head + eye "
         f"decision in any repeat: {', '.join(left_out)})"
@@ -136,7 +186,8 @@ def write_report(
     _confusion_figure(results, out / "confusion.png")
     _region_increase_figure(table, out / "region_increase.png")
     _per_driver_figure(accuracy, out / "per_driver_accuracy.png")
-    _owlness_figure(groups, r_owl, thresholds, out / "owlness_increase.png")
+    _owlness_figure(groups, thresholds, threshold, out / "owlness_increase.png")
+    _tradeoff_figure(tradeoff, threshold, out / "confidence_tradeoff.png")
     _group_figure(group_summary, out / "groups.png")
     t = table.set_index("features")
     head_pose = (
@@ -159,6 +210,8 @@ def write_report(
         "| --- | --- | --- | --- |",
         f"| accuracy (kept decisions) | {t.loc['head', 'accuracy']:.1%} "
         f"| {t.loc['head_eye', 'accuracy']:.1%} | 89.2% / 94.6% |",
+        f"| accuracy (every decision, none dropped) | {t.loc['head', 'accuracy_all']:.1%} "
+        f"| {t.loc['head_eye', 'accuracy_all']:.1%} | |",
         f"| share of decisions kept | {t.loc['head', 'kept_share']:.1%} "
         f"| {t.loc['head_eye', 'kept_share']:.1%} | 7.1% |",
         "| confident decisions / s, frames passing detection "
@@ -173,8 +226,20 @@ def write_report(
         "",
         "![per-driver accuracy](per_driver_accuracy.png)",
         "",
+        "## The confidence threshold",
+        "",
+        "Accuracy of the kept decisions and the share kept at other thresholds (means over drivers; "
+        "`drivers`: how many kept at least one decision, the others have no accuracy there). A "
+        "higher threshold keeps fewer, surer decisions; for a driver whose head barely moves, the few "
+        "head-pose decisions it keeps are the frames where the head did move, so its accuracy over "
+        "kept decisions can stay high while the classifier says little about the rest.",
+        "",
+        _tradeoff_table(tradeoff),
+        "",
+        "![confidence trade-off](confidence_tradeoff.png)",
+        "",
         f"## Owl and lizard\n\nPearson r between owlness and the accuracy increase: **{r_owl:.2f}**"
-        f"{undefined}. "
+        f"{undefined}; over every decision (none dropped): **{r_all:.2f}**. "
         f"Groups: lizard below {thresholds[0]:g}, owl above {thresholds[1]:g}.",
         "",
         group_summary.to_markdown(index=False, floatfmt=".3f"),

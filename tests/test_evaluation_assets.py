@@ -77,6 +77,8 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         "accuracy_road",
         "kept_share",
         "decision_rate_all_hz",
+        "accuracy_all",
+        "kept_share_above_10",
         "confusion_road__left",
     } <= set(results.columns)
     assert len(results) == len(eligible) * 2 * 2  # repeats x feature sets
@@ -86,12 +88,13 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
     assert set(groups.group) <= {"owl", "mixed", "lizard"}
     report = (warehouse / "gaze_report" / "report.md").read_text()
-    assert "89.2%" in report and "owlness" in report.lower()
+    assert "89.2%" in report and "owlness" in report.lower() and "every decision" in report
     for png in (
         "confusion.png",
         "region_increase.png",
         "per_driver_accuracy.png",
         "owlness_increase.png",
+        "confidence_tradeoff.png",
         "groups.png",
     ):
         assert (warehouse / "gaze_report" / png).stat().st_size > 1000
@@ -105,3 +108,13 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         dg.materialize([loso_folds], partition_key=eligible[0], instance=instance, resources=resources)
     again = pd.read_parquet(warehouse / "loso_folds" / f"driver={eligible[0]}" / "data.parquet")
     pd.testing.assert_frame_equal(again, fold)
+
+    # A fold written before accuracy_all existed: loso_results names it and says what to do.
+    fold.drop(columns=["accuracy_all"]).to_parquet(
+        warehouse / "loso_folds" / f"driver={eligible[0]}" / "data.parquet"
+    )
+    with dg.instance_for_test() as instance:
+        result = dg.materialize([loso_results], instance=instance, resources=resources, raise_on_error=False)
+    assert not result.success
+    error = result.all_node_events[-1].event_specific_data.error.cause.message
+    assert eligible[0] in error and "accuracy_all" in error and "rematerialize" in error

@@ -3,6 +3,7 @@ import pandas as pd
 import pytest
 
 from gaze_pipeline.evaluation import (
+    confidence_tradeoff,
     correlation_screen,
     owl_lizard_groups,
     owlness_increase_correlation,
@@ -12,6 +13,7 @@ from gaze_pipeline.evaluation import (
 from gaze_pipeline.features import HEAD_FEATURES, owlness
 from gaze_pipeline.glances import REGIONS
 from gaze_pipeline.learning import (
+    CONFIDENCE_SWEEP,
     Decisions,
     Preset,
     balance_by_subsampling,
@@ -101,6 +103,20 @@ def test_loso_fold_is_seeded_and_eye_pose_helps_when_it_carries_the_signal():
     assert not c.accuracy.equals(a.accuracy)
     confusion = a[[c for c in a.columns if c.startswith("confusion_")]].sum(axis=1)
     assert (confusion == a.kept_decisions).all()
+    # The sweep: a higher threshold keeps fewer decisions; threshold 1.5 is the preset's own.
+    shares = a[[f"kept_share_above_{t:g}" for t in CONFIDENCE_SWEEP]].to_numpy()
+    assert (np.diff(shares, axis=1) <= 0).all() and (shares[:, 0] <= a.kept_share).all()
+    tradeoff = confidence_tradeoff(a).set_index(["features", "threshold"])
+    assert tradeoff.loc[("head", 1.0), "kept_share"] == 1.0
+    assert tradeoff.loc[("head", 1.0), "accuracy"] == pytest.approx(
+        a[a.features == "head"].accuracy_all.mean()
+    )
+    # With nothing dropped, accuracy over kept decisions is accuracy over every decision.
+    every = loso_fold(
+        features, "d0", drivers, Preset(**(preset.as_dict() | {"confidence_threshold": 0})), 1000
+    )
+    assert (every.kept_share == 1).all() and np.allclose(every.accuracy, every.accuracy_all)
+    assert np.allclose(every.accuracy_all, a.accuracy_all)
     # Other feature sets: the pupil alone carries the signal here.
     pupil = loso_fold(
         features, "d0", drivers, preset, frames_total=1000, feature_sets={"pupil": ["right_pupil_x"]}
@@ -131,14 +147,23 @@ def test_owlness_correlation_leaves_out_drivers_without_a_confident_decision():
     # Driver e's head-pose forest kept no decision: its accuracy and increase are undefined.
     results = pd.DataFrame(
         {"driver": list("aabbccddee"), "features": ["head", "head_eye"] * 5,
-         "accuracy": [0.6, 0.9, 0.8, 0.9, 0.9, 0.92, 0.7, 0.95, np.nan, 0.99]}
+         "accuracy": [0.6, 0.9, 0.8, 0.9, 0.9, 0.92, 0.7, 0.95, np.nan, 0.99],
+         "accuracy_all": [0.4, 0.8, 0.6, 0.7, 0.7, 0.72, 0.5, 0.8, 0.3, 0.9],
+         "kept_decisions": [5, 40, 20, 30, 50, 55, 10, 45, 0, 60]}
     )  # fmt: skip
     owl = pd.DataFrame({"driver": list("abcde"), "owlness": [0.1, 0.5, 0.9, 0.2, 0.05]})
-    per_driver, _ = owl_lizard_groups(owl, per_driver_accuracy(results))
+    per_driver, summary = owl_lizard_groups(owl, per_driver_accuracy(results))
     r, left_out = owlness_increase_correlation(per_driver)
     defined = per_driver[per_driver.driver != "e"]
     assert left_out == ["e"] and r == pytest.approx(np.corrcoef(defined.owlness, defined.increase)[0, 1])
     assert r < -0.9
+    # Over every decision no driver is undefined: e's head pose decided, just never confidently.
+    r_all, left_out_all = owlness_increase_correlation(per_driver, "increase_all")
+    assert left_out_all == [] and r_all == pytest.approx(
+        np.corrcoef(owl.owlness, [0.4, 0.1, 0.02, 0.3, 0.6])[0, 1]
+    )
+    assert per_driver.set_index("driver").kept_decisions_head["e"] == 0
+    assert summary.set_index("group").increase_all.notna().all()
 
 
 def test_ineligible_held_out_driver_is_refused():
@@ -151,7 +176,8 @@ def test_groups_and_screen():
     owl = pd.DataFrame({"driver": ["a", "b", "c", "d"], "owlness": [0.1, 0.5, 0.9, 0.2]})
     results = pd.DataFrame(
         {"driver": list("aabbccdd"), "features": ["head", "head_eye"] * 4,
-         "accuracy": [0.6, 0.9, 0.8, 0.85, 0.9, 0.88, 0.7, 0.95]}
+         "accuracy": [0.6, 0.9, 0.8, 0.85, 0.9, 0.88, 0.7, 0.95],
+         "accuracy_all": [0.5, 0.8, 0.7, 0.75, 0.8, 0.78, 0.6, 0.85], "kept_decisions": 10}
     )  # fmt: skip
     acc = per_driver_accuracy(results)
     per_driver, summary = owl_lizard_groups(owl, acc, 0.3, 0.7)
@@ -183,7 +209,13 @@ def test_owlness_table_per_driver():
 def test_default_groups_are_owlness_thirds():
     owl = pd.DataFrame({"driver": list("abcdef"), "owlness": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]})
     acc = pd.DataFrame(
-        {"driver": list("abcdef"), "accuracy_head": 0.8, "accuracy_head_eye": 0.9, "increase": 0.1}
+        {
+            "driver": list("abcdef"),
+            "accuracy_head": 0.8,
+            "accuracy_head_eye": 0.9,
+            "increase": 0.1,
+            "increase_all": 0.2,
+        }  # fmt: skip
     )
     per_driver, summary = owl_lizard_groups(owl, acc)
     assert summary.drivers.tolist() == [2, 2, 2]
