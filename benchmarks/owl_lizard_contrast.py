@@ -10,8 +10,9 @@ feature sets, without touching the warehouse.
 to measure how much of the eyes' direction the lids carry into the head features. ``--drivers N``
 keeps the first N eligible drivers, to see how the contrast depends on the population's size.
 
-Prints overall accuracy per feature set, the owl / mixed / lizard groups (owlness terciles) with
-their mean accuracy increase, and Pearson r between owlness and the increase.
+Prints overall accuracy per feature set (over kept decisions, the paper's, and over every
+decision), the owl / mixed / lizard groups (owlness terciles) with their mean accuracy increase,
+and Pearson r between owlness and the increase, both ways.
 """
 
 import argparse
@@ -65,14 +66,20 @@ def main(argv: list[str] | None = None) -> int:
     people, groups = owl_lizard_groups(owlness_table(features), per_driver_accuracy(results))
     head_pose = "all 68 landmarks" if args.eyelids == "head" else "56 landmarks, eyelids with the eyes"
     print(f"{len(eligible)} drivers, {args.trees} trees, {args.repeats} repeats, head pose: {head_pose}")
-    for name, acc in results.groupby("features").accuracy.mean().items():
-        print(f"accuracy, {name}: {acc:.1%}")
+    means = results.groupby("features")[["accuracy", "accuracy_all"]].mean()
+    for name, row in means.iterrows():
+        print(f"accuracy, {name}: {row.accuracy:.1%} of kept decisions, {row.accuracy_all:.1%} of all")
     print(groups.round(3).to_string(index=False))
-    gap = groups.set_index("group").increase
-    print(f"lizard minus owl increase: {100 * (gap['lizard'] - gap['owl']):+.1f} points")
-    r, left_out = owlness_increase_correlation(people)
-    print(f"Pearson r, owlness vs increase: {r:+.2f} over {len(people) - len(left_out)} drivers", end="")
-    print(f" (left out, accuracy undefined: {', '.join(left_out)})" if left_out else "")
+    gap = groups.set_index("group")
+    for column, what in (("increase", "kept decisions"), ("increase_all", "every decision")):
+        difference = 100 * (gap.loc["lizard", column] - gap.loc["owl", column])
+        print(f"lizard minus owl increase, {what}: {difference:+.1f} points")
+        r, left_out = owlness_increase_correlation(people, column)
+        print(
+            f"Pearson r, owlness vs increase, {what}: {r:+.2f} over {len(people) - len(left_out)} drivers",
+            end="",
+        )
+        print(f" (left out, accuracy undefined: {', '.join(left_out)})" if left_out else "")
     return 0
 
 

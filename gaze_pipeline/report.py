@@ -88,7 +88,7 @@ def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
 def _owlness_figure(
     groups: pd.DataFrame, thresholds: tuple[float, float], threshold: float, path: Path
 ) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, sharey=True)
     colors = {"lizard": "#55a868", "mixed": "#8172b2", "owl": "#c44e52"}
     for ax, column, what in (
         (axes[0], "increase", f"kept decisions (confidence > {threshold:g})"),
@@ -113,7 +113,8 @@ def _tradeoff_figure(tradeoff: pd.DataFrame, threshold: float, path: Path) -> No
     for fs, color in (("head", "#c44e52"), ("head_eye", "#4c72b0")):
         d = tradeoff[tradeoff.features == fs]
         ax.plot(d.kept_share * 100, d.accuracy * 100, "o-", color=color, label=LABEL[fs])
-        for _, row in d.iterrows():
+        # One label per distinct point: thresholds that keep the same decisions share it.
+        for _, row in d.drop_duplicates(["kept_share", "accuracy"]).iterrows():
             name = "all" if row.threshold == 1 else f">{row.threshold:g}"
             weight = "bold" if row.threshold == threshold else "normal"
             ax.annotate(name, (row.kept_share * 100, row.accuracy * 100), textcoords="offset points",
@@ -144,17 +145,24 @@ def _group_figure(summary: pd.DataFrame, path: Path) -> None:
 
 
 def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
+    drivers = int(tradeoff.drivers.max())
+
+    def accuracy(row: pd.Series, fs: str) -> str:
+        n = int(row[("drivers", fs)])
+        if n == 0:
+            return "none kept"
+        return f"{row[('accuracy', fs)]:.1%}" + (f" ({n} of {drivers} drivers)" if n < drivers else "")
+
     t = tradeoff.pivot(index="threshold", columns="features")
     lines = [
-        "| confidence | head: kept | head: accuracy | drivers | head + eye: kept | head + eye: accuracy |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| confidence | head: kept | head: accuracy | head + eye: kept | head + eye: accuracy |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for threshold, row in t.iterrows():
         name = "every decision" if threshold == 1 else f"> {threshold:g}"
         lines.append(
-            f"| {name} | {row[('kept_share', 'head')]:.1%} | {row[('accuracy', 'head')]:.1%} "
-            f"| {row[('drivers', 'head')]:.0f} | {row[('kept_share', 'head_eye')]:.1%} "
-            f"| {row[('accuracy', 'head_eye')]:.1%} |"
+            f"| {name} | {row[('kept_share', 'head')]:.1%} | {accuracy(row, 'head')} "
+            f"| {row[('kept_share', 'head_eye')]:.1%} | {accuracy(row, 'head_eye')} |"
         )
     return "\n".join(lines)
 
@@ -228,8 +236,8 @@ def write_report(
         "",
         "## The confidence threshold",
         "",
-        "Accuracy of the kept decisions and the share kept at other thresholds (means over drivers; "
-        "`drivers`: how many kept at least one decision, the others have no accuracy there). A "
+        "Accuracy of the kept decisions and the share kept at other thresholds, means over drivers "
+        "(a driver that kept no decision has no accuracy there, and the count says so). A "
         "higher threshold keeps fewer, surer decisions; for a driver whose head barely moves, the few "
         "head-pose decisions it keeps are the frames where the head did move, so its accuracy over "
         "kept decisions can stay high while the classifier says little about the rest.",
