@@ -249,13 +249,18 @@ def loso_fold(
 
 
 def _score(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total, fps) -> dict:
+    right = d.region == truth
+
+    def accuracy(among: np.ndarray) -> float:
+        # Share of right decisions among those selected; undefined when none is.
+        return float(right[among].mean()) if among.any() else float("nan")
+
     kept = d.kept
-    correct = d.region[kept] == truth[kept]
     row = {
         "driver": driver,
         "repeat": repeat,
         "features": name,
-        "accuracy": float(correct.mean()) if kept.any() else float("nan"),
+        "accuracy": accuracy(kept),
         "kept_share": float(kept.mean()),
         "decisions": int(len(kept)),
         "kept_decisions": int(kept.sum()),
@@ -266,15 +271,15 @@ def _score(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total
         "decision_rate_all_hz": float(natural_kept.sum() / (frames_total / fps)),
         # Unpruned and at other thresholds: what the threshold trades, and whether a driver's
         # accuracy rests on a handful of kept decisions.
-        "accuracy_all": float((d.region == truth).mean()),
+        "accuracy_all": float(right.mean()),
     }
     for t in CONFIDENCE_SWEEP:
-        k = d.confidence > t
-        row[f"accuracy_above_{t:g}"] = float((d.region[k] == truth[k]).mean()) if k.any() else float("nan")
-        row[f"kept_share_above_{t:g}"] = float(k.mean())
+        above = d.confidence > t
+        row[f"accuracy_above_{t:g}"] = accuracy(above)
+        row[f"kept_share_above_{t:g}"] = float(above.mean())
     for r in REGIONS:
         k = kept & (truth == r)
-        row[f"accuracy_{r}"] = float((d.region[k] == r).mean()) if k.any() else float("nan")
+        row[f"accuracy_{r}"] = accuracy(k)
         for p in REGIONS:
             row[f"confusion_{r}__{p}"] = int((k & (d.region == p)).sum())
     return row

@@ -86,7 +86,7 @@ def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
 
 
 def _owlness_figure(
-    groups: pd.DataFrame, thresholds: tuple[float, float], threshold: float, path: Path
+    groups: pd.DataFrame, r: dict[str, float], thresholds: tuple[float, float], threshold: float, path: Path
 ) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, sharey=True)
     colors = {"lizard": "#55a868", "mixed": "#8172b2", "owl": "#c44e52"}
@@ -101,8 +101,7 @@ def _owlness_figure(
             ax.axvline(t, color="grey", ls="--", lw=0.8)
         ax.axhline(0, color="black", lw=0.6)
         ax.set_xlabel("owlness M = d_h / (d_h + d_p)")
-        r, _ = owlness_increase_correlation(groups, column)
-        ax.set_title(f"{what}: Pearson r = {r:.2f}", fontsize=10)
+        ax.set_title(f"{what}: Pearson r = {r[column]:.2f}", fontsize=10)
     axes[0].set_ylabel("accuracy increase from eye pose (points)")
     axes[0].legend()
     _save(fig, path)
@@ -194,7 +193,13 @@ def write_report(
     _confusion_figure(results, out / "confusion.png")
     _region_increase_figure(table, out / "region_increase.png")
     _per_driver_figure(accuracy, out / "per_driver_accuracy.png")
-    _owlness_figure(groups, thresholds, threshold, out / "owlness_increase.png")
+    _owlness_figure(
+        groups,
+        {"increase": r_owl, "increase_all": r_all},
+        thresholds,
+        threshold,
+        out / "owlness_increase.png",
+    )
     _tradeoff_figure(tradeoff, threshold, out / "confidence_tradeoff.png")
     _group_figure(group_summary, out / "groups.png")
     t = table.set_index("features")
