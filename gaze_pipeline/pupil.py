@@ -187,8 +187,8 @@ def cdf_steps(patch: EyePatch, cdf_threshold: float, opening: int, closing: int)
     masked = np.where(patch.mask, crop, 1.0)
     rescaled = rescale_intensity(patch.image, patch.mask)
     binary = _threshold(rescaled, patch.mask, cdf_threshold)
-    opened = cv2.morphologyEx(binary, cv2.MORPH_OPEN, _kernel(opening)) if opening > 1 else binary
-    closed = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, _kernel(closing)) if closing > 1 else opened
+    opened = _morph(binary, cv2.MORPH_OPEN, opening)
+    closed = _morph(opened, cv2.MORPH_CLOSE, closing)
     return {
         "crop": crop.astype(np.float32),
         "masked": masked.astype(np.float32),
@@ -210,40 +210,58 @@ class _Blob:
     area: int
     cx: float
     cy: float
-    labels: np.ndarray
-    label: int
+    mask: np.ndarray
     params: tuple[float, int, int]
-
-
-def _largest_round_blob(binary: np.ndarray, params, max_aspect: float) -> _Blob | None:
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=8)
-    best = None
-    for i in range(1, n):
-        w, h, area = stats[i, cv2.CC_STAT_WIDTH], stats[i, cv2.CC_STAT_HEIGHT], stats[i, cv2.CC_STAT_AREA]
-        if max(w, h) > max_aspect * min(w, h):
-            continue
-        if best is None or area > best.area:
-            best = _Blob(int(area), float(centroids[i, 0]), float(centroids[i, 1]), labels, i, params)
-    return best
 
 
 def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> _Blob | None:
     """Steps 3-6 over the 27-combination grid: the largest circle-shaped blob, or ``None``.
 
-    "Circle-shaped" is a bounding box whose sides differ by at most ``max_aspect`` times.
+    "Circle-shaped" is a bounding box whose sides differ by at most ``max_aspect`` times. Ties go to
+    the first blob in the paper's search order (threshold, then opening, then closing).
+
+    The 27 binary images are tiles of one image, so that each window size and the connected
+    components run once over all of them: the eye polygon's box at the three thresholds side by
+    side, opened at each size and stacked, then closed at each size and stacked. Each tile has a
+    zero border as wide as the largest window, which keeps an opening or closing (two passes of
+    half that radius) from reaching a neighbouring tile or the image edge, so every tile equals
+    the image the paper's loop would make.
     """
     rescaled = rescale_intensity(patch.image, patch.mask)
-    best = None
-    for t in CDF_THRESHOLDS:
-        binary = _threshold(rescaled, patch.mask, t)
-        for o in OPENING_SIZES:
-            opened = cv2.morphologyEx(binary, cv2.MORPH_OPEN, _kernel(o)) if o > 1 else binary
-            for c in CLOSING_SIZES:
-                closed = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, _kernel(c)) if c > 1 else opened
-                blob = _largest_round_blob(closed, (t, o, c), max_aspect)
-                if blob is not None and (best is None or blob.area > best.area):
-                    best = blob
-    return best
+    rows, cols = np.flatnonzero(patch.mask.any(axis=1)), np.flatnonzero(patch.mask.any(axis=0))
+    box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    inside, mask = rescaled[box], patch.mask[box]
+    h, w = mask.shape
+    pad = max(OPENING_SIZES + CLOSING_SIZES)
+    tile_h, tile_w = h + 2 * pad, w + 2 * pad
+    n_o, n_c = len(OPENING_SIZES), len(CLOSING_SIZES)
+    thresholds = np.zeros((tile_h, len(CDF_THRESHOLDS) * tile_w), np.uint8)
+    # The pupil is the dark end of the eye's intensity CDF.
+    for i, level in enumerate(np.quantile(inside[mask], CDF_THRESHOLDS)):
+        thresholds[pad : pad + h, i * tile_w + pad : i * tile_w + pad + w] = (inside <= level) & mask
+    opened = np.concatenate([_morph(thresholds, cv2.MORPH_OPEN, o) for o in OPENING_SIZES])
+    closed = np.concatenate([_morph(opened, cv2.MORPH_CLOSE, c) for c in CLOSING_SIZES])
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
+    left, top, bw, bh, area = stats[1:].T
+    round_ = np.flatnonzero(np.maximum(bw, bh) <= max_aspect * np.minimum(bw, bh))
+    if len(round_) == 0:
+        return None
+    # Tile row = closing index * n_o + opening index, tile column = threshold index.
+    row, col = top[round_] // tile_h, left[round_] // tile_w
+    order = (col * n_o + row % n_o) * n_c + row // n_o
+    i = np.lexsort((round_, order, -area[round_]))[0]
+    row, col, label = row[i], col[i], round_[i] + 1
+    r0, c0 = row * tile_h + pad, col * tile_w + pad
+    blob = np.zeros(patch.mask.shape, bool)
+    blob[box] = labels[r0 : r0 + h, c0 : c0 + w] == label
+    ys, xs = np.nonzero(blob)
+    params = (CDF_THRESHOLDS[col], OPENING_SIZES[row % n_o], CLOSING_SIZES[row // n_o])
+    return _Blob(len(xs), xs.sum() / len(xs), ys.sum() / len(ys), blob, params)
+
+
+def _morph(binary: np.ndarray, op: int, size: int) -> np.ndarray:
+    # A window of 1 leaves the image as it is.
+    return cv2.morphologyEx(binary, op, _kernel(size)) if size > 1 else binary
 
 
 def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1) -> tuple[float, float]:
@@ -282,7 +300,7 @@ def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1
     gxs = gx[ys, xs] / magnitude[ys, xs]
     gys = gy[ys, xs] / magnitude[ys, xs]
 
-    blob_mask = (blob.labels == blob.label).astype(np.uint8)
+    blob_mask = blob.mask.astype(np.uint8)
     r = max(1, int(round(search_radius * patch.eye_width)))
     cy, cx = np.nonzero(cv2.dilate(blob_mask, _kernel(2 * r + 1)).astype(bool) & patch.mask)
     dx = xs[None, :].astype(np.float32) - cx[:, None].astype(np.float32)
