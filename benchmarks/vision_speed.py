@@ -1,106 +1,347 @@
-"""Per-frame cost of each vision step on an 800x600 frame, and frames/s of the whole vision path
-on a video next to the naive path (full-frame HOG on every frame), in the same run.
+"""Speed and face finding of the vision path against the naive path, in the same run, on videos
+whose truth is known.
 
-    python benchmarks/vision_speed.py [--video PATH] [--frames N]
+    python benchmarks/vision_speed.py [--seconds 20] [--frames 300] [--video PATH] [--keep DIR]
 
-Without ``--video`` it renders a 300-frame clip of the scikit-image astronaut, enlarged to a
-driver camera's ~220-px face, drifting slowly across the frame.
+The naive path is full-frame dlib HOG (upsample 0) on every frame,
+``VisionPath(detector=FaceDetector(downscale=1.0, track=False))``; the pipeline is ``VisionPath()``,
+the default. Both run through ``extract_video`` on each video, which it renders itself:
+
+- ``drive``: one rendered driver (``gaze_pipeline.synth``), ``--seconds`` long;
+- ``sizes``: the astronaut photo over a textured background, its face sweeping 80 -> 300 -> 80 px;
+- ``leave``: a 150-px face that slides out of the frame twice and comes back;
+- ``issue11``: the issue's case, a ~105-px face drifting over texture;
+- ``--video PATH``: a video of yours, reported without truth.
+
+Per video it prints frames/s of both paths and their ratio; the face-found rate over all frames
+and on the frames where the face is there (clips: the whole face box in frame; drive: the
+renderer's ``detectable``, |yaw| <= 30 and |pitch| <= 25 deg to the camera in normal light), counting
+a find there only when the box's centre is inside the true face; false accepts (a face reported on
+a frame where no part of the face is in frame) and misplaced boxes; and the mean cost per frame of
+each step of both paths (decode, detection, alignment, pupils, tables), timed by wrapping the
+VisionPath's ``detector`` and ``predictor`` and ``gaze_pipeline.extract``'s ``read_frames``,
+``detect_pupil`` and ``build_tables`` for this process only. A table at the end checks the targets
+of issue 11: found >= naive - 1 point on every video; the whole vision path >= 10x naive's frames/s
+on the rendered drive and >= 5x on the others; no false accepts. A full run takes 3-5 minutes on
+2 cores.
 """
 
 import argparse
+import functools
+import inspect
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from unittest import mock
 
-import cv2
 import numpy as np
-import skimage.data
+import pandas as pd
 
+from gaze_pipeline import extract
 from gaze_pipeline.extract import VisionPath, extract_video
-from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, FaceDetector, LandmarkPredictor
-from gaze_pipeline.features import extract_features
-from gaze_pipeline.pupil import detect_pupil
+from gaze_pipeline.face import FaceDetector
+from gaze_pipeline.synth import plan_population, render_drive
+from gaze_pipeline.synth.clips import render_photo_clip
+from gaze_pipeline.synth.face_model import build_face_model, source_photos
+
+#: Face-width bins (dlib-HOG-box pixels) for the found rate by size on the ``sizes`` clip.
+WIDTH_BINS = (80, 100, 125, 160, 200, 250, 301)
+STEPS = ("decode", "detection", "alignment", "pupils", "tables", "other")
 
 
-def astronaut_clip(path: Path, n: int) -> Path:
-    gray = cv2.cvtColor(skimage.data.astronaut(), cv2.COLOR_RGB2GRAY)
-    head = cv2.resize(gray[0:280, 80:380], None, fx=2.0, fy=2.0, interpolation=cv2.INTER_CUBIC)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30, (800, 600), isColor=False)
-    for i in range(n):
-        canvas = np.full((600, 800), 90, np.uint8)
-        x = int(100 + 60 * np.sin(i / 40))
-        canvas[20 : 20 + head.shape[0], x : x + head.shape[1]] = head
-        writer.write(canvas)
-    writer.release()
-    return path
+@dataclass(frozen=True)
+class Truth:
+    """Per-frame truth of a benchmark video.
+
+    Attributes
+    ----------
+    face_there : ndarray of shape (n,), bool
+        The face should be found (clip: whole box in frame; drive: ``detectable``).
+    face_absent : ndarray of shape (n,), bool
+        No part of the face is in the frame.
+    face_box : ndarray of shape (n, 4), float
+        ``left, top, right, bottom`` of the true face, pixels.
+    face_width_px : ndarray of shape (n,), float or None
+        The face's HOG-box width (clips only), NaN where absent.
+    """
+
+    face_there: np.ndarray
+    face_absent: np.ndarray
+    face_box: np.ndarray
+    face_width_px: np.ndarray | None
 
 
-def per_call_ms(fn, repeat: int) -> float:
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeat):
-        fn()
-    return 1000 * (time.perf_counter() - start) / repeat
+@dataclass(frozen=True)
+class Video:
+    name: str
+    path: Path
+    speed_target: float
+    truth: Truth | None
 
 
-def step_costs(frame: np.ndarray, repeat: int = 50) -> dict[str, float]:
-    full = FaceDetector(downscale=1.0, track=False)
-    small = FaceDetector(downscale=0.5, track=False)
-    tracked = FaceDetector()
-    predictor = LandmarkPredictor()
-    face = full(frame)
-    if face is None:
-        raise SystemExit("benchmark frame has no detectable face")
-    tracked(frame)
-    lm = predictor(frame, face)
-    right, left = lm[RIGHT_EYE], lm[LEFT_EYE]
-    pr = detect_pupil(frame, right)
-    pl = detect_pupil(frame, left)
-    return {
-        "face detection, full frame (naive)": per_call_ms(lambda: full(frame), repeat),
-        "face detection, 0.5x downscale": per_call_ms(lambda: small(frame), repeat),
-        "face detection, tracked window": per_call_ms(lambda: tracked(frame), repeat),
-        "face alignment (68 points)": per_call_ms(lambda: predictor(frame, face), repeat),
-        "pupil detection, cdf, one eye": per_call_ms(
-            lambda: detect_pupil(frame, right, method="cdf"), repeat
-        ),
-        "pupil detection, gradient, one eye": per_call_ms(lambda: detect_pupil(frame, right), repeat),
-        "features": per_call_ms(
-            lambda: extract_features(lm[None], np.array([[pr.x, pr.y]]), np.array([[pl.x, pl.y]])), repeat
-        ),
+@dataclass(frozen=True)
+class Run:
+    """One path over one video.
+
+    Attributes
+    ----------
+    face_found : ndarray of shape (n,), bool
+    face_box : ndarray of shape (n, 4), float, pixels (NaN where no face)
+    frames_per_second : float
+        As ``extract_video`` measures it: decode and steps 1-3 over the frame loop.
+    step_ms : dict of str to float
+        Mean wall time per frame of each of :data:`STEPS`, milliseconds.
+    """
+
+    face_found: np.ndarray
+    face_box: np.ndarray
+    frames_per_second: float
+    step_ms: dict[str, float]
+
+
+class _Clock:
+    """Wall time spent in one step, seconds; a call made from inside another of the step counts once."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._depth = 0
+
+    def timed(self, fn: Callable) -> Callable:
+        """``fn`` adding the time of each call to this clock."""
+
+        @functools.wraps(fn)
+        def call(*args, **kwargs):
+            self._depth += 1
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self._depth -= 1
+                if self._depth == 0:
+                    self.seconds += time.perf_counter() - start
+
+        return call
+
+
+def _timed_reader(read_frames: Callable, clock: _Clock) -> Callable[..., Iterator]:
+    """``read_frames`` adding the time spent decoding each frame to ``clock``."""
+
+    def read(*args, **kwargs) -> Iterator:
+        frames = iter(read_frames(*args, **kwargs))
+        while True:
+            start = time.perf_counter()
+            try:
+                frame = next(frames)
+            except StopIteration:
+                return
+            finally:
+                clock.seconds += time.perf_counter() - start
+            yield frame
+
+    return read
+
+
+@contextmanager
+def _instrumented(obj: object, clock: _Clock) -> Iterator[None]:
+    """Time every call of ``obj``'s public methods and ``__call__`` on ``clock``.
+
+    The object's class is swapped for a timing subclass for the duration, so whoever holds the
+    object (the VisionPath, or a face tracker it built) is timed.
+    """
+    cls = type(obj)
+    methods = {
+        name: clock.timed(method)
+        for name, method in inspect.getmembers(cls, inspect.isfunction)
+        if name == "__call__" or not name.startswith("_")
     }
+    obj.__class__ = type(f"Timed{cls.__name__}", (cls,), methods)
+    try:
+        yield
+    finally:
+        obj.__class__ = cls
+
+
+def run_path(video: Path, vision: VisionPath) -> Run:
+    """Run ``extract_video`` with every step timed; nothing stays changed after."""
+    clocks = {name: _Clock() for name in STEPS[:-1]}
+    start = time.perf_counter()
+    with (
+        _instrumented(vision.detector, clocks["detection"]),
+        _instrumented(vision.predictor, clocks["alignment"]),
+        mock.patch.object(extract, "read_frames", _timed_reader(extract.read_frames, clocks["decode"])),
+        mock.patch.object(extract, "detect_pupil", clocks["pupils"].timed(extract.detect_pupil)),
+        mock.patch.object(extract, "build_tables", clocks["tables"].timed(extract.build_tables)),
+    ):
+        tables = extract_video(video, vision=vision, progress=False)
+    wall = time.perf_counter() - start
+    lm = tables.landmarks
+    n = len(lm)
+    step_ms = {name: 1000 * clock.seconds / n for name, clock in clocks.items()}
+    step_ms["other"] = 1000 * wall / n - sum(step_ms.values())
+    box = lm[["face_left", "face_top", "face_right", "face_bottom"]].to_numpy(dtype=float)
+    return Run(lm.face_found.to_numpy(dtype=bool), box, tables.frames_per_second, step_ms)
+
+
+def make_videos(out: Path, seconds: float, frames: int) -> list[Video]:
+    """Render the benchmark's videos under ``out`` and return them with their truth."""
+    videos = []
+    name, gray = source_photos(None)[0]
+    spec = plan_population(1, 11, [name])[0]
+    drive = render_drive(spec, build_face_model(gray, name), seconds, out / "drives")
+    truth = pd.read_parquet(drive.path / "truth.parquet")
+    xy = np.stack([truth[[f"x{i}" for i in range(68)]], truth[[f"y{i}" for i in range(68)]]], axis=2)
+    videos.append(
+        Video(
+            f"drive ({seconds:g} s)",
+            drive.path / "video.mp4",
+            10.0,
+            Truth(
+                face_there=truth.detectable.to_numpy(bool),
+                face_absent=np.zeros(len(truth), bool),
+                face_box=np.concatenate([xy.min(axis=1), xy.max(axis=1)], axis=1),
+                face_width_px=None,
+            ),
+        )
+    )
+    clips = {
+        "sizes 80-300-80 px": dict(face_width_px=(80, 300, 80), seed=1),
+        "leave, 150 px": dict(
+            face_width_px=150,
+            leave=[(frames // 5, frames // 2), (2 * frames // 3, 9 * frames // 10)],
+            seed=2,
+        ),
+        "issue 11, 105 px": dict(face_width_px=105, seed=3),
+    }
+    for i, (label, kwargs) in enumerate(clips.items()):
+        clip = render_photo_clip(out / f"clip{i + 1}.mp4", frames=frames, **kwargs)
+        truth = Truth(clip.face_visible, clip.face_absent, clip.face_box, clip.face_width_px)
+        videos.append(Video(label, clip.path, 5.0, truth))
+    return videos
+
+
+def on_face(run: Run, truth: Truth) -> np.ndarray:
+    """Per frame: a face reported whose box centre lies inside the true face box, shape (n,) bool."""
+    centre = (run.face_box[:, :2] + run.face_box[:, 2:]) / 2
+    with np.errstate(invalid="ignore"):
+        inside = (centre >= truth.face_box[:, :2]) & (centre <= truth.face_box[:, 2:])
+    return run.face_found & inside.all(axis=1)
+
+
+def found_rate(run: Run, truth: Truth | None) -> float:
+    """The rate the targets compare: correct finds where the face is there, or all finds without truth."""
+    if truth is None:
+        return float(run.face_found.mean())
+    return float(on_face(run, truth)[truth.face_there].mean()) if truth.face_there.any() else float("nan")
+
+
+def false_accepts(run: Run, truth: Truth | None) -> tuple[int, int]:
+    """``(faces on absent frames, misplaced boxes elsewhere)``, frame counts."""
+    if truth is None:
+        return 0, 0
+    absent = int((run.face_found & truth.face_absent).sum())
+    misplaced = int((run.face_found & ~truth.face_absent & ~on_face(run, truth)).sum())
+    return absent, misplaced
+
+
+def report_video(video: Video, naive: Run, pipeline: Run) -> None:
+    truth = video.truth
+    n = len(naive.face_found)
+    print(f"\n== {video.name}: {video.path.name}, {n} frames")
+    if truth is not None:
+        print(
+            f"   face there on {truth.face_there.sum()} frames, absent on {truth.face_absent.sum()} "
+            f"(partly in frame on {n - truth.face_there.sum() - truth.face_absent.sum()})"
+        )
+    print(f"   {'':<34}{'naive':>10}{'pipeline':>10}")
+    print(f"   {'frames/s':<34}{naive.frames_per_second:>10.1f}{pipeline.frames_per_second:>10.1f}", end="")
+    print(f"   ratio {pipeline.frames_per_second / naive.frames_per_second:.1f}x")
+    print(f"   {'found, all frames':<34}{naive.face_found.mean():>10.1%}{pipeline.face_found.mean():>10.1%}")
+    if truth is not None:
+        label = "found on the face, face there"
+        print(f"   {label:<34}{found_rate(naive, truth):>10.1%}{found_rate(pipeline, truth):>10.1%}")
+        (na, nm), (pa, pm) = false_accepts(naive, truth), false_accepts(pipeline, truth)
+        print(f"   {'false accepts, absent frames':<34}{na:>10d}{pa:>10d}")
+        print(f"   {'misplaced boxes, other frames':<34}{nm:>10d}{pm:>10d}")
+    if (
+        truth is not None
+        and truth.face_width_px is not None
+        and np.nanmax(truth.face_width_px) > 1.5 * np.nanmin(truth.face_width_px)
+    ):
+        print("   found by face width (face there):")
+        width = truth.face_width_px
+        for lo, hi in zip(WIDTH_BINS[:-1], WIDTH_BINS[1:], strict=True):
+            sel = truth.face_there & (width >= lo) & (width < hi)
+            if sel.any():
+                rates = [on_face(r, truth)[sel].mean() for r in (naive, pipeline)]
+                print(f"     {lo:>3}-{hi - 1:<3} px {sel.sum():>4} frames {rates[0]:>10.1%}{rates[1]:>10.1%}")
+    print("   mean cost per frame, ms:")
+    for step in STEPS:
+        print(f"     {step:<31}{naive.step_ms[step]:>10.2f}{pipeline.step_ms[step]:>10.2f}")
+    total = [sum(r.step_ms.values()) for r in (naive, pipeline)]
+    print(f"     {'total (wall / frame)':<31}{total[0]:>10.2f}{total[1]:>10.2f}")
+
+
+def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
+    def mark(ok: bool) -> str:
+        return "✓" if ok else "✗"
+
+    print("\nTargets (issue 11): found >= naive - 1 pt; frames/s >= 10x naive (drive), 5x (others);")
+    print("no false accepts")
+    header = f"{'video':<22}{'found naive':>12}{'pipeline':>10}  {'':<2}{'speed':>8}{'target':>8}  {'':<2}"
+    print(header + f"{'false accepts (naive)':>24}")
+    for video, naive, pipeline in results:
+        f_naive, f_pipe = found_rate(naive, video.truth), found_rate(pipeline, video.truth)
+        ratio = pipeline.frames_per_second / naive.frames_per_second
+        line = (
+            f"{video.name:<22}{f_naive:>12.1%}{f_pipe:>10.1%}  {mark(f_pipe >= f_naive - 0.01):<2}"
+            f"{ratio:>7.1f}x{video.speed_target:>7.0f}x  {mark(ratio >= video.speed_target):<2}"
+        )
+        if video.truth is None:
+            print(line + f"{'n/a (no truth)':>24}")
+        else:
+            pipe_fa, naive_fa = (
+                sum(false_accepts(pipeline, video.truth)),
+                sum(false_accepts(naive, video.truth)),
+            )
+            print(line + f"{pipe_fa:>12d} ({naive_fa}) {mark(pipe_fa == 0)}")
+    print("found: finds on the face where it is there (no truth: all frames); false accepts: faces on")
+    print("frames where none is plus boxes off the face, the pipeline's, naive's in brackets")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--video", type=Path, help="a driver video (default: a rendered astronaut clip)")
-    parser.add_argument("--frames", type=int, default=300, help="length of the rendered clip")
+    parser.add_argument(
+        "--seconds", type=float, default=20.0, help="length of the rendered drive, s (default 20)"
+    )
+    parser.add_argument("--frames", type=int, default=300, help="length of each photo clip (default 300)")
+    parser.add_argument("--video", type=Path, help="an extra video of yours, reported without truth")
+    parser.add_argument("--keep", type=Path, help="write the generated videos here and keep them")
     args = parser.parse_args(argv)
+    if args.video is not None and not args.video.is_file():
+        parser.error(f"{args.video}: no such file")
+    start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        video = args.video or astronaut_clip(Path(tmp) / "clip.mp4", args.frames)
-        capture = cv2.VideoCapture(str(video))
-        capture.set(cv2.CAP_PROP_POS_FRAMES, 10)
-        ok, frame = capture.read()
-        capture.release()
-        frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        print(f"per-call cost on one {frame.shape[1]}x{frame.shape[0]} frame (ms, mean of 50)")
-        for name, ms in step_costs(frame).items():
-            print(f"  {name:<38} {ms:7.2f}")
-        print(f"whole vision path over {video.name} (decode + steps 1-4, frames/s)")
-        runs = {
-            "naive: full-frame HOG every frame": VisionPath(
-                detector=FaceDetector(downscale=1.0, track=False)
-            ),
-            "pipeline: downscaled + tracked": VisionPath(),
-            "pipeline with method=cdf": VisionPath(method="cdf"),
-        }
-        for name, vision in runs.items():
-            tables = extract_video(video, vision=vision, progress=False)
-            found = tables.pruning_flags.face_found.mean()
-            print(f"  {name:<38} {tables.frames_per_second:7.1f}   (face found {found:.1%})")
+        out = args.keep or Path(tmp)
+        out.mkdir(parents=True, exist_ok=True)
+        videos = make_videos(out, args.seconds, args.frames)
+        if args.video is not None:
+            videos.append(Video(f"yours: {args.video.name}"[:22], args.video, 5.0, None))
+        print(f"videos rendered in {time.perf_counter() - start:.0f} s under {out}")
+        naive = VisionPath(detector=FaceDetector(downscale=1.0, track=False))
+        pipeline = VisionPath()
+        results = []
+        for video in videos:
+            runs = run_path(video.path, naive), run_path(video.path, pipeline)
+            report_video(video, *runs)
+            results.append((video, *runs))
+    summary_table(results)
+    print(f"\nbenchmark took {time.perf_counter() - start:.0f} s")
     return 0
 
 
