@@ -25,6 +25,7 @@ the true centre and a coarse grid of candidates misses it (measured in benchmark
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -37,10 +38,10 @@ REASONS = {
     "no_blob": "no circle-shaped blob of at least 5 px: face alignment likely missed the eye",
 }
 
-METHODS = ("gradient", "cdf")
+METHODS = ("gradient", "cdf", "disk", "isophote", "timm", "vote")
 
 #: Width of the resampled eye patch per method, pixels (corner to corner).
-EYE_WIDTH_PX = {"cdf": 40, "gradient": 100}
+EYE_WIDTH_PX = {"cdf": 40, "gradient": 100, "disk": 40, "isophote": 40, "timm": 40, "vote": 40}
 #: Margin around the eye landmarks' bounding box in the patch, as a fraction of the eye width.
 EYE_MARGIN = 0.15
 
@@ -131,6 +132,11 @@ class EyePatch:
     affine: np.ndarray
     scale: float
     eye_width: int
+
+    @cached_property
+    def rescaled(self) -> np.ndarray:
+        """Steps 2 and 3 (:func:`rescale_intensity`), computed once."""
+        return rescale_intensity(self.image, self.mask)
 
     def to_frame(self, x: float, y: float) -> tuple[float, float]:
         inverse = cv2.invertAffineTransform(self.affine)
@@ -227,7 +233,7 @@ def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> _Blob | None:
     half that radius) from reaching a neighbouring tile or the image edge, so every tile equals
     the image the paper's loop would make.
     """
-    rescaled = rescale_intensity(patch.image, patch.mask)
+    rescaled = patch.rescaled
     rows, cols = np.flatnonzero(patch.mask.any(axis=1)), np.flatnonzero(patch.mask.any(axis=0))
     box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
     inside, mask = rescaled[box], patch.mask[box]
@@ -264,13 +270,42 @@ def _morph(binary: np.ndarray, op: int, size: int) -> np.ndarray:
     return cv2.morphologyEx(binary, op, _kernel(size)) if size > 1 else binary
 
 
+def _strong_gradients(patch: EyePatch, stride: int = 1) -> tuple[np.ndarray, ...]:
+    """Positions ``(xs, ys)`` and unit vectors ``(gxs, gys)`` of the strong image gradients inside
+    the eye (Timm & Barth's threshold: magnitude above mean + 0.3 std), every ``stride``-th one."""
+    smooth = cv2.GaussianBlur(patch.image, (0, 0), 1.0)
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = np.hypot(gx, gy)
+    # Eyelid edges lie on the polygon's border: keep gradients strictly inside it.
+    inner = cv2.erode(patch.mask.astype(np.uint8), _kernel(3)).astype(bool)
+    if inner.sum() < 10:
+        inner = patch.mask
+    mags = magnitude[inner]
+    ys, xs = np.nonzero(inner & (magnitude > mags.mean() + 0.3 * mags.std()))
+    ys, xs = ys[::stride], xs[::stride]
+    m = magnitude[ys, xs]
+    return xs, ys, gx[ys, xs] / m, gy[ys, xs] / m
+
+
+def _gradient_vote(cx: np.ndarray, cy: np.ndarray, gradients: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Timm & Barth's objective for candidate centres ``(cx, cy)``: the mean over the strong
+    gradients ``g_i`` at ``x_i`` of ``max(0, d_i . g_i)^2``, ``d_i = (x_i - c) / |x_i - c|``."""
+    xs, ys, gxs, gys = gradients
+    dx = xs[None, :].astype(np.float32) - cx[:, None].astype(np.float32)
+    dy = ys[None, :].astype(np.float32) - cy[:, None].astype(np.float32)
+    dot = np.maximum(dx * gxs + dy * gys, 0)
+    norm2 = dx * dx + dy * dy
+    norm2[norm2 == 0] = np.inf
+    return (dot * dot / norm2).sum(axis=1) / max(len(xs), 1)
+
+
 def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1) -> tuple[float, float]:
     """Timm & Barth's means-of-gradients centre, searched in the blob's neighbourhood.
 
-    The centre ``c`` maximises the mean over strong gradients ``g_i`` at ``x_i`` of
-    ``max(0, d_i . g_i)^2`` with ``d_i = (x_i - c) / |x_i - c|``: dark-to-bright edges all around
-    ``c``. Only outward gradients vote, so a glint's edges do not; no darkness weight, since the
-    candidates already lie on the dark CDF blob.
+    The centre maximises the vote of the strong gradients (:func:`_gradient_vote`): dark-to-bright
+    edges all around it. Only outward gradients vote, so a glint's edges do not; no darkness weight,
+    since the candidates already lie on the dark CDF blob.
 
     Parameters
     ----------
@@ -283,33 +318,128 @@ def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1
     -------
     (x, y) : patch pixels
     """
-    smooth = cv2.GaussianBlur(patch.image, (0, 0), 1.0)
-    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
-    magnitude = np.hypot(gx, gy)
-    # Eyelid edges lie on the polygon's border: keep gradients strictly inside it.
-    inner = cv2.erode(patch.mask.astype(np.uint8), _kernel(3)).astype(bool)
-    if inner.sum() < 10:
-        inner = patch.mask
-    mags = magnitude[inner]
-    ys, xs = np.nonzero(inner & (magnitude > mags.mean() + 0.3 * mags.std()))
     # Every other strong gradient halves the cost and, measured, loses nothing.
-    ys, xs = ys[::2], xs[::2]
-    if len(xs) < 3:
+    gradients = _strong_gradients(patch, stride=2)
+    if len(gradients[0]) < 3:
         return blob.cx, blob.cy
-    gxs = gx[ys, xs] / magnitude[ys, xs]
-    gys = gy[ys, xs] / magnitude[ys, xs]
-
-    blob_mask = blob.mask.astype(np.uint8)
     r = max(1, int(round(search_radius * patch.eye_width)))
-    cy, cx = np.nonzero(cv2.dilate(blob_mask, _kernel(2 * r + 1)).astype(bool) & patch.mask)
-    dx = xs[None, :].astype(np.float32) - cx[:, None].astype(np.float32)
-    dy = ys[None, :].astype(np.float32) - cy[:, None].astype(np.float32)
-    dot = np.maximum(dx * gxs + dy * gys, 0)
-    norm2 = dx * dx + dy * dy
-    norm2[norm2 == 0] = np.inf
-    best = int(np.argmax((dot * dot / norm2).sum(axis=1)))
+    near = cv2.dilate(blob.mask.astype(np.uint8), _kernel(2 * r + 1)).astype(bool)
+    cy, cx = np.nonzero(near & patch.mask)
+    best = int(np.argmax(_gradient_vote(cx, cy, gradients)))
     return float(cx[best]), float(cy[best])
+
+
+def means_of_gradients(patch: EyePatch, blob: _Blob, darkness_sigma: float = 0.05) -> tuple[float, float]:
+    """Timm & Barth's eye centre over the whole eye: the gradient vote (:func:`_gradient_vote`)
+    times the darkness of the candidate, ``255 - I*`` with ``I*`` the eye smoothed by a Gaussian of
+    ``darkness_sigma`` eye widths.
+
+    Returns
+    -------
+    (x, y) : patch pixels
+    """
+    gradients = _strong_gradients(patch)
+    if len(gradients[0]) < 3:
+        return blob.cx, blob.cy
+    cy, cx = np.nonzero(patch.mask)
+    dark = 255.0 - cv2.GaussianBlur(patch.image, (0, 0), darkness_sigma * patch.eye_width)[cy, cx]
+    best = int(np.argmax(_gradient_vote(cx, cy, gradients) * dark))
+    return float(cx[best]), float(cy[best])
+
+
+def darkest_disk(patch: EyePatch, blob: _Blob, iris_radius: float = 0.2) -> tuple[float, float]:
+    """The centre of the darkest disk of the iris's size inside the eye (template matching).
+
+    The mean rescaled intensity (step 3, the skin outside the polygon bright) over a disk of
+    ``iris_radius`` eye widths, smallest at the iris: lids covering part of it count as bright,
+    so the disk still prefers the iris to the dark lashes along a lid.
+
+    Returns
+    -------
+    (x, y) : patch pixels, to a fraction of a pixel by a parabola through the minimum's neighbours.
+    """
+    r = iris_radius * patch.eye_width
+    n = int(np.ceil(r))
+    yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
+    disk = (xx * xx + yy * yy <= r * r).astype(np.float32)
+    mean = cv2.filter2D(patch.rescaled, -1, disk / disk.sum(), borderType=cv2.BORDER_REPLICATE)
+    mean[~patch.mask] = np.inf
+    y, x = np.unravel_index(int(np.argmin(mean)), mean.shape)
+    return x + _parabola_offset(mean[y, x - 1 : x + 2]), y + _parabola_offset(mean[y - 1 : y + 2, x])
+
+
+def _parabola_offset(values: np.ndarray) -> float:
+    # The vertex of the parabola through three neighbours, when all three are in the eye.
+    if len(values) < 3 or not np.all(np.isfinite(values)):
+        return 0.0
+    curvature = values[0] - 2 * values[1] + values[2]
+    return float(np.clip(0.5 * (values[0] - values[2]) / curvature, -0.5, 0.5)) if curvature > 0 else 0.0
+
+
+def isophote_centre(patch: EyePatch, blob: _Blob, sigma: float = 0.04) -> tuple[float, float]:
+    """Valenti & Gevers's isophote centres: every pixel votes for the centre of the circle that its
+    isophote (line of equal intensity) osculates, weighted by the curvedness; the most voted point.
+
+    Only pixels whose isophote curves around a darker centre vote, and only for centres inside the
+    eye. ``sigma`` is the Gaussian scale of the derivatives, in eye widths; the votes are smoothed
+    at the same scale.
+
+    Returns
+    -------
+    (x, y) : patch pixels
+    """
+    s = sigma * patch.eye_width
+    smooth = cv2.GaussianBlur(patch.image, (0, 0), s)
+    lx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    ly = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    lxx = cv2.Sobel(smooth, cv2.CV_32F, 2, 0, ksize=3, scale=1 / 4)
+    lyy = cv2.Sobel(smooth, cv2.CV_32F, 0, 2, ksize=3, scale=1 / 4)
+    lxy = cv2.Sobel(smooth, cv2.CV_32F, 1, 1, ksize=3, scale=1 / 4)
+    # The displacement to the osculating circle's centre is -g |g|^2 / denominator; a positive
+    # denominator means the centre is darker than the isophote.
+    denominator = ly * ly * lxx - 2 * lx * lxy * ly + lx * lx * lyy
+    ys, xs = np.nonzero(patch.mask & (denominator > 1e-6))
+    g2 = lx[ys, xs] ** 2 + ly[ys, xs] ** 2
+    k = g2 / denominator[ys, xs]
+    tx = np.round(xs - lx[ys, xs] * k).astype(int)
+    ty = np.round(ys - ly[ys, xs] * k).astype(int)
+    h, w = patch.mask.shape
+    keep = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
+    curvedness = np.sqrt(lxx**2 + 2 * lxy**2 + lyy**2)[ys, xs]
+    votes = np.bincount(ty[keep] * w + tx[keep], curvedness[keep], h * w).reshape(h, w).astype(np.float32)
+    votes = cv2.GaussianBlur(votes, (0, 0), s)
+    votes[~patch.mask] = -1
+    y, x = np.unravel_index(int(np.argmax(votes)), votes.shape)
+    if votes[y, x] <= 0:
+        return blob.cx, blob.cy
+    return float(x), float(y)
+
+
+def vote_of_centres(patch: EyePatch, blob: _Blob) -> tuple[float, float]:
+    """The medoid of the CDF blob's centroid, the darkest disk, the isophote centre and the
+    means-of-gradients centre: the one closest (summed distances) to the others, so a single
+    method's miss is outvoted."""
+    centres = np.array(
+        [(blob.cx, blob.cy)] + [f(patch, blob) for f in (darkest_disk, isophote_centre, means_of_gradients)]
+    )
+    spread = np.linalg.norm(centres[:, None] - centres[None], axis=2).sum(axis=1)
+    x, y = centres[int(np.argmin(spread))]
+    return float(x), float(y)
+
+
+def _blob_centroid(patch: EyePatch, blob: _Blob) -> tuple[float, float]:
+    return blob.cx, blob.cy
+
+
+#: The centre found on the patch, given the CDF blob, per method.
+_CENTRES = {
+    "cdf": _blob_centroid,
+    "gradient": refine_by_gradients,
+    "disk": darkest_disk,
+    "isophote": isophote_centre,
+    "timm": means_of_gradients,
+    "vote": vote_of_centres,
+}
 
 
 def detect_pupil(
@@ -319,6 +449,7 @@ def detect_pupil(
     method: str = "gradient",
     closed_ratio: float = 0.10,
     min_blob_area: float = 5.0,
+    **options: float,
 ) -> Pupil:
     """Find the pupil of one eye.
 
@@ -335,6 +466,8 @@ def detect_pupil(
         An eye whose height is below this fraction of its width is closed (paper: 10 %).
     min_blob_area : float, default 5.0
         A best blob smaller than this (frame pixels) means alignment missed the eye (paper: 5 px).
+    **options
+        Parameters of the method's centre finder, e.g. ``iris_radius`` of :func:`darkest_disk`.
 
     Returns
     -------
@@ -352,6 +485,6 @@ def detect_pupil(
     area = 0.0 if blob is None else blob.area / patch.scale**2
     if blob is None or area < min_blob_area:
         return Pupil.missing("no_blob", openness, area)
-    px, py = (blob.cx, blob.cy) if method == "cdf" else refine_by_gradients(patch, blob)
+    px, py = _CENTRES[method](patch, blob, **options)
     x, y = patch.to_frame(px, py)
     return Pupil(x, y, True, None, openness, area, blob.params)
