@@ -13,22 +13,25 @@ the default. Both run through ``extract_video`` on each video, which it renders 
 - ``issue11``: the issue's case, a ~105-px face drifting over texture;
 - ``--video PATH``: a video of yours, reported without truth.
 
-Per video it prints frames/s of both paths and their ratio; the face-found rate over all frames
-and on the frames where the face is there (clips: the whole face box in frame; drive: the
-renderer's ``detectable``, |yaw| <= 30 and |pitch| <= 25 deg to the camera in normal light), counting
-a find there only when the box's centre is inside the true face; false accepts (a face reported on
-a frame where no part of the face is in frame) and misplaced boxes; and the mean cost per frame of
-each step of both paths (decode, detection, alignment, pupils, tables), timed by wrapping the
-VisionPath's ``detector`` and ``predictor`` and ``gaze_pipeline.extract``'s ``read_frames``,
-``detect_pupil`` and ``build_tables`` for this process only. A table at the end checks the targets
-of issue 11: found >= naive - 1 point on every video; the whole vision path >= 10x naive's frames/s
-on the rendered drive and >= 5x on the others; no false accepts. A full run takes 3-5 minutes on
-2 cores.
+Per video it prints frames/s of both paths, their ratio, and the ratio the other steps would allow
+if face detection cost nothing; the share of frames with a face reported; the found rate, counting a
+find only when the box's centre is inside the true face, over the frames with some of the face in
+frame and over those where the face is there (clips: the whole face box in frame; drive: the
+renderer's ``detectable``, |yaw| <= 30 and |pitch| <= 25 deg to the camera in normal light), and by
+face width on the ``sizes`` clip; false accepts (a face reported on a frame where no part of the face
+is in frame) and misplaced boxes; and the mean cost per frame of each step of both paths (decode,
+detection, alignment, pupils, tables; "other" is the rest of the wall time), timed by instrumenting
+the VisionPath's ``detector`` and ``predictor`` objects and ``gaze_pipeline.extract``'s
+``read_frames``, ``detect_pupil`` and ``build_tables``, in this process only. A table at the end
+checks the targets of issue 11: found >= naive - 1 point on every video; the whole vision path
+>= 10x naive's frames/s on the rendered drive and >= 5x on the others; no false accepts. A full run
+takes about 2 minutes on 2 cores (longer when the cores are shared).
 """
 
 import argparse
 import functools
 import inspect
+import os
 import sys
 import tempfile
 import time
@@ -61,6 +64,8 @@ class Truth:
     ----------
     face_there : ndarray of shape (n,), bool
         The face should be found (clip: whole box in frame; drive: ``detectable``).
+    there_means : str
+        What ``face_there`` is, for the printout.
     face_absent : ndarray of shape (n,), bool
         No part of the face is in the frame.
     face_box : ndarray of shape (n, 4), float
@@ -70,6 +75,7 @@ class Truth:
     """
 
     face_there: np.ndarray
+    there_means: str
     face_absent: np.ndarray
     face_box: np.ndarray
     face_width_px: np.ndarray | None
@@ -201,6 +207,7 @@ def make_videos(out: Path, seconds: float, frames: int) -> list[Video]:
             10.0,
             Truth(
                 face_there=truth.detectable.to_numpy(bool),
+                there_means="detectable: |yaw| <= 30, |pitch| <= 25 deg to the camera, normal light",
                 face_absent=np.zeros(len(truth), bool),
                 face_box=np.concatenate([xy.min(axis=1), xy.max(axis=1)], axis=1),
                 face_width_px=None,
@@ -218,7 +225,13 @@ def make_videos(out: Path, seconds: float, frames: int) -> list[Video]:
     }
     for i, (label, kwargs) in enumerate(clips.items()):
         clip = render_photo_clip(out / f"clip{i + 1}.mp4", frames=frames, **kwargs)
-        truth = Truth(clip.face_visible, clip.face_absent, clip.face_box, clip.face_width_px)
+        truth = Truth(
+            clip.face_visible,
+            "the whole face box in frame",
+            clip.face_absent,
+            clip.face_box,
+            clip.face_width_px,
+        )
         videos.append(Video(label, clip.path, 5.0, truth))
     return videos
 
@@ -231,58 +244,72 @@ def on_face(run: Run, truth: Truth) -> np.ndarray:
     return run.face_found & inside.all(axis=1)
 
 
-def found_rate(run: Run, truth: Truth | None) -> float:
-    """The rate the targets compare: correct finds where the face is there, or all finds without truth."""
+def found_rate(run: Run, truth: Truth | None, frames: np.ndarray | None = None) -> float:
+    """Share of ``frames`` (default: all with some of the face in frame) with a find on the face.
+
+    Without truth, the share of all frames with a face reported.
+    """
     if truth is None:
         return float(run.face_found.mean())
-    return float(on_face(run, truth)[truth.face_there].mean()) if truth.face_there.any() else float("nan")
+    frames = ~truth.face_absent if frames is None else frames
+    return float(on_face(run, truth)[frames].mean()) if frames.any() else float("nan")
 
 
-def false_accepts(run: Run, truth: Truth | None) -> tuple[int, int]:
+def false_accepts(run: Run, truth: Truth) -> tuple[int, int]:
     """``(faces on absent frames, misplaced boxes elsewhere)``, frame counts."""
-    if truth is None:
-        return 0, 0
     absent = int((run.face_found & truth.face_absent).sum())
     misplaced = int((run.face_found & ~truth.face_absent & ~on_face(run, truth)).sum())
     return absent, misplaced
 
 
+def _row(label: str, naive: str, pipeline: str) -> None:
+    print(f"   {label:<38}{naive:>10}{pipeline:>10}")
+
+
 def report_video(video: Video, naive: Run, pipeline: Run) -> None:
     truth = video.truth
     n = len(naive.face_found)
-    print(f"\n== {video.name}: {video.path.name}, {n} frames")
+    print(f"\n== {video.name}: {video.path}, {n} frames")
     if truth is not None:
-        print(
-            f"   face there on {truth.face_there.sum()} frames, absent on {truth.face_absent.sum()} "
-            f"(partly in frame on {n - truth.face_there.sum() - truth.face_absent.sum()})"
-        )
-    print(f"   {'':<34}{'naive':>10}{'pipeline':>10}")
-    print(f"   {'frames/s':<34}{naive.frames_per_second:>10.1f}{pipeline.frames_per_second:>10.1f}", end="")
-    print(f"   ratio {pipeline.frames_per_second / naive.frames_per_second:.1f}x")
-    print(f"   {'found, all frames':<34}{naive.face_found.mean():>10.1%}{pipeline.face_found.mean():>10.1%}")
+        there, absent = int(truth.face_there.sum()), int(truth.face_absent.sum())
+        print(f"   face there ({truth.there_means}) on {there} frames,")
+        print(f"   absent on {absent}, partly in frame or not detectable on {n - there - absent}")
+    _row("", "naive", "pipeline")
+    ratio = pipeline.frames_per_second / naive.frames_per_second
+    _row("frames/s", f"{naive.frames_per_second:.1f}", f"{pipeline.frames_per_second:.1f}")
+    bound = _free_detection_ratio(naive, pipeline)
+    print(f"   ratio {ratio:.1f}x; with face detection free it would be {bound:.1f}x")
+    _row("face reported, all frames", f"{naive.face_found.mean():.1%}", f"{pipeline.face_found.mean():.1%}")
     if truth is not None:
-        label = "found on the face, face there"
-        print(f"   {label:<34}{found_rate(naive, truth):>10.1%}{found_rate(pipeline, truth):>10.1%}")
+        rates = [found_rate(r, truth) for r in (naive, pipeline)]
+        _row("found on the face, face not absent", f"{rates[0]:.1%}", f"{rates[1]:.1%}")
+        rates = [found_rate(r, truth, truth.face_there) for r in (naive, pipeline)]
+        _row("found on the face, face there", f"{rates[0]:.1%}", f"{rates[1]:.1%}")
         (na, nm), (pa, pm) = false_accepts(naive, truth), false_accepts(pipeline, truth)
-        print(f"   {'false accepts, absent frames':<34}{na:>10d}{pa:>10d}")
-        print(f"   {'misplaced boxes, other frames':<34}{nm:>10d}{pm:>10d}")
-    if (
-        truth is not None
-        and truth.face_width_px is not None
-        and np.nanmax(truth.face_width_px) > 1.5 * np.nanmin(truth.face_width_px)
-    ):
-        print("   found by face width (face there):")
+        _row("false accepts, absent frames", str(na), str(pa))
+        _row("misplaced boxes, other frames", str(nm), str(pm))
         width = truth.face_width_px
-        for lo, hi in zip(WIDTH_BINS[:-1], WIDTH_BINS[1:], strict=True):
-            sel = truth.face_there & (width >= lo) & (width < hi)
-            if sel.any():
-                rates = [on_face(r, truth)[sel].mean() for r in (naive, pipeline)]
-                print(f"     {lo:>3}-{hi - 1:<3} px {sel.sum():>4} frames {rates[0]:>10.1%}{rates[1]:>10.1%}")
+        if width is not None and np.nanmax(width) > 1.5 * np.nanmin(width):
+            print("   found on the face by face width (face there):")
+            for lo, hi in zip(WIDTH_BINS[:-1], WIDTH_BINS[1:], strict=True):
+                sel = truth.face_there & (width >= lo) & (width < hi)
+                if sel.any():
+                    rates = [found_rate(r, truth, sel) for r in (naive, pipeline)]
+                    _row(
+                        f"  {lo:>3}-{hi - 1:<3} px, {sel.sum():>3} frames",
+                        f"{rates[0]:.1%}",
+                        f"{rates[1]:.1%}",
+                    )
     print("   mean cost per frame, ms:")
     for step in STEPS:
-        print(f"     {step:<31}{naive.step_ms[step]:>10.2f}{pipeline.step_ms[step]:>10.2f}")
-    total = [sum(r.step_ms.values()) for r in (naive, pipeline)]
-    print(f"     {'total (wall / frame)':<31}{total[0]:>10.2f}{total[1]:>10.2f}")
+        _row(f"  {step}", f"{naive.step_ms[step]:.2f}", f"{pipeline.step_ms[step]:.2f}")
+    totals = [sum(r.step_ms.values()) for r in (naive, pipeline)]
+    _row("  total (wall / frame)", f"{totals[0]:.2f}", f"{totals[1]:.2f}")
+
+
+def _free_detection_ratio(naive: Run, pipeline: Run) -> float:
+    """The speed ratio if the pipeline's face detection cost nothing: what the other steps allow."""
+    return sum(naive.step_ms.values()) / (sum(pipeline.step_ms.values()) - pipeline.step_ms["detection"])
 
 
 def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
@@ -291,25 +318,27 @@ def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
 
     print("\nTargets (issue 11): found >= naive - 1 pt; frames/s >= 10x naive (drive), 5x (others);")
     print("no false accepts")
-    header = f"{'video':<22}{'found naive':>12}{'pipeline':>10}  {'':<2}{'speed':>8}{'target':>8}  {'':<2}"
-    print(header + f"{'false accepts (naive)':>24}")
+    print(
+        f"{'video':<22}{'found naive':>12}{'pipeline':>10}    {'speed':>7}{'target':>8}    "
+        f"{'false accepts (naive)':>22}"
+    )
     for video, naive, pipeline in results:
         f_naive, f_pipe = found_rate(naive, video.truth), found_rate(pipeline, video.truth)
         ratio = pipeline.frames_per_second / naive.frames_per_second
         line = (
-            f"{video.name:<22}{f_naive:>12.1%}{f_pipe:>10.1%}  {mark(f_pipe >= f_naive - 0.01):<2}"
-            f"{ratio:>7.1f}x{video.speed_target:>7.0f}x  {mark(ratio >= video.speed_target):<2}"
+            f"{video.name:<22}{f_naive:>12.1%}{f_pipe:>10.1%}  {mark(f_pipe >= f_naive - 0.01)} "
+            f"{ratio:>7.1f}x{video.speed_target:>7.0f}x  {mark(ratio >= video.speed_target)} "
         )
         if video.truth is None:
-            print(line + f"{'n/a (no truth)':>24}")
+            print(line + f"{'n/a (no truth)':>22}")
         else:
-            pipe_fa, naive_fa = (
+            fa_pipe, fa_naive = (
                 sum(false_accepts(pipeline, video.truth)),
                 sum(false_accepts(naive, video.truth)),
             )
-            print(line + f"{pipe_fa:>12d} ({naive_fa}) {mark(pipe_fa == 0)}")
-    print("found: finds on the face where it is there (no truth: all frames); false accepts: faces on")
-    print("frames where none is plus boxes off the face, the pipeline's, naive's in brackets")
+            print(line + f"{fa_pipe:>14d} ({fa_naive:>3d})  {mark(fa_pipe == 0)}")
+    print("found: finds on the face over the frames with some of it in frame (no truth: faces reported")
+    print("over all frames); false accepts: faces on frames without one plus boxes off the face")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -326,6 +355,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.video is not None and not args.video.is_file():
         parser.error(f"{args.video}: no such file")
     start = time.perf_counter()
+    load = os.getloadavg()[0]
+    print(f"load average {load:.1f} on {os.cpu_count()} cores at the start (other work shares the CPU)")
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp)
         out.mkdir(parents=True, exist_ok=True)
