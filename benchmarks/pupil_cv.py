@@ -17,7 +17,9 @@ per-fold gain over ``cdf`` at e <= 0.05 has a mean above its std (ddof 1) and it
 
 Faces and landmarks are found once per photo and kept in memory.
 
-    python benchmarks/pupil_cv.py [--data DIR] [--folds 5] [--seed 0] [--per-image]
+    python benchmarks/pupil_cv.py [--data DIR] [--folds 5] [--seed 0]
+
+benchmarks/pupil_realdata.py prints the (uncross-validated) dev score of each and per-image errors.
 """
 
 import argparse
@@ -32,7 +34,7 @@ import cv2
 import numpy as np
 
 from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, LandmarkPredictor, StillFaceDetector
-from gaze_pipeline.pupil import detect_pupil
+from gaze_pipeline.pupil import VOTERS, detect_pupil
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "pexels_pupils_dev"
 LEVELS = (0.05, 0.10, 0.25)
@@ -46,7 +48,7 @@ class Candidate:
     ``None``) the centre of the eye landmarks."""
 
     method: str | None
-    grid: dict[str, tuple[float, ...]]
+    grid: dict[str, tuple]
 
     def settings(self) -> list[dict[str, float]]:
         return [dict(zip(self.grid, values)) for values in itertools.product(*self.grid.values())]
@@ -61,6 +63,13 @@ CANDIDATES = {
     "isophote": Candidate("isophote", {"sigma": (0.04, 0.025, 0.06)}),
     "timm": Candidate("timm", {"darkness_sigma": (0.05, 0.025, 0.1)}),
     "vote": Candidate("vote", {}),
+    "vote-tuned": Candidate(
+        "vote",
+        {
+            "voters": tuple(c for n in range(len(VOTERS), 1, -1) for c in itertools.combinations(VOTERS, n)),
+            "rule": ("median", "mean"),
+        },
+    ),
 }
 
 
@@ -234,18 +243,28 @@ def beats(result: Result, reference: Result) -> tuple[bool, float, float]:
     return mean > std, mean, std
 
 
-def choose_default(results: dict[str, Result], reference: str = "cdf") -> str:
-    """The method with the best cross-validated mean at e <= 0.05 among those that beat the
-    reference (:func:`beats`) within :data:`MAX_COST_MS`; the reference when none does."""
+def choose_default(
+    results: dict[str, Result], reference: str = "cdf", max_cost_ms: float = MAX_COST_MS
+) -> str:
+    """The candidate with the best cross-validated mean at e <= 0.05 (ties to the one listed first)
+    among those that beat the reference (:func:`beats`) within ``max_cost_ms`` per eye; the
+    reference when none does."""
     winners = [
         name
         for name, r in results.items()
         if CANDIDATES[name].method is not None
         and name != reference
         and beats(r, results[reference])[0]
-        and r.cost_ms <= MAX_COST_MS
+        and r.cost_ms <= max_cost_ms
     ]
     return max(winners, key=lambda name: results[name].fold_shares[:, 0].mean(), default=reference)
+
+
+def _setting(options: dict) -> str:
+    return ",".join(
+        "+".join(v) if isinstance(v, tuple) else f"{v:g}" if isinstance(v, float) else v
+        for v in options.values()
+    )
 
 
 def report(results: dict[str, Result], reference: str = "cdf") -> str:
@@ -261,8 +280,8 @@ def report(results: dict[str, Result], reference: str = "cdf") -> str:
     lines.append("per-fold share at e<=0.05; options chosen on each fold's training folds -> on all photos")
     for name, r in results.items():
         folds_ = " ".join(f"{v:4.0%}" for v in r.fold_shares[:, 0])
-        chosen = " ".join(",".join(f"{v:g}" for v in c.values()) for c in r.chosen) if r.overall else ""
-        overall = f" -> {r.overall}" if r.overall else ""
+        chosen = " ".join(_setting(c) for c in r.chosen) if r.overall else ""
+        overall = f" -> {_setting(r.overall)}" if r.overall else ""
         lines.append(f"{name:<9} {folds_}   {chosen}{overall}")
     lines.append("")
     lines.append(f"gain over {reference} at e<=0.05, paired per fold (wins if mean > std, ddof 1):")
@@ -286,9 +305,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder of NNNN.jpeg + NNNN.csv")
     parser.add_argument("--folds", type=int, default=5, help="number of folds (at least 5; default 5)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the shuffled split (default 0)")
-    parser.add_argument(
-        "--per-image", action="store_true", help="also print every photo's error per method (defaults)"
-    )
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"{args.data}: not found (it comes with ../shared/realdata)", file=sys.stderr)
@@ -301,13 +317,6 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(photos)} annotated photos in {args.data.name}, {missed} without a face (misses); "
         f"{args.folds} folds, seed {args.seed}"
     )
-    if args.per_image:
-        for photo in photos:
-            row = " ".join(
-                f"{name}={bioid_error(locate(photo, c.method, c.settings()[0]), photo.truth):.3f}"
-                for name, c in CANDIDATES.items()
-            )
-            print(photo.name, row)
     print(report(evaluate(photos, args.folds, args.seed)))
     return 0
 

@@ -6,22 +6,30 @@ The paper's method (``method="cdf"``, after Asadifard & Shanbezadeh's CDF analys
 2. remove the pixels outside the eye polygon;
 3. rescale intensity so the 2nd percentile becomes 0 and the 98th becomes 1;
 4. threshold by the intensity CDF: the darkest ``cdf_threshold`` share of the eye becomes the blob;
-5. an opening, then 6. a closing, with square windows;
+5. an opening, then 6. a closing, with disk-shaped windows;
 
 searching the 3 x 3 x 3 grid of (CDF threshold, opening size, closing size) exhaustively for the
 largest circle-shaped blob, whose centroid is the pupil. Two pruning rules flag failures: an eye whose
 height is below 10 % of its width is closed; a best blob under 5 px is an alignment failure.
 
-The default (``method="gradient"``) keeps those steps and rules, then refines the centre with
-Timm & Barth's means of gradients: the centre is the point that the normalised image gradients
-of the iris boundary point away from most consistently, weighted by darkness, searched only near
-the blob. The CDF blob's centroid is biased wherever the eyelid covers part of the iris or a glint
-punches a hole in it; the gradient vote is not.
+Every method keeps those steps and rules, so the pruning flags mean the same thing whichever
+finds the centre; the methods differ in the centre they report:
+
+- ``"cdf"``: the blob's centroid (the paper, as written);
+- ``"disk"``: the darkest disk of the iris's size, by template matching;
+- ``"isophote"``: Valenti & Gevers's isophote curvature centres (CVPR 2008);
+- ``"timm"``: Timm & Barth's means of gradients over the whole eye, weighted by darkness (VISAPP 2011);
+- ``"gradient"``: Timm & Barth's means of gradients searched only near the blob, on a finer patch;
+- ``"vote"`` (the default, :data:`DEFAULT_METHOD`): the coordinate-wise median of the ``cdf``,
+  ``disk``, ``isophote`` and ``timm`` centres, so one method's miss is outvoted.
+
+The default was chosen by 5-fold cross-validation on human-clicked pupils of real photos
+(benchmarks/pupil_cv.py): it is the only method whose gain over ``cdf`` at BioID e <= 0.05 exceeds
+the fold-to-fold spread, within 1.5 ms per eye.
 
 All work happens on an eye patch resampled to a fixed eye width (:data:`EYE_WIDTH_PX`, per method),
 so the morphology windows mean the same thing for every face size; areas are reported in frame
-pixels. The gradient method works on a finer patch because the vote peaks within a pixel or two of
-the true centre and a coarse grid of candidates misses it (measured in benchmarks/pupil_realdata.py).
+pixels. The ``gradient`` method works on a finer patch, as it was designed.
 """
 
 from dataclasses import dataclass
@@ -38,8 +46,12 @@ REASONS = {
     "no_blob": "no circle-shaped blob of at least 5 px: face alignment likely missed the eye",
 }
 
-METHODS = ("gradient", "cdf", "disk", "isophote", "timm", "vote")
+METHODS = ("vote", "cdf", "disk", "isophote", "timm", "gradient")
+#: The method :func:`detect_pupil` uses unless told otherwise.
+DEFAULT_METHOD = "vote"
 
+#: The methods whose centres :func:`vote_of_centres` combines by default.
+VOTERS = ("cdf", "disk", "isophote", "timm")
 #: Width of the resampled eye patch per method, pixels (corner to corner).
 EYE_WIDTH_PX = {"cdf": 40, "gradient": 100, "disk": 40, "isophote": 40, "timm": 40, "vote": 40}
 #: Margin around the eye landmarks' bounding box in the patch, as a fraction of the eye width.
@@ -415,15 +427,18 @@ def isophote_centre(patch: EyePatch, blob: _Blob, sigma: float = 0.04) -> tuple[
     return float(x), float(y)
 
 
-def vote_of_centres(patch: EyePatch, blob: _Blob) -> tuple[float, float]:
-    """The medoid of the CDF blob's centroid, the darkest disk, the isophote centre and the
-    means-of-gradients centre: the one closest (summed distances) to the others, so a single
-    method's miss is outvoted."""
-    centres = np.array(
-        [(blob.cx, blob.cy)] + [f(patch, blob) for f in (darkest_disk, isophote_centre, means_of_gradients)]
-    )
-    spread = np.linalg.norm(centres[:, None] - centres[None], axis=2).sum(axis=1)
-    x, y = centres[int(np.argmin(spread))]
+def vote_of_centres(
+    patch: EyePatch, blob: _Blob, voters: tuple[str, ...] = VOTERS, rule: str = "median"
+) -> tuple[float, float]:
+    """A vote of several methods' centres, each at its defaults: their coordinate-wise median
+    (``rule="median"``), so one method's miss is outvoted, or their mean (``"mean"``).
+
+    Returns
+    -------
+    (x, y) : patch pixels
+    """
+    centres = np.array([_CENTRES[m](patch, blob) for m in voters])
+    x, y = np.median(centres, axis=0) if rule == "median" else centres.mean(axis=0)
     return float(x), float(y)
 
 
@@ -446,10 +461,10 @@ def detect_pupil(
     image: np.ndarray,
     eye: np.ndarray,
     *,
-    method: str = "gradient",
+    method: str = DEFAULT_METHOD,
     closed_ratio: float = 0.10,
     min_blob_area: float = 5.0,
-    **options: float,
+    **options,
 ) -> Pupil:
     """Find the pupil of one eye.
 
@@ -459,9 +474,9 @@ def detect_pupil(
         Grayscale frame.
     eye : ndarray of shape (6, 2)
         The eye's six landmarks in frame pixels (36-41 for the person's right eye, 42-47 left).
-    method : {"gradient", "cdf"}, default "gradient"
-        ``"cdf"`` is the paper's method as written; ``"gradient"`` refines its centre with image
-        gradients (see the module docstring).
+    method : {"vote", "cdf", "disk", "isophote", "timm", "gradient"}, default "vote"
+        ``"cdf"`` is the paper's method as written; the others report another centre after the same
+        steps and pruning (see the module docstring).
     closed_ratio : float, default 0.10
         An eye whose height is below this fraction of its width is closed (paper: 10 %).
     min_blob_area : float, default 5.0

@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from gaze_pipeline.pupil import REASONS, detect_pupil, eye_openness
+from gaze_pipeline.pupil import DEFAULT_METHOD, METHODS, REASONS, VOTERS, detect_pupil, eye_openness
 
 
 def eye_image(centre=(101.3, 60.6), iris_r=7.0, height=18.0, uniform=False):
@@ -34,7 +34,7 @@ def eye_image(centre=(101.3, 60.6), iris_r=7.0, height=18.0, uniform=False):
     return img, eye
 
 
-@pytest.mark.parametrize("method", ["cdf", "gradient"])
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("centre", [(101.3, 60.6), (94.0, 59.0), (106.5, 61.2)])
 def test_dark_disk_found_within_one_pixel(method, centre):
     img, eye = eye_image(centre)
@@ -43,24 +43,52 @@ def test_dark_disk_found_within_one_pixel(method, centre):
     assert np.hypot(pupil.x - centre[0], pupil.y - centre[1]) <= 1.0
 
 
-def test_closed_eye_gives_closed():
+@pytest.mark.parametrize("method", METHODS)
+def test_closed_eye_gives_closed(method):
     img, eye = eye_image(height=3.0)  # 3 px of 40: 7.5 % < 10 %
     assert eye_openness(eye) < 0.10
-    pupil = detect_pupil(img, eye)
+    pupil = detect_pupil(img, eye, method=method)
     assert not pupil.found and pupil.reason == "closed" and np.isnan(pupil.x)
 
 
-@pytest.mark.parametrize("method", ["cdf", "gradient"])
+@pytest.mark.parametrize("method", METHODS)
 def test_blob_free_eye_gives_no_blob(method):
     img, eye = eye_image(uniform=True)
     pupil = detect_pupil(img, eye, method=method)
     assert not pupil.found and pupil.reason == "no_blob"
 
 
-def test_eye_outside_frame():
+@pytest.mark.parametrize("method", METHODS)
+def test_eye_outside_frame(method):
     img, eye = eye_image()
-    pupil = detect_pupil(img, eye - [90, 0])
+    pupil = detect_pupil(img, eye - [90, 0], method=method)
     assert pupil.reason == "outside_frame"
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_same_pruning_and_blob_for_every_method(method):
+    # The pruning flags and the blob come from the paper's steps whatever finds the centre.
+    img, eye = eye_image((97.0, 61.0))
+    paper, other = detect_pupil(img, eye, method="cdf"), detect_pupil(img, eye, method=method)
+    assert other.found == paper.found and other.reason == paper.reason
+    if method != "gradient":  # a finer patch: the same blob resampled
+        assert other.params == paper.params and other.blob_area == paper.blob_area
+
+
+def test_default_method_is_listed_first():
+    assert METHODS[0] == DEFAULT_METHOD
+    img, eye = eye_image()
+    assert detect_pupil(img, eye) == detect_pupil(img, eye, method=DEFAULT_METHOD)
+
+
+def test_vote_is_the_median_of_its_voters():
+    # A glint in the iris pulls some centres off it; the vote is the per-coordinate median.
+    img, eye = eye_image((103.0, 61.0))
+    cv2.circle(img, (106, 59), 2, 255, -1)
+    centres = np.array([[p.x, p.y] for p in (detect_pupil(img, eye, method=m) for m in VOTERS)])
+    vote = detect_pupil(img, eye, method="vote")
+    assert np.allclose([vote.x, vote.y], np.median(centres, axis=0))
+    assert np.hypot(vote.x - 103.0, vote.y - 61.0) <= 1.0
 
 
 def test_every_reason_is_documented():

@@ -1,32 +1,85 @@
 """Scores on real photos annotated by people (skipped without ../shared/realdata)."""
 
-import importlib.util
+import importlib
 from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from gaze_pipeline.face import FaceDetector, LandmarkPredictor
+from gaze_pipeline.pupil import DEFAULT_METHOD
 
 from .conftest import requires_realdata
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "pupil_realdata.py"
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-def _benchmark():
-    spec = importlib.util.spec_from_file_location("pupil_realdata", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+@pytest.fixture(scope="module")
+def harness():
+    """benchmarks/pupil_cv.py and benchmarks/pupil_realdata.py as modules."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(BENCHMARKS))
+        return importlib.import_module("pupil_cv"), importlib.import_module("pupil_realdata")
 
 
-def test_pupil_localisation_on_pexels():
-    data = requires_realdata("pexels_pupils_dev")
-    errors = _benchmark().evaluate(data)
-    assert len(errors["gradient"]) == 44
+@pytest.fixture(scope="module")
+def photos(harness):
+    return harness[0].load_photos(requires_realdata("pexels_pupils_dev"))
+
+
+@pytest.fixture(scope="module")
+def cross_validated(harness, photos):
+    return harness[0].evaluate(photos)
+
+
+def test_cv_scores_every_candidate_on_held_out_folds(harness, photos, cross_validated):
+    cv = harness[0]
+    assert len(photos) == 44
+    for result in cross_validated.values():
+        assert result.fold_shares.shape == (5, len(cv.LEVELS))
+        assert np.all((result.fold_shares >= 0) & (result.fold_shares <= 1))
+        # A larger error level never scores fewer photos.
+        assert np.all(np.diff(result.fold_shares, axis=1) >= 0)
+    mean = {name: r.fold_shares[:, 0].mean() for name, r in cross_validated.items()}
+    assert mean["centroid"] < mean["cdf"]
+
+
+def test_default_method_beats_the_paper_in_cross_validation(harness, cross_validated):
+    cv = harness[0]
+    paper = cross_validated["cdf"]
+    default = cross_validated[DEFAULT_METHOD]
+    # The rule the default was chosen by (without the cost, which a busy machine inflates).
+    assert cv.choose_default(cross_validated, max_cost_ms=np.inf) == DEFAULT_METHOD
+    assert cv.beats(default, paper)[0]
+    assert default.fold_shares[:, 0].mean() >= paper.fold_shares[:, 0].mean() - 0.02
+
+
+def test_dev_score_of_every_candidate(harness, photos):
+    errors = harness[1].evaluate(photos)
+    assert set(errors) == set(harness[0].CANDIDATES)
     share = {k: np.mean(v <= 0.05) for k, v in errors.items()}
-    assert share["gradient"] >= 0.75
     assert share["cdf"] > share["centroid"]
+    # The faces not found are misses at every level, for every method.
+    missed = sum(p.landmarks is None for p in photos)
+    assert all(np.sum(np.isinf(v)) == missed for v in errors.values())
+
+
+def test_tuning_sees_only_the_training_folds(harness):
+    cv = harness[0]
+    splits = cv.folds(10, 5, seed=0)
+    errors = np.full((2, 10), 0.01)
+    errors[0, splits[0]] = 1.0  # setting 0 fails only on fold 0, setting 1 everywhere else
+    errors[1] = 1.0
+    errors[1, splits[0]] = 0.01
+    shares, chosen = cv.cross_validate(errors, splits, [{"s": 0.0}, {"s": 1.0}])
+    assert chosen[0] == {"s": 0.0} and shares[0, 0] == 0.0
+    assert all(c == {"s": 0.0} for c in chosen[1:]) and np.all(shares[1:, 0] == 1.0)
+
+
+def test_cv_harness_without_data_exits_2(harness, tmp_path, capsys):
+    assert harness[0].main(["--data", str(tmp_path / "absent")]) == 2
+    assert "not found" in capsys.readouterr().err
 
 
 def _read_pts(path: Path) -> np.ndarray:
@@ -37,7 +90,7 @@ def _read_pts(path: Path) -> np.ndarray:
 
 def test_landmarks_on_human_annotated_faces():
     folder = requires_realdata("faces68")
-    detector = FaceDetector(downscale=1.0, upsample=1, threshold=0.0, track=False)
+    detector = FaceDetector(downscale=1.0, upsample=1, threshold=0.0)
     predictor = LandmarkPredictor()
     errors = []
     for pts in sorted(folder.glob("*/*.pts")):
