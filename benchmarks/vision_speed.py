@@ -325,9 +325,12 @@ def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
     for video, naive, pipeline in results:
         f_naive, f_pipe = found_rate(naive, video.truth), found_rate(pipeline, video.truth)
         ratio = pipeline.frames_per_second / naive.frames_per_second
+        found_ok = f_pipe >= f_naive - 0.01
+        # A speed-up measured where the faces naive finds are lost is no speed-up.
+        speed_mark = mark(ratio >= video.speed_target and found_ok) + ("*" if not found_ok else " ")
         line = (
-            f"{video.name:<22}{f_naive:>12.1%}{f_pipe:>10.1%}  {mark(f_pipe >= f_naive - 0.01)} "
-            f"{ratio:>7.1f}x{video.speed_target:>7.0f}x  {mark(ratio >= video.speed_target)} "
+            f"{video.name:<22}{f_naive:>12.1%}{f_pipe:>10.1%}  {mark(found_ok)} "
+            f"{ratio:>7.1f}x{video.speed_target:>7.0f}x  {speed_mark}"
         )
         if video.truth is None:
             print(line + f"{'n/a (no truth)':>22}")
@@ -338,7 +341,8 @@ def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
             )
             print(line + f"{fa_pipe:>14d} ({fa_naive:>3d})  {mark(fa_pipe == 0)}")
     print("found: finds on the face over the frames with some of it in frame (no truth: faces reported")
-    print("over all frames); false accepts: faces on frames without one plus boxes off the face")
+    print("over all frames); * the speed does not count where the found target fails; false accepts:")
+    print("faces on frames without one plus boxes off the face")
 
 
 def main(argv: list[str] | None = None) -> int:
