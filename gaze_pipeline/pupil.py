@@ -304,12 +304,20 @@ def _gradient_vote(cx: np.ndarray, cy: np.ndarray, gradients: tuple[np.ndarray, 
     """Timm & Barth's objective for candidate centres ``(cx, cy)``: the mean over the strong
     gradients ``g_i`` at ``x_i`` of ``max(0, d_i . g_i)^2``, ``d_i = (x_i - c) / |x_i - c|``."""
     xs, ys, gxs, gys = gradients
-    dx = xs[None, :].astype(np.float32) - cx[:, None].astype(np.float32)
-    dy = ys[None, :].astype(np.float32) - cy[:, None].astype(np.float32)
-    dot = np.maximum(dx * gxs + dy * gys, 0)
-    norm2 = dx * dx + dy * dy
-    norm2[norm2 == 0] = np.inf
-    return (dot * dot / norm2).sum(axis=1) / max(len(xs), 1)
+    dx = xs.astype(np.float32) - cx[:, None].astype(np.float32)
+    dy = ys.astype(np.float32) - cy[:, None].astype(np.float32)
+    # In place: the (candidates, gradients) arrays are the method's whole cost.
+    dot = dx * gxs
+    dot += dy * gys
+    np.maximum(dot, 0, out=dot)
+    dot *= dot
+    dx *= dx
+    dy *= dy
+    dx += dy
+    # A gradient at the candidate itself has a zero dot product: make it 0 / tiny, not 0 / 0.
+    dx[dx == 0] = np.float32(1e-12)
+    dot /= dx
+    return dot.sum(axis=1) / max(len(xs), 1)
 
 
 def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1) -> tuple[float, float]:
