@@ -270,19 +270,19 @@ def _setting(options: dict) -> str:
 def report(results: dict[str, Result], reference: str = "cdf") -> str:
     lines = []
     head = "".join(f"  e<={lv:<4} mean  std  min-max " for lv in LEVELS)
-    lines.append(f"{'method':<9}{head}  ms/eye")
+    lines.append(f"{'method':<11}{head}  ms/eye")
     for name, r in results.items():
         cells = "".join(
             f"  {s.mean():9.1%} {s.std(ddof=1):4.1%} {s.min():4.0%}-{s.max():4.0%}" for s in r.fold_shares.T
         )
-        lines.append(f"{name:<9}{cells}  {r.cost_ms:6.2f}")
+        lines.append(f"{name:<11}{cells}  {r.cost_ms:6.2f}")
     lines.append("")
     lines.append("per-fold share at e<=0.05; options chosen on each fold's training folds -> on all photos")
     for name, r in results.items():
         folds_ = " ".join(f"{v:4.0%}" for v in r.fold_shares[:, 0])
         chosen = " ".join(_setting(c) for c in r.chosen) if r.overall else ""
         overall = f" -> {_setting(r.overall)}" if r.overall else ""
-        lines.append(f"{name:<9} {folds_}   {chosen}{overall}")
+        lines.append(f"{name:<11} {folds_}   {chosen}{overall}")
     lines.append("")
     lines.append(f"gain over {reference} at e<=0.05, paired per fold (wins if mean > std, ddof 1):")
     for name, r in results.items():
@@ -290,7 +290,7 @@ def report(results: dict[str, Result], reference: str = "cdf") -> str:
             continue
         verdict, mean, std = beats(r, results[reference])
         lines.append(
-            f"{name:<9} mean {mean:+6.1%}  std {std:5.1%}  {'beats' if verdict else 'does not beat'}"
+            f"{name:<11} mean {mean:+6.1%}  std {std:5.1%}  {'beats' if verdict else 'does not beat'}"
         )
     lines.append(
         f"default (beats {reference}, <= {MAX_COST_MS} ms/eye, best mean): {choose_default(results)}"
