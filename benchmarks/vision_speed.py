@@ -4,7 +4,7 @@ whose truth is known.
     python benchmarks/vision_speed.py [--seconds 20] [--frames 300] [--video PATH] [--keep DIR]
 
 The naive path is full-frame dlib HOG (upsample 0) on every frame,
-``VisionPath(detector=FaceDetector(downscale=1.0, track=False))``; the pipeline is ``VisionPath()``,
+``VisionPath(detector=FaceDetector(), follow=False)``; the pipeline is ``VisionPath()``,
 the default. Both run through ``extract_video`` on each video, which it renders itself:
 
 - ``drive``: one rendered driver (``gaze_pipeline.synth``), ``--seconds`` long;
@@ -368,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.video is not None:
             videos.append(Video(f"yours: {args.video.name}"[:22], args.video, 5.0, None))
         print(f"videos rendered in {time.perf_counter() - start:.0f} s under {out}")
-        naive = VisionPath(detector=FaceDetector(downscale=1.0, track=False))
+        naive = VisionPath(detector=FaceDetector(), follow=False)
         pipeline = VisionPath()
         results = []
         for video in videos:

@@ -8,10 +8,10 @@ from pathlib import Path
 import cv2
 
 from . import __version__
-from .face import FaceDetector, ModelNotFoundError
+from .face import FaceDetector, ModelNotFoundError, StillFaceDetector
 from .features import EYELIDS
 from .glances import GlanceError, read_glances
-from .pupil import METHODS
+from .pupil import DEFAULT_METHOD, METHODS
 from .synth.face_model import SourcePhotoError
 from .video import VideoError
 
@@ -27,21 +27,24 @@ def _method_arg(parser: argparse.ArgumentParser) -> None:
         "--method",
         choices=("default", *METHODS),
         default="default",
-        help="pupil detection: 'cdf' is the paper's CDF method as written; 'default' (= 'gradient') "
-        "refines its centre with image gradients (Timm & Barth)",
+        help=f"pupil detection: 'cdf' is the paper's CDF method as written; 'default' (= "
+        f"'{DEFAULT_METHOD}') is the median of the cdf, disk, isophote and timm centres, chosen by "
+        "cross-validation on real photos (benchmarks/pupil_cv.py)",
     )
 
 
 def _method(args: argparse.Namespace) -> str:
-    return "gradient" if args.method == "default" else args.method
+    return DEFAULT_METHOD if args.method == "default" else args.method
 
 
 def cmd_locate(args: argparse.Namespace) -> int:
     from .draw import draw_pupil_figure
     from .extract import VisionPath
 
-    detector = FaceDetector(downscale=1.0, upsample=args.upsample, threshold=args.threshold, track=False)
-    vision = VisionPath(detector=detector, method=_method(args))
+    detector = StillFaceDetector(
+        FaceDetector(upsample=args.upsample, threshold=args.threshold), cnn_fallback=args.cnn
+    )
+    vision = VisionPath(detector=detector, method=_method(args), follow=False)
     if args.draw:
         args.draw.mkdir(parents=True, exist_ok=True)
     status = 0
@@ -187,6 +190,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="HOG pyramid upsampling; 1 finds faces down to ~40 px (default 1)",
     )
     p.add_argument("--threshold", type=float, default=0.0, help="minimum HOG-SVM face score (default 0)")
+    p.add_argument(
+        "--cnn",
+        action="store_true",
+        help="where HOG finds no face, try dlib's CNN face detector (about 2 s a photo on 2 cores)",
+    )
     p.set_defaults(func=cmd_locate)
 
     p = sub.add_parser(

@@ -13,11 +13,19 @@ import pandas as pd
 import pyarrow as pa
 from tqdm import tqdm
 
-from .face import LEFT_EYE, RIGHT_EYE, FaceBox, FaceDetector, LandmarkPredictor
+from .face import (
+    LEFT_EYE,
+    RIGHT_EYE,
+    FaceBox,
+    FaceDetector,
+    FaceTracker,
+    LandmarkPredictor,
+    StillFaceDetector,
+)
 from .features import extract_features
 from .glances import Glances, region_of
 from .io import write_parquet_atomic
-from .pupil import Pupil, detect_pupil
+from .pupil import DEFAULT_METHOD, Pupil, detect_pupil
 from .schema import arrow_schema
 from .video import probe_video, read_frames
 
@@ -47,28 +55,42 @@ class VisionPath:
 
     Parameters
     ----------
-    detector : FaceDetector, optional
-        Defaults to a video-tuned :class:`FaceDetector` (downscaled, tracking).
+    detector : FaceDetector or StillFaceDetector, optional
+        Defaults to :class:`FaceDetector` (HOG, threshold 0.2).
     predictor : LandmarkPredictor, optional
-    method : {"gradient", "cdf"}
-        Pupil detection method, see :func:`gaze_pipeline.pupil.detect_pupil`.
+    method : str, default :data:`gaze_pipeline.pupil.DEFAULT_METHOD`
+        Pupil detection method, one of :data:`gaze_pipeline.pupil.METHODS`.
+    follow : bool, default True
+        Treat the images as a video: a :class:`FaceTracker` follows the face from frame to frame
+        with ``detector`` and ``predictor``. ``False`` runs the detector on every whole image
+        (stills, and the naive path the benchmarks compare against).
     """
 
     def __init__(
         self,
-        detector: FaceDetector | None = None,
+        detector: FaceDetector | StillFaceDetector | None = None,
         predictor: LandmarkPredictor | None = None,
-        method: str = "gradient",
+        method: str = DEFAULT_METHOD,
+        follow: bool = True,
     ) -> None:
         self.detector = detector or FaceDetector()
         self.predictor = predictor or LandmarkPredictor()
         self.method = method
+        self.tracker = FaceTracker(self.detector, self.predictor) if follow else None
+
+    def reset(self) -> None:
+        """Forget the followed face (call between videos)."""
+        if self.tracker is not None:
+            self.tracker.reset()
 
     def __call__(self, image: np.ndarray) -> FrameResult:
-        face = self.detector(image)
+        if self.tracker is not None:
+            face, landmarks = self.tracker(image)
+        else:
+            face = self.detector(image)
+            landmarks = None if face is None else self.predictor(image, face)
         if face is None:
             return FrameResult(None, None, _NO_FACE, _NO_FACE)
-        landmarks = self.predictor(image, face)
         right = detect_pupil(image, landmarks[RIGHT_EYE], method=self.method)
         left = detect_pupil(image, landmarks[LEFT_EYE], method=self.method)
         return FrameResult(face, landmarks, right, left)
@@ -236,7 +258,7 @@ def extract_video(
     glances : Glances, optional
         Annotations; they fill the ``label`` and ``region`` columns.
     vision : VisionPath, optional
-        Defaults to the video-tuned path; its face tracker is reset first.
+        Defaults to the video path (:class:`VisionPath`); its face tracker is reset first.
     progress : bool, default True
         Show a progress bar with frames/s on stderr.
     on_frame : callable, optional
@@ -253,7 +275,7 @@ def extract_video(
     """
     info = probe_video(video)
     vision = vision or VisionPath()
-    vision.detector.reset()
+    vision.reset()
     cols = _Columns(info.frame_count)
     n = 0
     start = time.perf_counter()

@@ -1,13 +1,17 @@
 """Steps 1 and 2 of the pipeline: face detection and face alignment.
 
 Face detection is dlib's HOG + linear SVM frontal detector (paper, "Face Detection"), tuned for a
-low false-accept rate: one face per frame (the largest) and a score threshold. On video it detects on
-a downscaled frame and, while a face is being followed, searches a window around the previous face
-first, falling back to the whole frame on a miss and every ``redetect_every`` frames.
+low false-accept rate: one face per frame (the largest) and a score threshold. dlib's detector
+slides an 80 x 80 window over an image pyramid, so it finds faces from about 80 px up; the cost
+grows with the pixels searched.
 
 Face alignment is dlib's cascade-of-regressors 68-point predictor (Kazemi & Sullivan), run on the
 full-resolution frame. Landmark indices follow the iBUG 300-W markup (0-based):
 jaw 0-16, brows 17-26, nose 27-35, person's right eye 36-41, left eye 42-47, mouth 48-67.
+
+On video, :class:`FaceTracker` spends detection where it is needed (see its docstring): it follows
+the face by its landmarks and confirms it with the detector on a small window scaled from the face
+it follows, and searches the whole frame, coarse to fine, only when the face is lost.
 """
 
 from dataclasses import dataclass
@@ -18,14 +22,17 @@ import cv2
 import dlib
 import numpy as np
 
+N_LANDMARKS = 68
 RIGHT_EYE = slice(36, 42)
 LEFT_EYE = slice(42, 48)
-NOSE = slice(27, 36)
 NOSE_TIP = 30
+
+#: Side of dlib's HOG detection window, pixels: smaller faces are not found.
+HOG_WINDOW_PX = 80
 
 
 class ModelNotFoundError(FileNotFoundError):
-    """The 68-point landmark model file is missing."""
+    """A model file from face-recognition-models is missing."""
 
 
 @dataclass(frozen=True)
@@ -37,7 +44,8 @@ class FaceBox:
     left, top, right, bottom : float
         The detector's box, pixels.
     score : float
-        The SVM score (higher is more face-like; dlib's default acceptance is 0).
+        The detector's score (HOG-SVM margin; dlib's default acceptance is 0). NaN for a face
+        followed by its landmarks on a frame where the detector was not run.
     """
 
     left: float
@@ -57,6 +65,28 @@ class FaceBox:
     def as_list(self) -> list[float]:
         return [self.left, self.top, self.right, self.bottom]
 
+    def grown(self, margin: float, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
+        """The box grown by ``margin`` times its size on every side, clipped to an image of
+        ``shape``: integer ``(x0, y0, x1, y1)``."""
+        h, w = shape[:2]
+        x0 = int(max(0, self.left - margin * self.width))
+        y0 = int(max(0, self.top - margin * self.height))
+        x1 = int(min(w, np.ceil(self.right + margin * self.width)))
+        y1 = int(min(h, np.ceil(self.bottom + margin * self.height)))
+        return x0, y0, x1, y1
+
+
+def _model_path(location: str, what: str) -> Path:
+    hint = "install it with: pip install face-recognition-models==0.3.0"
+    try:
+        import face_recognition_models
+    except ImportError as err:
+        raise ModelNotFoundError(f"the {what} needs face-recognition-models; {hint}") from err
+    path = Path(getattr(face_recognition_models, location)())
+    if not path.is_file():
+        raise ModelNotFoundError(f"{path}: {what} file missing; {hint}")
+    return path
+
 
 def landmark_model_path() -> Path:
     """Path of ``shape_predictor_68_face_landmarks.dat`` from the ``face-recognition-models`` package.
@@ -66,17 +96,12 @@ def landmark_model_path() -> Path:
     ModelNotFoundError
         If the package or its model file is absent, with the command that installs it.
     """
-    hint = "install it with: pip install face-recognition-models==0.3.0"
-    try:
-        import face_recognition_models
-    except ImportError as err:
-        raise ModelNotFoundError(
-            f"the 68-point landmark model needs face-recognition-models; {hint}"
-        ) from err
-    path = Path(face_recognition_models.pose_predictor_model_location())
-    if not path.is_file():
-        raise ModelNotFoundError(f"{path}: 68-point landmark model file missing; {hint}")
-    return path
+    return _model_path("pose_predictor_model_location", "68-point landmark model")
+
+
+def cnn_face_model_path() -> Path:
+    """Path of dlib's CNN face detector ``mmod_human_face_detector.dat`` (face-recognition-models)."""
+    return _model_path("cnn_face_detector_model_location", "CNN face detector")
 
 
 @lru_cache(maxsize=4)
@@ -90,102 +115,116 @@ def _hog_detector() -> dlib.fhog_object_detector:
     return dlib.get_frontal_face_detector()
 
 
-def _detect_largest(
-    image: np.ndarray, upsample: int, threshold: float
-) -> tuple[dlib.rectangle, float] | None:
-    rects, scores, _ = _hog_detector().run(image, upsample, threshold)
-    if not rects:
-        return None
-    best = max(range(len(rects)), key=lambda i: rects[i].area())
-    return rects[best], float(scores[best])
+@lru_cache(maxsize=1)
+def _cnn_detector() -> "dlib.cnn_face_detection_model_v1":
+    return dlib.cnn_face_detection_model_v1(str(cnn_face_model_path()))
+
+
+def _resized(image: np.ndarray, scale: float) -> np.ndarray:
+    if scale == 1:
+        return image
+    interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+    return cv2.resize(image, None, fx=scale, fy=scale, interpolation=interpolation)
 
 
 class FaceDetector:
-    """Detect the largest face per frame, following it from frame to frame on video.
+    """dlib's HOG face detector: the largest face in an image, or in a region of it at a scale.
 
     Parameters
     ----------
     threshold : float, default 0.2
         Minimum HOG-SVM score. dlib accepts at 0; a margin above it lowers the false-accept rate,
         which the paper prefers to a low false-reject rate.
-    downscale : float, default 0.5
-        Detect on the frame resized by this factor (0.5 turns 800x600 into 400x300, ~4x faster).
-        dlib's detector needs faces of about 80 px at the detection scale.
+    downscale : float, default 1.0
+        Scale at which a call on a whole image searches (0.5 is ~4x faster but misses faces
+        below ``2 * HOG_WINDOW_PX``).
     upsample : int, default 0
-        dlib's pyramid upsampling; 1 finds faces half as large, at about 3x the cost.
-    window_margin : float, default 0.6
-        When the previous frame had a face, search first in its box grown by this fraction of the
-        box size on every side.
-    redetect_every : int, default 30
-        Run a full-frame detection at least this often (frames) even while following a face.
-    track : bool, default True
-        Follow the face between calls (for video); ``False`` treats every call as a still image.
+        dlib's pyramid upsampling for whole-image calls; 1 finds faces half as large at ~3x the cost.
     """
 
-    def __init__(
-        self,
-        *,
-        threshold: float = 0.2,
-        downscale: float = 0.5,
-        upsample: int = 0,
-        window_margin: float = 0.6,
-        redetect_every: int = 30,
-        track: bool = True,
-    ) -> None:
+    def __init__(self, *, threshold: float = 0.2, downscale: float = 1.0, upsample: int = 0) -> None:
         if not 0 < downscale <= 1:
             raise ValueError(f"downscale must be in (0, 1], got {downscale}")
         self.threshold = threshold
         self.downscale = downscale
         self.upsample = upsample
-        self.window_margin = window_margin
-        self.redetect_every = redetect_every
-        self.track = track
-        self._previous: FaceBox | None = None
-        self._since_full = 0
 
-    def reset(self) -> None:
-        """Forget the followed face (call between videos)."""
-        self._previous = None
-        self._since_full = 0
-
-    def _detect_in(self, image: np.ndarray, x0: int, y0: int) -> FaceBox | None:
-        s = self.downscale
-        small = image if s == 1 else cv2.resize(image, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-        found = _detect_largest(small, self.upsample, self.threshold)
-        if found is None:
-            return None
-        rect, score = found
-        return FaceBox(
-            left=x0 + rect.left() / s,
-            top=y0 + rect.top() / s,
-            right=x0 + (rect.right() + 1) / s,
-            bottom=y0 + (rect.bottom() + 1) / s,
-            score=score,
-        )
-
-    def __call__(self, image: np.ndarray) -> FaceBox | None:
-        """Return the largest face in a grayscale image, or ``None``.
+    def search(
+        self,
+        image: np.ndarray,
+        region: tuple[int, int, int, int] | None = None,
+        scale: float = 1.0,
+        upsample: int = 0,
+    ) -> FaceBox | None:
+        """The largest face in ``image[y0:y1, x0:x1]`` resized by ``scale``, in frame pixels.
 
         Parameters
         ----------
         image : ndarray of shape (height, width), uint8
+        region : (x0, y0, x1, y1), optional
+            Integer pixel bounds; the whole image by default.
+        scale : float, default 1.0
+            Resize factor before detection: faces narrower than ``HOG_WINDOW_PX / scale`` are missed.
+        upsample : int, default 0
+            dlib's pyramid upsampling.
         """
-        face = None
-        previous = self._previous if self.track else None
-        if previous is not None and self._since_full < self.redetect_every:
-            m = self.window_margin
-            h, w = image.shape[:2]
-            x0 = int(max(0, previous.left - m * previous.width))
-            y0 = int(max(0, previous.top - m * previous.height))
-            x1 = int(min(w, previous.right + m * previous.width))
-            y1 = int(min(h, previous.bottom + m * previous.height))
-            face = self._detect_in(image[y0:y1, x0:x1], x0, y0)
-            self._since_full += 1
-        if face is None:
-            face = self._detect_in(image, 0, 0)
-            self._since_full = 0
-        self._previous = face
-        return face
+        x0, y0, x1, y1 = region or (0, 0, image.shape[1], image.shape[0])
+        if x1 - x0 < 1 or y1 - y0 < 1:
+            return None
+        small = _resized(image[y0:y1, x0:x1], scale)
+        rects, scores, _ = _hog_detector().run(small, upsample, self.threshold)
+        if not rects:
+            return None
+        best = max(range(len(rects)), key=lambda i: rects[i].area())
+        rect = rects[best]
+        return FaceBox(
+            left=x0 + rect.left() / scale,
+            top=y0 + rect.top() / scale,
+            right=x0 + (rect.right() + 1) / scale,
+            bottom=y0 + (rect.bottom() + 1) / scale,
+            score=float(scores[best]),
+        )
+
+    def __call__(self, image: np.ndarray) -> FaceBox | None:
+        """The largest face in a whole grayscale image (``downscale``, ``upsample``), or ``None``."""
+        return self.search(image, scale=self.downscale, upsample=self.upsample)
+
+
+class StillFaceDetector:
+    """Face detection for still photos: HOG, then optionally dlib's CNN (MMOD) detector where HOG
+    finds nothing.
+
+    Measured on the 44 annotated dev photos (``benchmarks/pupil_cv.py``'s source): HOG at upsample 1
+    misses 3; the CNN finds one of them (confidence 0.01, pupils 9-12 % of the inter-pupil distance
+    off, so no gain at e <= 0.05) at ~2 s a photo on 2 cores. So it is off by default.
+
+    Parameters
+    ----------
+    hog : FaceDetector, optional
+        Defaults to full resolution, upsample 1, threshold 0 (faces down to ~40 px).
+    cnn_fallback : bool, default False
+    cnn_threshold : float, default 0.0
+        Minimum MMOD confidence of a CNN face (dlib accepts at 0).
+    """
+
+    def __init__(
+        self, hog: FaceDetector | None = None, *, cnn_fallback: bool = False, cnn_threshold: float = 0.0
+    ) -> None:
+        self.hog = hog or FaceDetector(threshold=0.0, upsample=1)
+        self.cnn_fallback = cnn_fallback
+        self.cnn_threshold = cnn_threshold
+
+    def __call__(self, image: np.ndarray) -> FaceBox | None:
+        """The largest face in a grayscale photo, or ``None``."""
+        face = self.hog(image)
+        if face is not None or not self.cnn_fallback:
+            return face
+        found = [d for d in _cnn_detector()(image, 0) if d.confidence >= self.cnn_threshold]
+        if not found:
+            return None
+        best = max(found, key=lambda d: d.rect.area())
+        r = best.rect
+        return FaceBox(r.left(), r.top(), r.right() + 1, r.bottom() + 1, float(best.confidence))
 
 
 class LandmarkPredictor:
@@ -222,6 +261,219 @@ class LandmarkPredictor:
         return np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
 
 
-def align_face(image: np.ndarray, face: FaceBox, predictor: LandmarkPredictor | None = None) -> np.ndarray:
-    """Fit the 68 landmarks of ``face`` in ``image``; see :class:`LandmarkPredictor`."""
-    return (predictor or LandmarkPredictor())(image, face)
+#: Cell of the thumbnail the tracker compares frames with while it has lost the face, pixels.
+_CELL_PX = 16
+
+
+def _thumbnail(image: np.ndarray) -> np.ndarray:
+    """Mean grey level per ``_CELL_PX`` square cell, float32 of shape (height // 16, width // 16)."""
+    h, w = image.shape[:2]
+    cells = (max(1, w // _CELL_PX), max(1, h // _CELL_PX))
+    return cv2.resize(image, cells, interpolation=cv2.INTER_AREA).astype(np.float32)
+
+
+def _centre_and_size(landmarks: np.ndarray) -> tuple[np.ndarray, float]:
+    centre = landmarks.mean(axis=0)
+    return centre, float(np.sqrt(((landmarks - centre) ** 2).sum(axis=1).mean()))
+
+
+class FaceTracker:
+    """Steps 1 and 2 on video: find the face, fit its 68 landmarks, and follow it.
+
+    The naive path runs the detector over the whole frame on every frame (~35 ms at 800 x 600).
+    The tracker spends detection where the face can be:
+
+    1. **Following.** The face's box is carried from the previous frame by its landmarks: the box
+       the detector last gave, kept in the landmarks' frame of reference (centre and size), moved
+       and scaled with them. The detector confirms it on that box grown by ``margin``, resized so the
+       face is ``face_px`` wide whatever its size in the frame (~0.5 ms), and gives the box the
+       landmarks are fitted in, as on a fresh detection. With ``verify_every = k > 1`` the frames
+       between confirmations are fitted in the carried box alone (OpenFace's way), and confirmed
+       anyway when the landmarks jump.
+    2. **A miss.** The detector looks again in a wider window around the face (``search_margin``)
+       at a scale where faces down to two thirds of its width are still above the detector's
+       window. While the face stays missing, this window around where it was last seen is searched
+       on every frame: a face lost to glare or a turn comes back where it was.
+    3. **The whole frame, on a budget.** On every ``full_search_every``-th frame without a face (and
+       on the first frame of a video), the detector searches the whole frame as the naive path does
+       (at ``detector.downscale``, full resolution by default); only then is there "no face". The
+       searches go coarse to fine: the followed face at ``face_px``, then ``search_px``, then the
+       whole frame at full resolution. After ``lost_after`` frames without a face, the whole frame
+       is searched on every ``lost_search_every``-th frame only.
+    4. **Where the picture changed, in between.** On the other frames without a face, the frame is
+       compared with the one of the last whole-frame search, cell by cell (16-px cells, mean grey
+       level): where cells changed by more than ``change_level``, a face may be coming in, and the
+       detector searches their bounding box (grown by half a face). A change over more than half
+       the frame is the light (a bridge, glare), not a face, and waits for the budget. So a face
+       that comes back is found as it comes in, while a still scene costs nothing more.
+
+    A face missing for a frame or two costs two window searches; a long stretch without a face
+    about ``1 / lost_search_every`` of the naive path, plus the changed regions.
+
+    Parameters
+    ----------
+    detector : FaceDetector, optional
+        Its threshold applies to every search (default 0.2), its ``downscale`` and ``upsample`` to
+        the whole-frame search.
+    predictor : LandmarkPredictor, optional
+    face_px : float, default 90
+        Width of the followed face at the scale it is confirmed at: above the 80-px HOG window
+        with room for a 10 % shrink between frames.
+    margin : float, default 0.15
+        Confirmation window: the carried box grown by this fraction of its size on every side.
+    search_px : float, default 120
+        Width the face gets in the wider window (faces down to 2/3 of it are found).
+    search_margin : float, default 0.5
+        The wider window, as ``margin``: room for a head moving half its width between frames.
+    max_upscale : float, default 2.0
+        A face narrower than ``face_px`` is enlarged up to this factor in the window searches, so the
+        tracker keeps a face a little below the detector's window once it has found it.
+    full_search_every : int, default 3
+        Whole-frame searches in the first ``lost_after`` frames without a face: one frame in this
+        many (10 a second at 30 fps).
+    lost_after : int, default 30
+        Frames without a face (1 s at 30 fps) after which the searches thin out.
+    lost_search_every : int, default 10
+        Whole-frame searches after that: one frame in this many (3 a second at 30 fps). A face
+        that appears without changing the picture around it is found within this many frames.
+    change_level : float, default 8.0
+        Grey levels (0-255) by which a cell's mean must change to count as changed: well above the
+        noise of a 16 x 16 mean, well below a face against a background.
+    verify_every : int, default 1
+        Run the detector on every ``verify_every``-th frame while following.
+    max_jump : float, default 0.2
+        Between confirmations, landmarks whose centre moves or size changes by more than this
+        fraction of the face's size are confirmed by the detector at once.
+    """
+
+    def __init__(
+        self,
+        detector: FaceDetector | None = None,
+        predictor: LandmarkPredictor | None = None,
+        *,
+        face_px: float = 90.0,
+        margin: float = 0.15,
+        search_px: float = 120.0,
+        search_margin: float = 0.5,
+        max_upscale: float = 2.0,
+        full_search_every: int = 3,
+        lost_after: int = 30,
+        lost_search_every: int = 10,
+        change_level: float = 8.0,
+        verify_every: int = 1,
+        max_jump: float = 0.2,
+    ) -> None:
+        if min(verify_every, full_search_every, lost_search_every) < 1 or lost_after < 0:
+            raise ValueError("verify_every, full_search_every and lost_search_every must be >= 1")
+        self.detector = detector or FaceDetector()
+        self.predictor = predictor or LandmarkPredictor()
+        self.face_px = face_px
+        self.margin = margin
+        self.search_px = search_px
+        self.search_margin = search_margin
+        self.max_upscale = max_upscale
+        self.full_search_every = full_search_every
+        self.lost_after = lost_after
+        self.lost_search_every = lost_search_every
+        self.change_level = change_level
+        self.verify_every = verify_every
+        self.max_jump = max_jump
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the followed face (call between videos)."""
+        self._landmarks: np.ndarray | None = None
+        self._box_in_landmarks: np.ndarray | None = None
+        self._last_seen: FaceBox | None = None
+        self._reference: np.ndarray | None = None  # thumbnail compared with while lost
+        self._misses = 0  # consecutive frames without a face
+        self._since_verify = 0
+
+    def _window(self, image: np.ndarray, box: FaceBox, margin: float, px: float) -> FaceBox | None:
+        scale = float(min(self.max_upscale, px / box.width))
+        return self.detector.search(image, box.grown(margin, image.shape), scale)
+
+    def _carried_box(self) -> FaceBox:
+        centre, size = _centre_and_size(self._landmarks)
+        left, top, right, bottom = np.tile(centre, 2) + size * self._box_in_landmarks
+        return FaceBox(left, top, right, bottom, float("nan"))
+
+    def _jumped(self, landmarks: np.ndarray) -> bool:
+        c0, s0 = _centre_and_size(self._landmarks)
+        c1, s1 = _centre_and_size(landmarks)
+        return bool(np.linalg.norm(c1 - c0) > self.max_jump * s0 or abs(s1 / s0 - 1) > self.max_jump)
+
+    def _changed_region(self, thumb: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int] | None:
+        cells = np.abs(thumb - self._reference) > self.change_level
+        if not cells.any() or cells.mean() > 0.5:
+            return None  # nothing moved, or the light changed: a face does not enter everywhere
+        rows, cols = np.flatnonzero(cells.any(axis=1)), np.flatnonzero(cells.any(axis=0))
+        pad = 0.5 * (self._last_seen.width if self._last_seen is not None else 2 * HOG_WINDOW_PX)
+        h, w = shape[:2]
+        return (
+            int(max(0, cols[0] * _CELL_PX - pad)),
+            int(max(0, rows[0] * _CELL_PX - pad)),
+            int(min(w, (cols[-1] + 1) * _CELL_PX + pad)),
+            int(min(h, (rows[-1] + 1) * _CELL_PX + pad)),
+        )
+
+    def _detect(self, image: np.ndarray) -> FaceBox | None:
+        face = None
+        if self._landmarks is not None:
+            carried = self._carried_box()
+            face = self._window(image, carried, self.margin, self.face_px) or self._window(
+                image, carried, self.search_margin, self.search_px
+            )
+        elif self._last_seen is not None:
+            face = self._window(image, self._last_seen, self.search_margin, self.search_px)
+        if face is not None:
+            return face
+        missing = self._misses + 1
+        every = self.full_search_every if missing <= self.lost_after else self.lost_search_every
+        thumb = _thumbnail(image)
+        if missing % every == 0 or (self._last_seen is None and missing == 1):
+            self._reference = thumb
+            return self.detector(image)
+        if self._reference is None or self._reference.shape != thumb.shape:
+            self._reference = thumb
+            return None
+        region = self._changed_region(thumb, image.shape)
+        if region is None:
+            return None
+        last = self._last_seen
+        scale = 1.0 if last is None else float(min(self.max_upscale, self.search_px / last.width))
+        return self.detector.search(image, region, scale)
+
+    def __call__(self, image: np.ndarray) -> tuple[FaceBox | None, np.ndarray | None]:
+        """Find and align the face in the next frame of a video.
+
+        Parameters
+        ----------
+        image : ndarray of shape (height, width), uint8
+
+        Returns
+        -------
+        face : FaceBox or None
+            ``score`` is NaN on a frame followed without running the detector.
+        landmarks : ndarray of shape (68, 2) or None, pixels
+        """
+        if self._landmarks is not None and self._since_verify + 1 < self.verify_every:
+            carried = self._carried_box()
+            landmarks = self.predictor(image, carried)
+            if not self._jumped(landmarks):
+                self._since_verify += 1
+                self._landmarks = landmarks
+                return carried, landmarks
+        face = self._detect(image)
+        if face is None:
+            self._misses += 1
+            self._landmarks = None
+            return None, None
+        landmarks = self.predictor(image, face)
+        centre, size = _centre_and_size(landmarks)
+        self._box_in_landmarks = (np.array(face.as_list()) - np.tile(centre, 2)) / size
+        self._landmarks = landmarks
+        self._last_seen = face
+        self._misses = 0
+        self._since_verify = 0
+        return face, landmarks

@@ -19,7 +19,7 @@ def vision():
     from gaze_pipeline.extract import VisionPath
     from gaze_pipeline.face import FaceDetector
 
-    return VisionPath(detector=FaceDetector(downscale=1.0, upsample=1, threshold=0.0, track=False))
+    return VisionPath(detector=FaceDetector(upsample=1, threshold=0.0), follow=False)
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: float = 30.0, fourcc: str = "mp4v") -> Path:

@@ -32,7 +32,7 @@ def test_only_the_largest_face_is_kept(astronaut):
     canvas = np.full((600, 1000), 90, np.uint8)
     canvas[50:562, 0:512] = astronaut
     canvas[100 : 100 + small.shape[0], 600 : 600 + small.shape[1]] = small
-    face = FaceDetector(downscale=1.0, upsample=1, track=False)(canvas)
+    face = FaceDetector(upsample=1)(canvas)
     assert face is not None and face.right < 512
 
 

@@ -110,7 +110,7 @@ def build_face_model(gray: np.ndarray, name: str) -> FaceModel:
     SourcePhotoError
         If no face is found, or the face is too close to the photo's border for the mesh.
     """
-    vision = VisionPath(detector=FaceDetector(downscale=1.0, upsample=1, threshold=0.0, track=False))
+    vision = VisionPath(detector=FaceDetector(upsample=1, threshold=0.0), follow=False)
     result = vision(gray)
     if result.face is None:
         raise SourcePhotoError(f"{name}: no frontal face found; use a frontal, evenly lit photo")
