@@ -13,6 +13,7 @@ from gaze_pipeline.draw import draw_landmarks
 from gaze_pipeline.drives import driver_roster, open_drive
 from gaze_pipeline.extract import VisionPath, build_features, extract_video
 from gaze_pipeline.glances import DEFAULT_REGION_OF_LABEL, LABELS, REGIONS, read_glances
+from gaze_pipeline.pupil import DEFAULT_METHOD
 from gaze_pipeline.schema import arrow_schema, describe, table_problems
 from gaze_pipeline.video import probe_video
 
@@ -24,9 +25,10 @@ PER_DRIVER_TABLES = ("landmarks", "pupils", "pruning_flags")
 
 
 class VisionConfig(dg.Config):
-    """Steps 1-3. ``pupil_method``: "gradient" (default) or "cdf" (the paper's, as written)."""
+    """Steps 1-3. ``pupil_method``: one of ``gaze_pipeline.pupil.METHODS``; "vote" (the default,
+    chosen by cross-validation on real photos) or "cdf" (the paper's, as written)."""
 
-    pupil_method: str = "gradient"
+    pupil_method: str = DEFAULT_METHOD
     face_found_warning_floor: float = 0.5
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from .extract import FrameResult
 from .face import LEFT_EYE, RIGHT_EYE
-from .pupil import EYE_WIDTH_PX, cdf_steps, crop_eye
+from .pupil import DEFAULT_METHOD, EYE_WIDTH_PX, cdf_steps, crop_eye
 
 STEP_NAMES = ("crop", "masked", "rescaled", "threshold", "opening", "closing")
 _GREEN, _RED, _YELLOW, _WHITE = (60, 200, 60), (40, 40, 230), (0, 220, 255), (255, 255, 255)
@@ -61,7 +61,7 @@ def _step_strip(image: np.ndarray, eye: np.ndarray, pupil, tile_w: int, method: 
 
 
 def draw_pupil_figure(
-    image: np.ndarray, result: FrameResult, method: str = "gradient", width: int = 720
+    image: np.ndarray, result: FrameResult, method: str = DEFAULT_METHOD, width: int = 720
 ) -> np.ndarray:
     """The paper's pupil figure for one image; ``method`` is the one that produced ``result``.
 
