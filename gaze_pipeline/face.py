@@ -44,8 +44,8 @@ class FaceBox:
     left, top, right, bottom : float
         The detector's box, pixels.
     score : float
-        The detector's score (HOG-SVM margin; dlib's default acceptance is 0). NaN for a face
-        followed by its landmarks on a frame where the detector was not run.
+        The detector's score (HOG-SVM margin; dlib's default acceptance is 0; the CNN's confidence
+        for :class:`StillFaceDetector`'s fallback).
     """
 
     left: float
@@ -287,9 +287,10 @@ class FaceTracker:
        the detector last gave, kept in the landmarks' frame of reference (centre and size), moved
        and scaled with them. The detector confirms it on that box grown by ``margin``, resized so the
        face is ``face_px`` wide whatever its size in the frame (~0.5 ms), and gives the box the
-       landmarks are fitted in, as on a fresh detection. With ``verify_every = k > 1`` the frames
-       between confirmations are fitted in the carried box alone (OpenFace's way), and confirmed
-       anyway when the landmarks jump.
+       landmarks are fitted in, as on a fresh detection. Every frame is confirmed: fitting the
+       frames between confirmations in the carried box alone (OpenFace's way) saved under 0.6 ms
+       a frame on a rendered drive and kept faces through frames the detector rejects (glare),
+       against the paper's preference for a low false-accept rate.
     2. **A miss.** The detector looks again in a wider window around the face (``search_margin``)
        at a scale where faces down to two thirds of its width are still above the detector's
        window. While the face stays missing, this window around where it was last seen is searched
@@ -301,11 +302,11 @@ class FaceTracker:
        whole frame at full resolution. After ``lost_after`` frames without a face, the whole frame
        is searched on every ``lost_search_every``-th frame only.
     4. **Where the picture changed, in between.** On the other frames without a face, the frame is
-       compared with the one of the last whole-frame search, cell by cell (16-px cells, mean grey
-       level): where cells changed by more than ``change_level``, a face may be coming in, and the
-       detector searches their bounding box (grown by half a face). A change over more than half
-       the frame is the light (a bridge, glare), not a face, and waits for the budget. So a face
-       that comes back is found as it comes in, while a still scene costs nothing more.
+       compared, cell by cell (16-px cells, mean grey level), with the frame where the face was lost
+       or the last whole-frame search: where cells changed by more than ``change_level``, a face may
+       be coming in, and the detector searches their bounding box (grown by half a face). A change
+       over more than half the frame is the light (a bridge, glare), not a face, and waits for the
+       budget. So a face that comes back is found as it comes in, while a still scene costs nothing.
 
     A face missing for a frame or two costs two window searches; a long stretch without a face
     about ``1 / lost_search_every`` of the naive path, plus the changed regions.
@@ -339,11 +340,6 @@ class FaceTracker:
     change_level : float, default 8.0
         Grey levels (0-255) by which a cell's mean must change to count as changed: well above the
         noise of a 16 x 16 mean, well below a face against a background.
-    verify_every : int, default 1
-        Run the detector on every ``verify_every``-th frame while following.
-    max_jump : float, default 0.2
-        Between confirmations, landmarks whose centre moves or size changes by more than this
-        fraction of the face's size are confirmed by the detector at once.
     """
 
     def __init__(
@@ -360,11 +356,9 @@ class FaceTracker:
         lost_after: int = 30,
         lost_search_every: int = 10,
         change_level: float = 8.0,
-        verify_every: int = 1,
-        max_jump: float = 0.2,
     ) -> None:
-        if min(verify_every, full_search_every, lost_search_every) < 1 or lost_after < 0:
-            raise ValueError("verify_every, full_search_every and lost_search_every must be >= 1")
+        if min(full_search_every, lost_search_every) < 1 or lost_after < 0:
+            raise ValueError("full_search_every and lost_search_every must be >= 1, lost_after >= 0")
         self.detector = detector or FaceDetector()
         self.predictor = predictor or LandmarkPredictor()
         self.face_px = face_px
@@ -376,8 +370,6 @@ class FaceTracker:
         self.lost_after = lost_after
         self.lost_search_every = lost_search_every
         self.change_level = change_level
-        self.verify_every = verify_every
-        self.max_jump = max_jump
         self.reset()
 
     def reset(self) -> None:
@@ -387,7 +379,6 @@ class FaceTracker:
         self._last_seen: FaceBox | None = None
         self._reference: np.ndarray | None = None  # thumbnail compared with while lost
         self._misses = 0  # consecutive frames without a face
-        self._since_verify = 0
 
     def _window(self, image: np.ndarray, box: FaceBox, margin: float, px: float) -> FaceBox | None:
         scale = float(min(self.max_upscale, px / box.width))
@@ -397,11 +388,6 @@ class FaceTracker:
         centre, size = _centre_and_size(self._landmarks)
         left, top, right, bottom = np.tile(centre, 2) + size * self._box_in_landmarks
         return FaceBox(left, top, right, bottom, float("nan"))
-
-    def _jumped(self, landmarks: np.ndarray) -> bool:
-        c0, s0 = _centre_and_size(self._landmarks)
-        c1, s1 = _centre_and_size(landmarks)
-        return bool(np.linalg.norm(c1 - c0) > self.max_jump * s0 or abs(s1 / s0 - 1) > self.max_jump)
 
     def _changed_region(self, thumb: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int] | None:
         cells = np.abs(thumb - self._reference) > self.change_level
@@ -434,14 +420,14 @@ class FaceTracker:
         if missing % every == 0 or (self._last_seen is None and missing == 1):
             self._reference = thumb
             return self.detector(image)
-        if self._reference is None or self._reference.shape != thumb.shape:
+        if self._reference is None or self._reference.shape != thumb.shape:  # just lost
             self._reference = thumb
             return None
         region = self._changed_region(thumb, image.shape)
         if region is None:
             return None
         last = self._last_seen
-        scale = 1.0 if last is None else float(min(self.max_upscale, self.search_px / last.width))
+        scale = 1.0 if last is None else float(min(1.0, self.search_px / last.width))
         return self.detector.search(image, region, scale)
 
     def __call__(self, image: np.ndarray) -> tuple[FaceBox | None, np.ndarray | None]:
@@ -454,16 +440,8 @@ class FaceTracker:
         Returns
         -------
         face : FaceBox or None
-            ``score`` is NaN on a frame followed without running the detector.
         landmarks : ndarray of shape (68, 2) or None, pixels
         """
-        if self._landmarks is not None and self._since_verify + 1 < self.verify_every:
-            carried = self._carried_box()
-            landmarks = self.predictor(image, carried)
-            if not self._jumped(landmarks):
-                self._since_verify += 1
-                self._landmarks = landmarks
-                return carried, landmarks
         face = self._detect(image)
         if face is None:
             self._misses += 1
@@ -475,5 +453,5 @@ class FaceTracker:
         self._landmarks = landmarks
         self._last_seen = face
         self._misses = 0
-        self._since_verify = 0
+        self._reference = None
         return face, landmarks

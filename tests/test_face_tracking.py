@@ -81,7 +81,7 @@ def test_a_followed_face_costs_one_small_window_per_frame(tmp_path, astronaut_fr
     assert detector.window_calls == len(astronaut_frames) - 1
 
 
-@pytest.mark.parametrize("kwargs", [{"verify_every": 0}, {"full_search_every": 0}, {"lost_after": -1}])
+@pytest.mark.parametrize("kwargs", [{"lost_search_every": 0}, {"full_search_every": 0}, {"lost_after": -1}])
 def test_tracker_refuses_nonsense_budgets(kwargs):
     with pytest.raises(ValueError):
         FaceTracker(FaceDetector(), **kwargs)
