@@ -105,24 +105,25 @@ def load_annotations(data: Path) -> list[tuple[Path, np.ndarray]]:
     return out
 
 
-@lru_cache(maxsize=1)
-def _face_models() -> tuple[StillFaceDetector, LandmarkPredictor]:
-    return StillFaceDetector(), LandmarkPredictor()
+@lru_cache(maxsize=2)
+def _face_models(cnn: bool) -> tuple[StillFaceDetector, LandmarkPredictor]:
+    return StillFaceDetector(cnn_fallback=cnn), LandmarkPredictor()
 
 
-def face_landmarks(gray: np.ndarray) -> np.ndarray | None:
-    """The 68 landmarks of the largest face in a still photo (as ``gaze-pipeline locate``), or None."""
-    detector, predictor = _face_models()
+def face_landmarks(gray: np.ndarray, cnn: bool = False) -> np.ndarray | None:
+    """The 68 landmarks of the largest face in a still photo (as ``gaze-pipeline locate [--cnn]``),
+    or None."""
+    detector, predictor = _face_models(cnn)
     face = detector(gray)
     return None if face is None else predictor(gray, face)
 
 
-def load_photos(data: Path) -> list[Photo]:
+def load_photos(data: Path, cnn: bool = False) -> list[Photo]:
     """Every annotated photo of ``data`` with its landmarks."""
     photos = []
     for path, truth in load_annotations(data):
         gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        photos.append(Photo(path.name, gray, truth, face_landmarks(gray)))
+        photos.append(Photo(path.name, gray, truth, face_landmarks(gray, cnn)))
     return photos
 
 
@@ -305,13 +306,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder of NNNN.jpeg + NNNN.csv")
     parser.add_argument("--folds", type=int, default=5, help="number of folds (at least 5; default 5)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the shuffled split (default 0)")
+    parser.add_argument(
+        "--cnn",
+        action="store_true",
+        help="find faces as `locate --cnn` does: dlib's CNN detector where HOG finds none (slow)",
+    )
     args = parser.parse_args(argv)
     if not args.data.is_dir():
         print(f"{args.data}: not found (it comes with ../shared/realdata)", file=sys.stderr)
         return 2
     if args.folds < 5:
         parser.error("--folds must be at least 5")
-    photos = load_photos(args.data)
+    start = time.perf_counter()
+    photos = load_photos(args.data, args.cnn)
+    print(f"faces and landmarks found in {time.perf_counter() - start:.1f} s (CNN fallback: {args.cnn})")
     missed = sum(p.landmarks is None for p in photos)
     print(
         f"{len(photos)} annotated photos in {args.data.name}, {missed} without a face (misses); "

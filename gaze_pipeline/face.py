@@ -299,8 +299,7 @@ class FaceTracker:
        on the first frame of a video), the detector searches the whole frame as the naive path does
        (at ``detector.downscale``, full resolution by default); only then is there "no face". The
        searches go coarse to fine: the followed face at ``face_px``, then ``search_px``, then the
-       whole frame at full resolution. After ``lost_after`` frames without a face, the whole frame
-       is searched on every ``lost_search_every``-th frame only.
+       whole frame at full resolution.
     4. **Where the picture changed, in between.** On the other frames without a face, the frame is
        compared, cell by cell (16-px cells, mean grey level), with the frame where the face was lost
        or the last whole-frame search: where cells changed by more than ``change_level``, a face may
@@ -309,7 +308,7 @@ class FaceTracker:
        budget. So a face that comes back is found as it comes in, while a still scene costs nothing.
 
     A face missing for a frame or two costs two window searches; a long stretch without a face
-    about ``1 / lost_search_every`` of the naive path, plus the changed regions.
+    about ``1 / full_search_every`` of the naive path, plus the changed regions.
 
     Parameters
     ----------
@@ -329,14 +328,12 @@ class FaceTracker:
     max_upscale : float, default 2.0
         A face narrower than ``face_px`` is enlarged up to this factor in the window searches, so the
         tracker keeps a face a little below the detector's window once it has found it.
-    full_search_every : int, default 3
-        Whole-frame searches in the first ``lost_after`` frames without a face: one frame in this
-        many (10 a second at 30 fps).
-    lost_after : int, default 30
-        Frames without a face (1 s at 30 fps) after which the searches thin out.
-    lost_search_every : int, default 10
-        Whole-frame searches after that: one frame in this many (3 a second at 30 fps). A face
-        that appears without changing the picture around it is found within this many frames.
+    full_search_every : int, default 10
+        Whole-frame searches while there is no face: one frame in this many (3 a second at 30 fps).
+        A face that appears away from the last one without changing the picture around it (the
+        light coming back) is found within this many frames. Measured against 3 with 1 s at 10: as
+        many faces found on a rendered drive and a face leaving the frame twice, with 4 whole-frame
+        searches instead of 15 and 13 instead of 27.
     change_level : float, default 8.0
         Grey levels (0-255) by which a cell's mean must change to count as changed: well above the
         noise of a 16 x 16 mean, well below a face against a background.
@@ -352,13 +349,11 @@ class FaceTracker:
         search_px: float = 120.0,
         search_margin: float = 0.5,
         max_upscale: float = 2.0,
-        full_search_every: int = 3,
-        lost_after: int = 30,
-        lost_search_every: int = 10,
+        full_search_every: int = 10,
         change_level: float = 8.0,
     ) -> None:
-        if min(full_search_every, lost_search_every) < 1 or lost_after < 0:
-            raise ValueError("full_search_every and lost_search_every must be >= 1, lost_after >= 0")
+        if full_search_every < 1:
+            raise ValueError(f"full_search_every must be >= 1, got {full_search_every}")
         self.detector = detector or FaceDetector()
         self.predictor = predictor or LandmarkPredictor()
         self.face_px = face_px
@@ -367,8 +362,6 @@ class FaceTracker:
         self.search_margin = search_margin
         self.max_upscale = max_upscale
         self.full_search_every = full_search_every
-        self.lost_after = lost_after
-        self.lost_search_every = lost_search_every
         self.change_level = change_level
         self.reset()
 
@@ -415,9 +408,8 @@ class FaceTracker:
         if face is not None:
             return face
         missing = self._misses + 1
-        every = self.full_search_every if missing <= self.lost_after else self.lost_search_every
         thumb = _thumbnail(image)
-        if missing % every == 0 or (self._last_seen is None and missing == 1):
+        if missing % self.full_search_every == 0 or (self._last_seen is None and missing == 1):
             self._reference = thumb
             return self.detector(image)
         if self._reference is None or self._reference.shape != thumb.shape:  # just lost

@@ -61,14 +61,14 @@ def test_tracker_finds_the_faces_the_naive_path_finds(tmp_path):
 
 
 def test_without_a_face_the_whole_frame_is_searched_on_a_budget(tmp_path):
-    """100 blank frames: the first frame, then every 3rd frame for 30 frames, then every 10th."""
+    """100 blank frames: whole-frame searches on the first frame, then on every 10th."""
     frames = [np.full((240, 320), 90, np.uint8)] * 100
     detector = CountingDetector()
     tracker = FaceTracker(detector)
     results = [tracker(f) for f in frames]
     assert all(face is None and landmarks is None for face, landmarks in results)
-    searched = [0] + [i for i in range(100) if (i + 1) % (3 if i + 1 <= 30 else 10) == 0]
-    assert detector.whole_frame_calls == len(searched) == 18
+    searched = [0] + [i for i in range(100) if (i + 1) % 10 == 0]
+    assert detector.whole_frame_calls == len(searched) == 11
     assert detector.window_calls == 0
 
 
@@ -81,7 +81,7 @@ def test_a_followed_face_costs_one_small_window_per_frame(tmp_path, astronaut_fr
     assert detector.window_calls == len(astronaut_frames) - 1
 
 
-@pytest.mark.parametrize("kwargs", [{"lost_search_every": 0}, {"full_search_every": 0}, {"lost_after": -1}])
-def test_tracker_refuses_nonsense_budgets(kwargs):
-    with pytest.raises(ValueError):
-        FaceTracker(FaceDetector(), **kwargs)
+@pytest.mark.parametrize("every", [0, -3])
+def test_tracker_refuses_a_nonsense_budget(every):
+    with pytest.raises(ValueError, match="full_search_every"):
+        FaceTracker(FaceDetector(), full_search_every=every)
