@@ -19,6 +19,7 @@ from gaze_pipeline.learning import (
     RESULT_COLUMNS,
     Preset,
     decide,
+    frame_rate,
     loso_fold,
     train_on_drivers,
 )
@@ -37,7 +38,10 @@ class EvaluationSettings(dg.ConfigurableResource):
     depth 25, 100 repeats, confidence threshold 10). Fields left unset take the preset's value.
     ``eyelids`` says which pose the eye-contour landmarks 36-47 count toward: ``head`` (the paper)
     or ``eye`` (head pose is then the 56 other landmarks). The environment variables
-    ``GAZE_PRESET`` and ``GAZE_EYELIDS`` set both for the code location."""
+    ``GAZE_PRESET`` and ``GAZE_EYELIDS`` set both for the code location. ``paper_stop`` is the
+    paper's forests with the repeat-stopping rule (docs/protocol.md); ``engine`` and ``stop_se``
+    override a preset's forest engine and stopping rule; ``n_jobs`` is the cores per forest (the
+    results do not depend on it)."""
 
     preset: str = "quick"
     n_estimators: int | None = None
@@ -46,6 +50,9 @@ class EvaluationSettings(dg.ConfigurableResource):
     confidence_threshold: float | None = None
     seed: int = 0
     eyelids: str = "head"
+    engine: str | None = None
+    stop_se: float | None = None
+    n_jobs: int = 1
 
     def resolve(self) -> Preset:
         if self.preset not in PRESETS:
@@ -53,7 +60,8 @@ class EvaluationSettings(dg.ConfigurableResource):
         base = PRESETS[self.preset].as_dict()
         overrides = {
             "n_estimators": self.n_estimators, "max_depth": self.max_depth, "repeats": self.repeats,
-            "confidence_threshold": self.confidence_threshold,
+            "confidence_threshold": self.confidence_threshold, "engine": self.engine,
+            "stop_se": self.stop_se,
         }  # fmt: skip
         fixed = {"seed": self.seed, "eyelids": self.eyelids}
         return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | fixed))
@@ -83,8 +91,13 @@ def _eligible() -> list[str]:
     return eligible
 
 
-def _frames_total(driver: str) -> int:
-    return len(pd.read_parquet(warehouse_dir() / "pruning_flags" / f"driver={driver}" / "data.parquet"))
+def _video(driver: str) -> tuple[int, float]:
+    """All frames of the driver's video and its frame rate."""
+    flags = pd.read_parquet(
+        warehouse_dir() / "pruning_flags" / f"driver={driver}" / "data.parquet",
+        columns=["frame", "timestamp_s"],
+    )
+    return len(flags), frame_rate(flags.frame, flags.timestamp_s)
 
 
 @dg.asset(
@@ -110,7 +123,10 @@ def loso_folds(context: dg.AssetExecutionContext, evaluation: EvaluationSettings
             empty, metadata={"dagster/row_count": 0, "skipped": f"driver {driver} not eligible: {need}"}
         )
     start = time.perf_counter()
-    results = loso_fold(read_partitions("features"), driver, _eligible(), preset, _frames_total(driver))
+    frames_total, fps = _video(driver)
+    results = loso_fold(
+        read_partitions("features"), driver, _eligible(), preset, frames_total, fps, n_jobs=evaluation.n_jobs
+    )
     means = results.groupby("features").accuracy.mean()
     return dg.Output(
         results,
@@ -119,6 +135,8 @@ def loso_folds(context: dg.AssetExecutionContext, evaluation: EvaluationSettings
             "accuracy_head": float(means.get("head", np.nan)),
             "accuracy_head_eye": float(means.get("head_eye", np.nan)),
             "seconds": time.perf_counter() - start,
+            "repeats": int(results.repeat.nunique()),
+            "fps": fps,
             "preset": dg.MetadataValue.json(preset.as_dict()),
         },
     )

@@ -8,6 +8,11 @@ held-out driver the forest trains on every other eligible driver with the classe
 random sub-sampling, and is tested on the held-out driver with the classes balanced by
 super-sampling; the protocol repeats with fresh randomness, for head features alone and for head
 and eye features.
+
+What it costs at the paper's size, and what the faster paths change: ``benchmarks/protocol_cost.py``
+and docs/protocol.md. A fold grows its forest a chunk of trees at a time, adds the chunk's votes on
+the held-out driver and drops the trees, so memory stays flat whatever the forest size; with
+scikit-learn the votes are bit for bit those of one forest grown at once.
 """
 
 import zlib
@@ -42,6 +47,13 @@ def compared_features(eyelids: str = "head") -> dict[str, list[str]]:
 FEATURE_SETS = compared_features("head")
 
 
+#: Forest engines; ``sklearn`` gives the paper's statistic.
+ENGINES = ("sklearn", "ydf")
+
+#: Trees grown, scored and dropped at a time (memory per worker is that of this many trees).
+TREE_CHUNK = 200
+
+
 @dataclass(frozen=True)
 class Preset:
     """Forest size and protocol.
@@ -61,6 +73,17 @@ class Preset:
     eyelids : {"head", "eye"}
         Which pose the eye-contour landmarks count toward (paper: head); see
         :func:`compared_features`.
+    engine : {"sklearn", "ydf"}
+        The forest: scikit-learn's ``RandomForestClassifier`` (the paper's statistic), or Yggdrasil
+        Decision Forests' random forest with averaged probabilities (``winner_take_all=False``,
+        ``min_examples=1``; information gain rather than Gini, other random draws).
+    stop_se : float, optional
+        The repeat-stopping rule: a fold stops repeating once the standard error of its mean
+        accuracy is below ``stop_se`` (a fraction: 0.005 is half a point) for every feature set,
+        after at least ``min_repeats`` repeats and at most ``repeats``. ``None``: always ``repeats``.
+        The repeats it runs are the first ones of the full protocol, draw for draw.
+    min_repeats : int
+        Repeats before the stopping rule is first checked.
     """
 
     n_estimators: int
@@ -69,9 +92,16 @@ class Preset:
     confidence_threshold: float = 10.0
     seed: int = 0
     eyelids: str = "head"
+    engine: str = "sklearn"
+    stop_se: float | None = None
+    min_repeats: int = 5
 
     def __post_init__(self) -> None:
         compared_features(self.eyelids)  # validates
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, not {self.engine!r}")
+        if self.stop_se is not None and not (self.stop_se > 0 and 2 <= self.min_repeats <= self.repeats):
+            raise ValueError("the stopping rule needs stop_se > 0 and 2 <= min_repeats <= repeats")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -81,7 +111,23 @@ PRESETS = {
     "paper": Preset(n_estimators=2000, max_depth=25, repeats=100, confidence_threshold=10.0),
     # Minutes on 2 cores for the demo's population; the same protocol, smaller forests, fewer repeats.
     "quick": Preset(n_estimators=60, max_depth=25, repeats=3, confidence_threshold=10.0),
+    # The paper's forests and threshold; each fold repeats until the standard error of each feature
+    # set's mean accuracy is under half a point (at least 5, at most 100 repeats): the first repeats
+    # of `paper`, draw for draw, and the repeats used are in the results.
+    "paper_stop": Preset(
+        n_estimators=2000, max_depth=25, repeats=100, confidence_threshold=10.0, stop_se=0.005, min_repeats=5
+    ),
 }
+
+
+def frame_rate(frame: np.ndarray, timestamp_s: np.ndarray) -> float:
+    """A video's frame rate from a table's frame indices and timestamps (``timestamp_s = frame /
+    fps``); 30 when the table has no frame after the first."""
+    frame, timestamp_s = np.asarray(frame, float), np.asarray(timestamp_s, float)
+    later = frame > 0
+    if not later.any():
+        return 30.0
+    return float(np.median(frame[later] / timestamp_s[later]))
 
 
 def balance_by_subsampling(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -125,19 +171,115 @@ class Decisions:
     kept: np.ndarray
 
 
-def decide(forest: RandomForestClassifier, X: np.ndarray, threshold: float) -> Decisions:
-    """Step 6: the top class, its confidence, and whether it survives the confidence threshold."""
-    proba = forest.predict_proba(X)
+def decide(forest, X: np.ndarray, threshold: float) -> Decisions:
+    """Step 6: the top class, its confidence, and whether it survives the confidence threshold.
+
+    ``forest`` is anything with ``classes_`` and ``predict_proba`` (a scikit-learn forest, a
+    :class:`YdfForest`)."""
+    return decide_proba(forest.classes_, forest.predict_proba(X), threshold)
+
+
+def decide_proba(classes: np.ndarray, proba: np.ndarray, threshold: float) -> Decisions:
+    """:func:`decide` from the class probabilities (columns in the order of ``classes``)."""
     confidence = confidence_ratio(proba)
-    return Decisions(forest.classes_[np.argmax(proba, axis=1)], confidence, confidence > threshold)
+    return Decisions(np.asarray(classes)[np.argmax(proba, axis=1)], confidence, confidence > threshold)
 
 
 def train_forest(X: np.ndarray, y: np.ndarray, preset: Preset, random_state: int, n_jobs: int = 1):
-    """Step 5: a random forest of the preset's size; probabilities are the mean of the trees'."""
+    """Step 5: a random forest of the preset's size and engine; probabilities are the mean of the
+    trees'."""
+    if preset.engine == "ydf":
+        return YdfForest.fit(X, y, preset.n_estimators, preset.max_depth, random_state, n_jobs)
     forest = RandomForestClassifier(
         n_estimators=preset.n_estimators, max_depth=preset.max_depth, random_state=random_state, n_jobs=n_jobs
     )
     return forest.fit(X, y)
+
+
+def forest_votes(
+    X: np.ndarray,
+    y: np.ndarray,
+    X_test: np.ndarray,
+    preset: Preset,
+    random_state: int,
+    n_jobs: int = 1,
+    chunk: int = TREE_CHUNK,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The classes and mean class probabilities on ``X_test`` of a forest of the preset's size
+    trained on ``X, y``, grown ``chunk`` trees at a time: each chunk votes and is dropped, so memory
+    is that of one chunk whatever the forest size.
+
+    With scikit-learn the chunks continue one random stream and the votes are summed tree by tree
+    in order: the result equals ``train_forest(...).predict_proba(X_test)`` with ``n_jobs=1``, bit
+    for bit. With ydf each chunk is a forest of its own seed (the same statistic, other draws).
+    """
+    n = preset.n_estimators
+    stream = np.random.RandomState(random_state)
+    X_test = np.ascontiguousarray(X_test, dtype=np.float32)
+    total = classes = None
+    grown = 0
+    while grown < n:
+        k = min(chunk, n - grown)
+        if preset.engine == "ydf":
+            part = YdfForest.fit(X, y, k, preset.max_depth, int(stream.randint(2**31 - 1)), n_jobs)
+            votes = part.predict_proba(X_test) * k
+        else:
+            part = RandomForestClassifier(
+                n_estimators=k, max_depth=preset.max_depth, random_state=stream, n_jobs=n_jobs
+            ).fit(X, y)
+            votes = np.zeros((len(X_test), len(part.classes_)))
+            for tree in part.estimators_:
+                votes += tree.predict_proba(X_test, check_input=False)
+        if total is None:
+            classes, total = part.classes_, votes
+        else:
+            total += votes
+        grown += k
+        del part
+    return classes, total / n
+
+
+class YdfForest:
+    """A Yggdrasil Decision Forests random forest behind ``classes_`` and ``predict_proba``: trees of
+    the same depth as scikit-learn's ``max_depth`` (ydf counts the root as depth 1), leaves down to
+    one example, ``sqrt`` of the features tried per split, and class probabilities averaged over
+    the trees (``winner_take_all=False``)."""
+
+    def __init__(self, model, classes: np.ndarray, n_features: int):
+        self.model = model
+        self.n_features = n_features
+        self.classes_ = classes
+        self._order = None
+
+    @classmethod
+    def fit(cls, X, y, n_estimators: int, max_depth: int, random_state: int, n_jobs: int = 1) -> "YdfForest":
+        import ydf
+
+        ydf.verbose(0)
+        X = np.asarray(X, dtype=np.float32)
+        data = {f"f{i}": X[:, i] for i in range(X.shape[1])} | {"label": np.asarray(y).astype(str)}
+        learner = ydf.RandomForestLearner(
+            label="label",
+            num_trees=n_estimators,
+            max_depth=max_depth + 1,
+            min_examples=1,
+            winner_take_all=False,
+            compute_oob_performances=False,
+            random_seed=int(random_state),
+            num_threads=max(1, n_jobs),
+            pure_serving_model=True,
+            keep_non_leaf_label_distribution=False,
+        )
+        model = learner.train(data)
+        return cls(model, np.array(sorted(model.label_classes()), dtype=object), X.shape[1])
+
+    def predict_proba(self, X) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float32)
+        proba = np.asarray(self.model.predict({f"f{i}": X[:, i] for i in range(X.shape[1])}))
+        labels = list(self.model.label_classes())
+        if proba.ndim == 1:  # two classes: ydf returns the probability of the second
+            proba = np.stack([1 - proba, proba], axis=1)
+        return proba[:, [labels.index(c) for c in self.classes_]]
 
 
 def train_on_drivers(
@@ -206,6 +348,8 @@ def loso_fold(
     feature_sets : dict of str to list of str, optional
         Feature set name to columns; default ``compared_features(preset.eyelids)`` (``head`` and
         ``head_eye``).
+    n_jobs : int, default 1
+        Cores per forest (the results do not depend on it).
 
     Returns
     -------
@@ -215,7 +359,8 @@ def loso_fold(
         in decisions per second over the driver's own (unbalanced) usable frames and over all frames
         of the video; ``accuracy_all`` over every decision, none dropped; ``accuracy_above_<t>``
         and ``kept_share_above_<t>`` at each threshold of :data:`CONFIDENCE_SWEEP`; confusion
-        counts ``confusion_<true>__<predicted>`` of kept decisions.
+        counts ``confusion_<true>__<predicted>`` of kept decisions. With the preset's stopping rule,
+        the repeats until it is met.
     """
     if held_out not in eligible:
         raise ValueError(f"driver {held_out} is not eligible for evaluation")
@@ -224,28 +369,48 @@ def loso_fold(
     test = data[data.driver == held_out]
     if train.empty:
         raise ValueError("no other eligible driver to train on")
+    sets = feature_sets or compared_features(preset.eyelids)
     rows = []
     for repeat in range(preset.repeats):
         rng = _seed(preset, held_out, repeat)
         train_idx = balance_by_subsampling(train.region.to_numpy(), rng)
         test_idx = balance_by_supersampling(test.region.to_numpy(), rng)
         forest_seed = int(rng.integers(2**31 - 1))
-        for name, columns in (feature_sets or compared_features(preset.eyelids)).items():
-            forest = train_forest(
+        for name, columns in sets.items():
+            classes, proba = forest_votes(
                 train[columns].to_numpy()[train_idx],
                 train.region.to_numpy()[train_idx],
+                test[columns].to_numpy(),
                 preset,
                 forest_seed,
                 n_jobs,
             )
-            X_test = test[columns].to_numpy()
-            natural = decide(forest, X_test, preset.confidence_threshold)
+            natural = decide_proba(classes, proba, preset.confidence_threshold)
             balanced = Decisions(
                 natural.region[test_idx], natural.confidence[test_idx], natural.kept[test_idx]
             )
             truth = test.region.to_numpy()[test_idx]
             rows.append(_score(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps))
+        if preset.stop_se is not None and repeat + 1 >= preset.min_repeats and settled(rows, preset.stop_se):
+            break
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+
+
+def standard_errors(rows) -> dict[str, float]:
+    """Per feature set, the standard error of the mean accuracy over the repeats so far (over the
+    repeats with a kept decision; infinite with fewer than two)."""
+    df = pd.DataFrame(rows)
+    out = {}
+    for name, acc in df.groupby("features").accuracy:
+        acc = acc.dropna()
+        out[name] = float(acc.std(ddof=1) / np.sqrt(len(acc))) if len(acc) >= 2 else float("inf")
+    return out
+
+
+def settled(rows, stop_se: float) -> bool:
+    """The repeat-stopping rule: every feature set's mean accuracy has a standard error below
+    ``stop_se``."""
+    return all(se < stop_se for se in standard_errors(rows).values())
 
 
 def _score(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total, fps) -> dict:

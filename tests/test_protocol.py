@@ -1,0 +1,102 @@
+"""The faster paths to the paper's protocol: chunked forests, the ydf engine, the stopping rule."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from sklearn.ensemble import RandomForestClassifier
+
+from gaze_pipeline.learning import (
+    Preset,
+    YdfForest,
+    forest_votes,
+    frame_rate,
+    loso_fold,
+    settled,
+    standard_errors,
+)
+
+from .test_learning import _population
+
+
+def _data(n=300, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, 6))
+    y = np.array(["a", "b", "c"])[(X[:, 0] + 0.5 * rng.normal(size=n) > 0).astype(int) + (X[:, 1] > 1)]
+    return X, y, rng.normal(size=(80, 6))
+
+
+def test_chunked_forest_votes_equal_one_forest_bit_for_bit():
+    X, y, X_test = _data()
+    preset = Preset(n_estimators=23, max_depth=25)
+    whole = RandomForestClassifier(n_estimators=23, max_depth=25, random_state=7, n_jobs=1).fit(X, y)
+    for chunk in (5, 23, 100):
+        classes, proba = forest_votes(X, y, X_test, preset, 7, chunk=chunk)
+        assert list(classes) == list(whole.classes_)
+        assert np.array_equal(proba, whole.predict_proba(X_test)), chunk
+    # A different seed is a different forest.
+    assert not np.array_equal(forest_votes(X, y, X_test, preset, 8)[1], whole.predict_proba(X_test))
+
+
+def test_ydf_forest_averages_probabilities_over_its_trees():
+    X, y, X_test = _data()
+    forest = YdfForest.fit(X, y, n_estimators=30, max_depth=25, random_state=1)
+    proba = forest.predict_proba(X_test)
+    assert list(forest.classes_) == ["a", "b", "c"]
+    assert proba.shape == (80, 3) and np.allclose(proba.sum(axis=1), 1)
+    train_pred = forest.classes_[forest.predict_proba(X).argmax(axis=1)]
+    assert (train_pred == y).mean() > 0.95
+    classes, chunked = forest_votes(X, y, X_test, Preset(30, engine="ydf"), 1, chunk=10)
+    assert list(classes) == ["a", "b", "c"] and np.allclose(chunked.sum(axis=1), 1)
+    agree = (classes[chunked.argmax(axis=1)] == forest.classes_[proba.argmax(axis=1)]).mean()
+    assert agree > 0.8
+
+
+def test_unknown_engine_and_bad_stopping_rule_are_refused():
+    with pytest.raises(ValueError, match="engine"):
+        Preset(10, engine="lightgbm")
+    with pytest.raises(ValueError, match="stopping rule"):
+        Preset(10, repeats=3, stop_se=0.005, min_repeats=5)
+
+
+def test_standard_errors_and_stopping_rule():
+    rows = [{"features": "head", "accuracy": a} for a in (0.5, 0.6, 0.7)]
+    rows += [{"features": "head_eye", "accuracy": a} for a in (0.9, 0.9, float("nan"))]
+    se = standard_errors(rows)
+    assert se["head"] == pytest.approx(0.1 / np.sqrt(3))
+    assert se["head_eye"] == 0.0  # two defined repeats, equal
+    assert not settled(rows, 0.05) and settled(rows, 0.06)
+    assert standard_errors([{"features": "head", "accuracy": float("nan")}])["head"] == np.inf
+
+
+def test_stopping_rule_runs_a_prefix_of_the_full_protocol():
+    features = _population(per_region=20)
+    eligible = sorted(features.driver.unique())
+    sets = {"x30": ["x30"], "pupil": ["right_pupil_x", "left_pupil_x"]}
+    base = dict(n_estimators=10, max_depth=8, repeats=15, confidence_threshold=1.5)
+    full = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets)
+    stop = Preset(**base, stop_se=0.01, min_repeats=3)
+    early = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets)
+    n = early.repeat.nunique()
+    assert 3 < n < 15  # stopped neither at the first check nor at the cap
+    pd.testing.assert_frame_equal(early, full[full.repeat < n].reset_index(drop=True))
+    assert settled(early.to_dict("records"), 0.01)
+    assert not settled(full[full.repeat < n - 1].to_dict("records"), 0.01)
+
+
+def test_decision_rates_use_the_videos_frame_rate():
+    frames = np.arange(0, 500)
+    assert frame_rate(frames, frames / 25.0) == pytest.approx(25.0)
+    assert frame_rate(frames[3:], frames[3:] / 12.5) == pytest.approx(12.5)
+    assert frame_rate(np.array([0]), np.array([0.0])) == 30.0
+    features = _population(per_region=20)
+    eligible = sorted(features.driver.unique())
+    preset = Preset(n_estimators=5, max_depth=8, repeats=1, confidence_threshold=1.5)
+    at = {
+        fps: loso_fold(features, eligible[0], eligible, preset, 600, fps=fps).iloc[0] for fps in (25.0, 30.0)
+    }
+    assert at[25.0].natural_kept_share > 0
+    assert at[25.0].decision_rate_detected_hz == pytest.approx(at[25.0].natural_kept_share * 25)
+    # Over all frames: kept decisions per second of a 600-frame video, 24 s at 25 fps.
+    kept = at[25.0].natural_kept_share * len(features[features.driver == eligible[0]])
+    assert at[25.0].decision_rate_all_hz == pytest.approx(kept / 24.0)
+    assert at[30.0].decision_rate_all_hz == pytest.approx(kept / 20.0)
