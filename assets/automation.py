@@ -1,8 +1,11 @@
 """Jobs, the sensor that turns new drive folders into partitions, and the schedules."""
 
+import json
+
 import dagster as dg
 
-from gaze_pipeline.drives import scan_drives
+from gaze_pipeline.drives import DRIVER_ID, DriveError, scan_drives
+from gaze_pipeline.io import partition_file, read_stamp
 
 from .evaluation import (
     correlation_screen,
@@ -14,7 +17,7 @@ from .evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
-from .resources import drives_dir
+from .resources import drives_dir, warehouse_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
 process_driver = dg.define_asset_job(
@@ -37,33 +40,99 @@ evaluate = dg.define_asset_job(
 )
 
 
+def _run_key(driver: str, content_hash: str) -> str:
+    return f"{driver}:{content_hash[:16]}"
+
+
+def in_warehouse(driver: str) -> str | None:
+    """The content hash the warehouse's tables of ``driver`` were built from, when its four
+    per-drive tables are there as one set; else ``None`` (it needs a run)."""
+    stamps = []
+    for table in ("landmarks", "pupils", "pruning_flags", "features"):
+        path = partition_file(warehouse_dir(), table, driver)
+        try:
+            stamps.append(read_stamp(path) if path.is_file() else None)
+        except Exception:  # an unreadable file: the drive needs a run
+            return None
+    if any(s is None for s in stamps) or len({s["set"] for s in stamps}) != 1:
+        return None
+    return stamps[0].get("content_hash")
+
+
+def _load_cursor(raw: str | None) -> dict:
+    try:
+        cursor = json.loads(raw) if raw else {}
+    except ValueError:
+        return {}
+    return cursor if isinstance(cursor, dict) else {}
+
+
 @dg.sensor(job=process_driver, minimum_interval_seconds=30, default_status=dg.DefaultSensorStatus.RUNNING)
 def new_drives(context: dg.SensorEvaluationContext) -> dg.SensorResult | dg.SkipReason:
     """Add a partition for each new valid drive folder and request its run; a drive whose video or
     glances changed is requested again (its content hash is in the run key). Invalid folders are
-    reported and skipped."""
-    valid, invalid = scan_drives(drives_dir())
+    reported by name with the reason and skipped; the others go on.
+
+    The cursor keeps each drive's sizes, modification times and content hash: a drive whose files
+    did not change is not hashed again. A drive the warehouse already holds for its current content
+    (materialized by ``gaze-pipeline demo``, or by a run before the cursor existed) is not requested.
+    """
+    try:
+        valid, invalid = scan_drives(drives_dir())
+    except DriveError as err:
+        return dg.SkipReason(str(err))
     for folder, reason in invalid:
         context.log.warning(f"skipped drive folder {folder.name}: {reason}")
+    cursor = _load_cursor(context.cursor)
     known = set(context.instance.get_dynamic_partitions(drivers_partitions.name))
-    new = [d.driver_id for d in valid if d.driver_id not in known]
-    requests = [
-        dg.RunRequest(partition_key=d.driver_id, run_key=f"{d.driver_id}:{d.content_hash()[:16]}")
-        for d in valid
-    ]
+    seen, requests, new = {}, [], []
+    for drive in valid:
+        before = cursor.get(drive.driver_id)
+        try:
+            stat = drive.fingerprint()
+            if isinstance(before, dict) and before.get("stat") == stat:
+                seen[drive.driver_id] = before
+                if drive.driver_id not in known:
+                    new.append(drive.driver_id)
+                continue
+            content = drive.content_hash()
+        except DriveError as err:
+            context.log.warning(f"skipped drive folder {drive.driver_id}: {err}")
+            if isinstance(before, dict):
+                seen[drive.driver_id] = before  # unreadable for now: keep what was known
+            continue
+        seen[drive.driver_id] = {"stat": stat, "hash": content}
+        if drive.driver_id not in known:
+            new.append(drive.driver_id)
+        changed = not isinstance(before, dict) or before.get("hash") != content
+        if changed and in_warehouse(drive.driver_id) != content:
+            requests.append(
+                dg.RunRequest(partition_key=drive.driver_id, run_key=_run_key(drive.driver_id, content))
+            )
     if not valid:
         why = "; ".join(f"{f.name}: {r}" for f, r in invalid) or f"no drive folders in {drives_dir()}"
         return dg.SkipReason(why)
     return dg.SensorResult(
         run_requests=requests,
+        cursor=json.dumps(seen, sort_keys=True),
         dynamic_partitions_requests=[drivers_partitions.build_add_request(new)] if new else [],
     )
+
+
+def _valid_keys(context) -> list[str]:
+    keys = context.instance.get_dynamic_partitions(drivers_partitions.name)
+    for key in keys:
+        if not DRIVER_ID.match(key):
+            context.log.warning(
+                f"partition key {key!r} is not a valid driver id: not run; delete that partition"
+            )
+    return [k for k in keys if DRIVER_ID.match(k)]
 
 
 @dg.schedule(job=process_driver, cron_schedule="0 2 * * 0", default_status=dg.DefaultScheduleStatus.STOPPED)
 def rerun_all_drivers(context: dg.ScheduleEvaluationContext):
     """Weekly: one run per driver partition (e.g. after a change to the vision code)."""
-    for key in context.instance.get_dynamic_partitions(drivers_partitions.name):
+    for key in _valid_keys(context):
         yield dg.RunRequest(partition_key=key, run_key=f"{key}:{context.scheduled_execution_time:%Y%m%d}")
 
 
@@ -76,7 +145,7 @@ nightly_roster = dg.ScheduleDefinition(
 def nightly_evaluation(context: dg.ScheduleEvaluationContext):
     """Nightly, after the roster: one fold run per driver; the combined evaluation assets follow at
     05:00 through their automation condition."""
-    for key in context.instance.get_dynamic_partitions(drivers_partitions.name):
+    for key in _valid_keys(context):
         yield dg.RunRequest(
             partition_key=key, run_key=f"eval:{key}:{context.scheduled_execution_time:%Y%m%d}"
         )

@@ -10,9 +10,17 @@ import pandas as pd
 
 from gaze_pipeline import io
 from gaze_pipeline.draw import draw_landmarks
-from gaze_pipeline.drives import driver_roster, open_drive
+from gaze_pipeline.drives import drive_folder, driver_roster, open_drive
 from gaze_pipeline.extract import VisionPath, build_features, extract_video
-from gaze_pipeline.glances import DEFAULT_REGION_OF_LABEL, LABELS, REGIONS, read_glances
+from gaze_pipeline.glances import (
+    DEFAULT_REGION_OF_LABEL,
+    LABELS,
+    MIN_COVERAGE,
+    REGIONS,
+    coverage,
+    coverage_problem,
+    read_glances,
+)
 from gaze_pipeline.pupil import DEFAULT_METHOD
 from gaze_pipeline.schema import arrow_schema, describe, table_problems
 from gaze_pipeline.video import probe_video
@@ -85,14 +93,27 @@ def _picture(frames: list[tuple[np.ndarray, object]]) -> dg.MetadataValue:
     partitions_def=drivers_partitions,
     group_name="vision",
     check_specs=[dg.AssetCheckSpec("valid_table", asset=name) for name in PER_DRIVER_TABLES]
-    + [dg.AssetCheckSpec("face_found_rate", asset="landmarks")],
+    + [
+        dg.AssetCheckSpec("face_found_rate", asset="landmarks"),
+        dg.AssetCheckSpec(
+            "glance_coverage",
+            asset="pruning_flags",
+            description=f"the glance intervals cover at least {MIN_COVERAGE:.0%} of the video",
+        ),
+    ],
     description="Face detection, 68-point alignment and pupil detection over one driver's video, "
     "in one pass.",
 )
 def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
-    drive = open_drive(drives_dir() / context.partition_key)
+    drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
+    info = probe_video(drive.video)
+    glances = read_glances(drive.glances)
+    content = drive.content_hash()
+    settings = {"pupil_method": config.pupil_method}
+    stamp = {"driver": drive.driver_id, "content_hash": content, "set": io.set_id(content, settings)}
+    stamp |= {"vision": settings}
     keep: list[tuple[np.ndarray, object]] = []
-    step = max(1, probe_video(drive.video).frame_count // 4)
+    step = max(1, info.frame_count // 4)
 
     def keep_some(i, image, result):
         # Three frames with a face, spread over the drive, for the picture in the UI.
@@ -101,7 +122,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
 
     tables = extract_video(
         drive.video,
-        read_glances(drive.glances),
+        glances,
         vision=VisionPath(method=config.pupil_method),
         progress=False,
         on_frame=keep_some,
@@ -112,6 +133,8 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
         "face_found_rate": face_rate,
         "pupil_found_rate": pupil_rate,
         "frames_per_second": float(tables.frames_per_second),
+        "content_hash": content,
+        "set": stamp["set"],
     }
     previews = {
         "landmarks": ["frame", "timestamp_s", "face_found", "face_score", "x30", "y30"],
@@ -120,6 +143,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
     }
     for name in PER_DRIVER_TABLES:
         df = getattr(tables, name)
+        df.attrs["gaze_stamp"] = stamp | {"table": name}
         metadata = common | {
             "dagster/row_count": len(df),
             "dagster/column_schema": _schema_metadata(name),
@@ -138,6 +162,16 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
         description=f"driver {context.partition_key}: face found in {face_rate:.1%} of frames "
         f"(floor {floor:.0%})",
     )
+    duration = len(flags) / info.fps
+    problem = coverage_problem(glances, duration, drive.glances)
+    share = coverage(glances, duration)
+    yield dg.AssetCheckResult(
+        asset_key="pruning_flags",
+        check_name="glance_coverage",
+        passed=problem is None,
+        description=problem or f"driver {context.partition_key}: glances cover {share:.1%} of the video",
+        metadata={"coverage": share, "labelled_frames": int(flags.label.notna().sum())},
+    )
 
 
 @dg.asset(
@@ -149,12 +183,23 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
     "with their glance label and the paper's region.",
 )
 def features(
-    config: FeaturesConfig, landmarks: pd.DataFrame, pupils: pd.DataFrame, pruning_flags: pd.DataFrame
+    context: dg.AssetExecutionContext,
+    config: FeaturesConfig,
+    landmarks: pd.DataFrame,
+    pupils: pd.DataFrame,
+    pruning_flags: pd.DataFrame,
 ):
     unknown = set(config.region_of_label) - set(LABELS)
     if unknown:
         raise ValueError(f"region_of_label names labels outside the vocabulary: {sorted(unknown)}")
+    driver = context.partition_key
+    stamp = io.check_stamps(
+        {n: t.attrs.get("gaze_stamp") for n, t in zip(PER_DRIVER_TABLES, (landmarks, pupils, pruning_flags))},
+        f"driver {driver}",
+        f"run process_driver for partition {driver} (the vision pass and its features)",
+    )
     df = build_features(landmarks, pupils, pruning_flags, config.region_of_label)
+    df.attrs["gaze_stamp"] = stamp | {"table": "features", "region_of_label": config.region_of_label}
     per_region = df.region.value_counts().reindex(list(REGIONS), fill_value=0)
     yield dg.Output(
         df,

@@ -7,4 +7,11 @@ extraction and normalisation), :mod:`extract` (steps 1-4 over a video). This pac
 imports Dagster; the asset definitions live in the top-level ``assets`` package.
 """
 
+import os
+
+# FFmpeg's own messages ("moov atom not found", "error while decoding MB ...") name no file; the
+# VideoError raised for the same fault names the file and the frame. Keep FFmpeg quiet unless the
+# user asks for its log by setting the variable.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 __version__ = "0.1.0"

@@ -2,7 +2,10 @@
 
 import argparse
 import json
+import math
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -20,6 +23,69 @@ The landmark model comes from the face-recognition-models package; nothing is do
 Paper: Fridman, Lee, Reimer, Victor, "Owl and Lizard: Patterns of Head Pose and Eye Pose in
 Driver Gaze Classification".
 """
+
+
+class UsageError(Exception):
+    """Bad input found before any work: the message names the argument or path and what to do."""
+
+
+def _number(kind, low: float, strict: bool):
+    """An argparse type: a finite ``kind`` above ``low`` (or at least ``low``), else a message."""
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            kind_name = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind_name}") from None
+        if not math.isfinite(value) or value < low or (strict and value == low):
+            bound = f"greater than {low:g}" if strict else f"at least {low:g}"
+            raise argparse.ArgumentTypeError(f"{text} is out of range: must be {bound}")
+        return value
+
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
+
+
+POSITIVE_INT, NONNEGATIVE_INT = _number(int, 0, True), _number(int, 0, False)
+POSITIVE_FLOAT = _number(float, 0, True)
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+    return value
+
+
+def writable_folder(path: Path, option: str) -> Path:
+    """Check an output folder before any work: it must be a folder (or creatable as one) that this
+    process can write in. Raises UsageError naming the option and the path."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(
+            f"{option} {path}: is a file, not a folder; give a folder path (it is created if absent)"
+        )
+    probe = path
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise UsageError(
+            f"{option} {path}: {probe} is a file, so no folder can be made inside it; give another path"
+        )
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".gaze-pipeline-write-test-", dir=probe)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise UsageError(
+            f"{option} {path}: cannot write in {probe} ({err.strerror or err}); "
+            "choose a folder you can write to"
+        ) from err
+    return path
 
 
 def _method_arg(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +110,8 @@ def cmd_locate(args: argparse.Namespace) -> int:
     detector = StillFaceDetector(
         FaceDetector(upsample=args.upsample, threshold=args.threshold), cnn_fallback=args.cnn
     )
+    if args.draw:
+        writable_folder(args.draw, "--draw")
     vision = VisionPath(detector=detector, method=_method(args), follow=False)
     if args.draw:
         args.draw.mkdir(parents=True, exist_ok=True)
@@ -67,25 +135,43 @@ def cmd_locate(args: argparse.Namespace) -> int:
             )
         print(json.dumps({"image": str(path), "faces": faces}), flush=True)
         if args.draw:
-            cv2.imwrite(
-                str(args.draw / f"{Path(path).stem}.png"), draw_pupil_figure(image, result, vision.method)
-            )
+            figure = args.draw / f"{Path(path).stem}.png"
+            if not cv2.imwrite(str(figure), draw_pupil_figure(image, result, vision.method)):
+                print(f"gaze-pipeline locate: {figure}: could not write the figure", file=sys.stderr)
+                status = 1
     return status
 
 
 def cmd_extract(args: argparse.Namespace) -> int:
+    from .drives import content_hash
     from .extract import VisionPath, extract_video, write_tables
+    from .glances import coverage_problem
+    from .io import set_id
+    from .video import probe_video
 
+    # Everything that can be checked before the long pass over the video is checked first.
+    writable_folder(args.out, "--out")
+    info = probe_video(args.video)
     glances = read_glances(args.glances) if args.glances else None
+    duration = info.frame_count / info.fps
+    problem = coverage_problem(glances, duration, args.glances) if glances is not None else None
+    if problem:
+        print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
+    content = content_hash([args.video] + ([args.glances] if args.glances else []))
+    settings = {"pupil_method": _method(args)}
+    stamp = {"driver": None, "content_hash": content, "set": set_id(content, settings), "vision": settings}
     tables = extract_video(
         args.video, glances, vision=VisionPath(method=_method(args)), progress=not args.quiet
     )
-    paths = write_tables(tables, args.out)
+    paths = write_tables(tables, args.out, stamp)
     flags = tables.pruning_flags
+    labelled = f", labelled {flags.label.notna().mean():.1%}" if glances is not None else ""
     print(
         f"{args.video}: {len(flags)} frames at {tables.frames_per_second:.1f} frames/s; "
-        f"face found {flags.face_found.mean():.1%}, pupil found {flags.usable.mean():.1%}"
+        f"face found {flags.face_found.mean():.1%}, pupil found {flags.usable.mean():.1%}{labelled}"
     )
+    if problem:
+        print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
     for name, path in paths.items():
         print(f"  {name:<14} {path}")
     return 0
@@ -94,6 +180,9 @@ def cmd_extract(args: argparse.Namespace) -> int:
 def cmd_synth(args: argparse.Namespace) -> int:
     from .synth import render_population
 
+    writable_folder(args.out, "--out")
+    if args.faces is not None and not args.faces.is_dir():
+        raise UsageError(f"--faces {args.faces}: not a folder; give a folder of frontal face photos")
     drives = render_population(
         args.drivers, args.seconds, args.seed, args.out, args.faces, jobs=args.jobs, progress=not args.quiet
     )
@@ -109,13 +198,16 @@ def cmd_synth(args: argparse.Namespace) -> int:
 def _dagster_env() -> dict[str, str]:
     """The environment for Dagster: a persistent, absolute DAGSTER_HOME (data/dagster_home unless set)
     holding the project's dagster.yaml."""
-    import os
     import shutil
 
     from .drives import data_dir
 
     env = dict(os.environ)
+    # Resolved once, here: the Dagster processes run from the project folder, where a relative
+    # GAZE_DATA_DIR would name another folder.
+    env["GAZE_DATA_DIR"] = str(data_dir())
     home = Path(env.get("DAGSTER_HOME") or data_dir() / "dagster_home").resolve()
+    writable_folder(home, "DAGSTER_HOME")
     home.mkdir(parents=True, exist_ok=True)
     project_yaml = Path(__file__).resolve().parents[1] / "assets" / "dagster.yaml"
     if not (home / "dagster.yaml").exists() and project_yaml.is_file():
@@ -133,6 +225,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     drives = data_dir() / "drives"
+    for folder, what in ((data_dir(), "the data folder (GAZE_DATA_DIR)"), (drives, "its drives folder")):
+        if folder.exists() and not folder.is_dir():
+            raise UsageError(f"{folder}: {what} is a file; remove it or set GAZE_DATA_DIR to a folder")
+    writable_folder(data_dir() / "warehouse", "the warehouse folder")
     if not drives.is_dir() or not any(p.is_dir() and not p.name.startswith(".") for p in drives.iterdir()):
         print(f"rendering {args.drivers} sample drives of {args.seconds:g} s into {drives}")
         render_population(args.drivers, args.seconds, args.seed, drives, progress=not args.quiet)
@@ -147,8 +243,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_dev(args: argparse.Namespace) -> int:
-    import os
-
     env = _dagster_env()
     root = Path(__file__).resolve().parents[1]
     print(f"DAGSTER_HOME={env['DAGSTER_HOME']}")
@@ -185,11 +279,11 @@ def build_parser() -> argparse.ArgumentParser:
     _method_arg(p)
     p.add_argument(
         "--upsample",
-        type=int,
+        type=NONNEGATIVE_INT,
         default=1,
         help="HOG pyramid upsampling; 1 finds faces down to ~40 px (default 1)",
     )
-    p.add_argument("--threshold", type=float, default=0.0, help="minimum HOG-SVM face score (default 0)")
+    p.add_argument("--threshold", type=_finite, default=0.0, help="minimum HOG-SVM face score (default 0)")
     p.add_argument(
         "--cnn",
         action="store_true",
@@ -222,9 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
         "drive.json and truth.parquet. Drivers spread from lizard (eyes move) to owl (head moves). "
         "The same --seed gives the same truth and frames.",
     )
-    p.add_argument("--drivers", type=int, default=8, help="number of drivers (default 8)")
-    p.add_argument("--seconds", type=float, default=60.0, help="length of each drive (default 60)")
-    p.add_argument("--seed", type=int, default=0, help="population seed (default 0)")
+    p.add_argument("--drivers", type=POSITIVE_INT, default=8, help="number of drivers (default 8)")
+    p.add_argument("--seconds", type=POSITIVE_FLOAT, default=60.0, help="length of each drive (default 60)")
+    p.add_argument("--seed", type=NONNEGATIVE_INT, default=0, help="population seed (default 0)")
     p.add_argument(
         "--out", type=Path, default=Path("data/drives"), help="drives folder (default data/drives)"
     )
@@ -234,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="folder of frontal face photos to use instead of the scikit-image astronaut",
     )
-    p.add_argument("--jobs", type=int, help="drivers rendered in parallel (default: CPU count)")
+    p.add_argument("--jobs", type=POSITIVE_INT, help="drivers rendered in parallel (default: CPU count)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_synth)
 
@@ -245,9 +339,11 @@ def build_parser() -> argparse.ArgumentParser:
         "then materialize every asset through Dagster on the persistent instance in data/dagster_home, so "
         "`gaze-pipeline dev` shows the runs afterwards. GAZE_DATA_DIR moves data/ elsewhere.",
     )
-    p.add_argument("--drivers", type=int, default=6, help="sample drivers to render (default 6)")
-    p.add_argument("--seconds", type=float, default=60.0, help="length of each sample drive (default 60)")
-    p.add_argument("--seed", type=int, default=0, help="sample population seed (default 0)")
+    p.add_argument("--drivers", type=POSITIVE_INT, default=6, help="sample drivers to render (default 6)")
+    p.add_argument(
+        "--seconds", type=POSITIVE_FLOAT, default=60.0, help="length of each sample drive (default 60)"
+    )
+    p.add_argument("--seed", type=NONNEGATIVE_INT, default=0, help="sample population seed (default 0)")
     p.add_argument(
         "--preset",
         choices=("quick", "paper"),
@@ -262,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
         "68 landmarks) or eye (head pose is the 56 others, so the lids' following of the eyes counts "
         "as eye pose)",
     )
-    p.add_argument("--jobs", type=int, default=2, help="drivers processed at once (default 2)")
+    p.add_argument("--jobs", type=POSITIVE_INT, default=2, help="drivers processed at once (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_demo)
 
@@ -284,16 +380,29 @@ def main(argv: list[str] | None = None) -> int:
     args.extra = extra  # dev passes them on to dagster dev
     try:
         return args.func(args)
-    except (
-        VideoError,
-        GlanceError,
-        ModelNotFoundError,
-        SourcePhotoError,
-        FileNotFoundError,
-        ValueError,
-    ) as err:
+    except (UsageError, VideoError, GlanceError, ModelNotFoundError, SourcePhotoError, ValueError) as err:
         print(f"gaze-pipeline {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        where = f"{err.filename}: " if err.filename else ""
+        print(
+            f"gaze-pipeline {args.command}: error: {where}{err.strerror or err}; check that the path exists "
+            "and that you may read (inputs) or write (outputs) it",
+            file=sys.stderr,
+        )
+        return 2
+    except KeyboardInterrupt:
+        print(f"gaze-pipeline {args.command}: interrupted; outputs are all old or all new", file=sys.stderr)
+        return 130
+    except Exception as err:
+        if os.environ.get("GAZE_DEBUG"):
+            raise
+        print(
+            f"gaze-pipeline {args.command}: internal error: {type(err).__name__}: {err} (rerun with "
+            "GAZE_DEBUG=1 for the traceback, and please report it)",
+            file=sys.stderr,
+        )
+        return 3
 
 
 if __name__ == "__main__":

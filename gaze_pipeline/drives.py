@@ -34,6 +34,45 @@ class DriveError(ValueError):
     """A drive folder that cannot be processed; the message names the folder and says what to fix."""
 
 
+def check_driver_id(key: str, what: str = "partition key") -> str:
+    """``key`` if it is a valid driver id (1-64 letters, digits, ``_`` and ``-``), else DriveError.
+
+    Every place where a driver id or partition key becomes a path calls this first, so a key such
+    as ``../outside`` (added by hand through the UI or the API) never leaves the data root.
+    """
+    if not isinstance(key, str) or not DRIVER_ID.match(key):
+        raise DriveError(
+            f"{what} {key!r} is not a valid driver id (1-64 letters, digits, _ and -); delete that "
+            "partition (Dagster UI: the asset's Partitions tab) and name drive folders with valid ids"
+        )
+    return key
+
+
+def drive_folder(root: str | Path, driver_id: str) -> Path:
+    """``root/<driver_id>``, after checking the id (:func:`check_driver_id`)."""
+    return Path(root) / check_driver_id(driver_id)
+
+
+def content_hash(paths: list[Path]) -> str:
+    """SHA-256 over each file's name and bytes, in order.
+
+    Raises
+    ------
+    DriveError
+        If a file cannot be read (names it).
+    """
+    digest = hashlib.sha256()
+    for path in paths:
+        digest.update(path.name.encode())
+        try:
+            with path.open("rb") as f:
+                for chunk in iter(lambda: f.read(1 << 20), b""):
+                    digest.update(chunk)
+        except OSError as err:
+            raise DriveError(f"{path}: cannot read it ({err.strerror or err}); fix its permissions") from err
+    return digest.hexdigest()
+
+
 @dataclass(frozen=True)
 class Drive:
     """A valid drive folder."""
@@ -44,14 +83,22 @@ class Drive:
     glances: Path
 
     def content_hash(self) -> str:
-        """SHA-256 of the video and the glance annotations: changes when either changes."""
-        digest = hashlib.sha256()
+        """SHA-256 of the video and the glance annotations: changes when either changes.
+
+        Raises DriveError (naming the file) if either cannot be read."""
+        return content_hash([self.video, self.glances])
+
+    def fingerprint(self) -> list[int]:
+        """Size and modification time (ns) of the video and the glances: cheap to read, and changed
+        whenever the files are rewritten, so the content hash is recomputed only then."""
+        out = []
         for path in (self.video, self.glances):
-            digest.update(path.name.encode())
-            with path.open("rb") as f:
-                for chunk in iter(lambda: f.read(1 << 20), b""):
-                    digest.update(chunk)
-        return digest.hexdigest()
+            try:
+                st = path.stat()
+            except OSError as err:
+                raise DriveError(f"{path}: cannot read it ({err.strerror or err})") from err
+            out += [st.st_size, st.st_mtime_ns]
+        return out
 
 
 def open_drive(folder: str | Path) -> Drive:
@@ -64,14 +111,28 @@ def open_drive(folder: str | Path) -> Drive:
         or malformed ``glances.csv`` (with the file and line).
     """
     folder = Path(folder)
-    if not DRIVER_ID.match(folder.name):
-        raise DriveError(f"{folder}: '{folder.name}' is not a valid driver id (letters, digits, _ and -)")
+    if not DRIVER_ID.match(folder.name) or ".." in folder.parts:
+        raise DriveError(
+            f"{folder}: '{folder.name}' is not a valid driver id (1-64 letters, digits, _ and -); "
+            "rename the folder"
+        )
+    if not folder.is_dir():
+        raise DriveError(f"{folder}: no such drive folder")
     try:
         video = find_video(folder)
-    except FileNotFoundError as err:
+    except (FileNotFoundError, OSError) as err:
         raise DriveError(str(err)) from err
+    if not video.is_file():
+        raise DriveError(f"{video}: is not a regular file; a drive folder holds one video file")
+    try:
+        with video.open("rb") as f:
+            empty = not f.read(1)
+    except OSError as err:
+        raise DriveError(f"{video}: cannot read it ({err.strerror or err}); fix its permissions") from err
+    if empty:
+        raise DriveError(f"{video}: the video file is empty (0 bytes); copy the drive again")
     glances = folder / "glances.csv"
-    if not glances.is_file():
+    if not glances.exists():
         raise DriveError(f"{folder}: no glances.csv (start_s,end_s,label) beside the video")
     try:
         read_glances(glances)
@@ -83,17 +144,34 @@ def open_drive(folder: str | Path) -> Drive:
 def scan_drives(root: str | Path) -> tuple[list[Drive], list[tuple[Path, str]]]:
     """All drive folders under ``root``: the valid ones, and (folder, reason) for the others.
 
-    Hidden folders (a drive still being copied or rendered, ``.name``) are ignored.
+    Hidden folders (a drive still being copied or rendered, ``.name``) are ignored. Each folder is
+    judged on its own: whatever is wrong with one (an unreadable file, text that is not UTF-8, ...)
+    puts it among the invalid ones with the reason, and the others go on.
+
+    Raises
+    ------
+    DriveError
+        If ``root`` exists but cannot be listed (a file, or no permission).
     """
     root = Path(root)
     valid, invalid = [], []
-    if not root.is_dir():
+    if not root.exists():
         return valid, invalid
-    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+    try:
+        entries = sorted(root.iterdir())
+    except OSError as err:
+        raise DriveError(
+            f"{root}: cannot list the drives folder ({err.strerror or err}); it must be a readable folder"
+        ) from err
+    for folder in entries:
+        if folder.name.startswith(".") or not folder.is_dir():
+            continue
         try:
             valid.append(open_drive(folder))
         except DriveError as err:
             invalid.append((folder, str(err)))
+        except Exception as err:  # one folder never stops the scan of the others
+            invalid.append((folder, f"{folder}: cannot be read as a drive ({type(err).__name__}: {err})"))
     return valid, invalid
 
 

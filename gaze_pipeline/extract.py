@@ -24,7 +24,7 @@ from .face import (
 )
 from .features import extract_features
 from .glances import Glances, region_of
-from .io import write_parquet_atomic
+from .io import SET_TABLES, TableSetError, check_stamps, read_stamp, recover, to_arrow, write_set
 from .pupil import DEFAULT_METHOD, Pupil, detect_pupil
 from .schema import arrow_schema
 from .video import probe_video, read_frames
@@ -297,12 +297,36 @@ def extract_video(
     return build_tables(cols, n, glances, fps)
 
 
-def write_tables(tables: VisionTables, out_dir: str | Path) -> dict[str, Path]:
-    """Write each table as ``out_dir/<table>.parquet`` (atomically); returns the paths."""
+def write_tables(tables: VisionTables, out_dir: str | Path, stamp: dict | None = None) -> dict[str, Path]:
+    """Write each table as ``out_dir/<table>.parquet``, the four as one set (:func:`io.write_set`):
+    a kill at any point leaves all the previous tables or all the new ones. ``stamp`` (the drive's
+    content hash and the set id, see :mod:`gaze_pipeline.io`) goes into every table's metadata,
+    with the table's name. Returns the paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = {}
-    for name, df in tables.items():
-        paths[name] = out_dir / f"{name}.parquet"
-        write_parquet_atomic(df, paths[name], schema=arrow_schema(name))
+    paths = {name: out_dir / f"{name}.parquet" for name, _ in tables.items()}
+    arrow = {
+        paths[name]: to_arrow(df, arrow_schema(name), None if stamp is None else stamp | {"table": name})
+        for name, df in tables.items()
+    }
+    write_set(arrow, txn_dir=out_dir, name="tables")
     return paths
+
+
+def read_tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
+    """The four tables :func:`write_tables` wrote to ``out_dir``, after finishing any set a killed
+    writer left; TableSetError if they are not one set (naming what to do)."""
+    out_dir = Path(out_dir)
+    recover(out_dir, "tables")
+    paths = {name: out_dir / f"{name}.parquet" for name in SET_TABLES}
+    missing = [str(p) for p in paths.values() if not p.is_file()]
+    if missing:
+        raise TableSetError(
+            f"{out_dir}: missing {', '.join(missing)}; run gaze-pipeline extract --out {out_dir}"
+        )
+    check_stamps(
+        {name: read_stamp(p) for name, p in paths.items()},
+        str(out_dir),
+        f"run gaze-pipeline extract --out {out_dir} again",
+    )
+    return {name: pd.read_parquet(p) for name, p in paths.items()}

@@ -84,10 +84,24 @@ def read_glances(path: str | Path) -> Glances:
         empty or reversed interval, or an interval that overlaps the one before it.
     """
     path = Path(path)
+    if path.is_dir():
+        raise GlanceError(f"{path}: is a folder, not a glance annotation file (start_s,end_s,label)")
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except FileNotFoundError as err:
         raise GlanceError(f"{path}: no such glance annotation file") from err
+    except OSError as err:
+        raise GlanceError(f"{path}: cannot read it ({err.strerror or err}); fix its permissions") from err
+    try:
+        text = raw.decode("utf-8-sig")  # a byte-order mark, as spreadsheets write, is fine
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise GlanceError(
+            f"{path}:{line}: not UTF-8 text (byte 0x{raw[err.start]:02x}); save the file as UTF-8 CSV"
+        ) from err
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise GlanceError(f"{path}:{line}: contains NUL bytes, so it is not a CSV text file")
     rows = csv.reader(text.splitlines())
     header = [h.strip() for h in next(rows, [])]
     if header != ["start_s", "end_s", "label"]:
@@ -116,6 +130,45 @@ def read_glances(path: str | Path) -> Glances:
         ends.append(end)
         labels.append(label)
     return Glances(np.array(starts, dtype=np.float64), np.array(ends, dtype=np.float64), tuple(labels))
+
+
+#: Below this share of the video covered by glance intervals, the CLI warns and the warehouse's
+#: ``glance_coverage`` check fails: the drive would give (almost) no labelled frames.
+MIN_COVERAGE = 0.5
+
+
+def coverage(glances: Glances, duration_s: float) -> float:
+    """Share of ``[0, duration_s)`` that the intervals cover (0 for an empty video)."""
+    if duration_s <= 0 or not len(glances.label):
+        return 0.0
+    covered = np.clip(glances.end_s, 0, duration_s) - np.clip(glances.start_s, 0, duration_s)
+    return float(covered.sum() / duration_s)
+
+
+def coverage_problem(glances: Glances, duration_s: float, path: str | Path) -> str | None:
+    """A one-line warning when the intervals cover less than :data:`MIN_COVERAGE` of the video, or
+    reach far past its end (times in another unit, or glances of another video), with the likely
+    cause; ``None`` when they fit the video."""
+    share = coverage(glances, duration_s)
+    last = float(glances.end_s.max()) if len(glances.label) else 0.0
+    beyond = last > 1.5 * duration_s + 1.0
+    if share >= MIN_COVERAGE and not beyond:
+        return None
+    if not len(glances.label):
+        why = "it has no intervals (only a header?)"
+    elif glances.start_s.min() >= duration_s:
+        why = (
+            f"every interval starts after the video ends (the first at {glances.start_s.min():g} s); "
+            "are the times in milliseconds instead of seconds?"
+        )
+    elif beyond:
+        why = f"the intervals reach {last:g} s; are the times in milliseconds, or for another video?"
+    else:
+        why = "most frames fall outside every interval"
+    return (
+        f"{path}: glances cover {share:.1%} of the {duration_s:.1f}-s video (need {MIN_COVERAGE:.0%}, "
+        f"within its length): {why}; frames outside every interval get no label and no region"
+    )
 
 
 def write_glances(path: str | Path, glances: Glances) -> None:

@@ -50,7 +50,10 @@ class VideoInfo:
 def _open(path: Path) -> cv2.VideoCapture:
     if not path.is_file():
         raise VideoError(f"{path}: no such video file")
-    capture = cv2.VideoCapture(str(path))
+    try:
+        capture = cv2.VideoCapture(str(path))
+    except cv2.error as err:
+        raise VideoError(f"{path}: OpenCV cannot open this video ({err.msg or err})") from err
     if not capture.isOpened():
         raise VideoError(
             f"{path}: OpenCV cannot open this video (corrupt, truncated before its index, or an "
@@ -111,7 +114,13 @@ def read_frames(path: str | Path, *, tolerance_frames: int = 2) -> Iterator[Fram
     index = 0
     try:
         while True:
-            ok, image = capture.read()
+            try:
+                ok, image = capture.read()
+            except cv2.error as err:
+                raise VideoError(
+                    f"{path}: frame {index} (t = {index / info.fps:.2f} s) cannot be decoded "
+                    f"({err.msg or err}); the file is corrupt from there on"
+                ) from err
             if not ok:
                 break
             if image.ndim == 3:
