@@ -13,6 +13,8 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline import evaluation as ev
+from gaze_pipeline.drives import check_driver_id
+from gaze_pipeline.io import partition_file
 from gaze_pipeline.learning import (
     FEATURE_SETS,
     PRESETS,
@@ -94,7 +96,7 @@ def _eligible() -> list[str]:
 def _video(driver: str) -> tuple[int, float]:
     """All frames of the driver's video and its frame rate."""
     flags = pd.read_parquet(
-        warehouse_dir() / "pruning_flags" / f"driver={driver}" / "data.parquet",
+        partition_file(warehouse_dir(), "pruning_flags", driver),  # checks the driver id
         columns=["frame", "timestamp_s"],
     )
     return len(flags), frame_rate(flags.frame, flags.timestamp_s)
@@ -109,7 +111,7 @@ def _video(driver: str) -> tuple[int, float]:
     "head + eye features (forests are not persisted).",
 )
 def loso_folds(context: dg.AssetExecutionContext, evaluation: EvaluationSettings) -> dg.Output:
-    driver = context.partition_key
+    driver = check_driver_id(context.partition_key)
     preset = evaluation.resolve()
     roster = _roster().set_index("driver")
     if driver not in roster.index or not roster.loc[driver, "eligible"]:
@@ -332,7 +334,7 @@ def gaze_model(evaluation: EvaluationSettings) -> dg.MaterializeResult:
     "from a forest (head + eye) trained on every other eligible driver.",
 )
 def gaze_decisions(context: dg.AssetExecutionContext, evaluation: EvaluationSettings) -> dg.Output:
-    driver = context.partition_key
+    driver = check_driver_id(context.partition_key)
     preset = evaluation.resolve()
     data = read_partitions("features")
     data["driver"] = data.driver.astype(str)
