@@ -32,8 +32,10 @@ so the morphology windows mean the same thing for every face size; areas are rep
 pixels. The ``gradient`` method works on a finer patch, as it was designed.
 """
 
+import math
+import statistics
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import cv2
 import numpy as np
@@ -150,6 +152,11 @@ class EyePatch:
         """Steps 2 and 3 (:func:`rescale_intensity`), computed once."""
         return rescale_intensity(self.image, self.mask)
 
+    @cached_property
+    def outside(self) -> np.ndarray:
+        """Outside the eye polygon, where the centre finders may not place a centre; computed once."""
+        return ~self.mask
+
     def to_frame(self, x: float, y: float) -> tuple[float, float]:
         inverse = cv2.invertAffineTransform(self.affine)
         fx, fy = inverse @ np.array([x, y, 1.0])
@@ -176,19 +183,46 @@ def crop_eye(image: np.ndarray, eye: np.ndarray, width_px: int = EYE_WIDTH_PX["c
     polygon = (eye - lo) * scale
     mask = np.zeros(patch.shape, np.uint8)
     cv2.fillPoly(mask, [np.round(polygon * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
-    return EyePatch(patch.astype(np.float32), mask.astype(bool), affine, scale, width_px)
+    return EyePatch(patch.astype(np.float32), mask.view(bool), affine, scale, width_px)
 
 
 def rescale_intensity(patch: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Steps 2 and 3: blank the pixels outside the polygon (to 1, bright) and map the 2nd/98th
     percentiles of the pixels inside to 0/1, clipped."""
-    inside = patch[mask]
-    lo, hi = np.percentile(inside, (2, 98))
+    lo, hi = quantiles(patch[mask], (0.02, 0.98))
     out = np.clip((patch - lo) / max(hi - lo, 1e-6), 0, 1)
     out[~mask] = 1.0
     return out.astype(np.float32)
 
 
+def quantiles(values: np.ndarray, q: tuple[float, ...]) -> tuple[np.float64, ...]:
+    """``np.quantile(values, q)`` bit for bit (its default, linear interpolation), without the
+    overhead that is most of its cost on an eye's few hundred pixels.
+
+    Parameters
+    ----------
+    values : ndarray of shape (n,), float32
+    q : tuple of float in [0, 1]
+
+    Returns
+    -------
+    tuple of numpy.float64, one per ``q``
+    """
+    values = np.sort(values)
+    last = len(values) - 1
+    out = []
+    for share in q:
+        index = last * share
+        below = min(math.floor(index), last)
+        gamma = np.float64(index - below)
+        lo, hi = values[below], values[min(below + 1, last)]
+        # numpy's interpolation: from the nearer neighbour, the difference in the values' precision.
+        step = hi - lo
+        out.append(lo + step * gamma if gamma < 0.5 else hi - step * (1 - gamma))
+    return tuple(out)
+
+
+@lru_cache
 def _kernel(size: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
 
@@ -246,20 +280,23 @@ def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> _Blob | None:
     the image the paper's loop would make.
     """
     rescaled = patch.rescaled
-    rows, cols = np.flatnonzero(patch.mask.any(axis=1)), np.flatnonzero(patch.mask.any(axis=0))
-    box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    x0, y0, w, h = cv2.boundingRect(patch.mask.view(np.uint8))
+    box = np.s_[y0 : y0 + h, x0 : x0 + w]
     inside, mask = rescaled[box], patch.mask[box]
-    h, w = mask.shape
     pad = max(OPENING_SIZES + CLOSING_SIZES)
     tile_h, tile_w = h + 2 * pad, w + 2 * pad
     n_o, n_c = len(OPENING_SIZES), len(CLOSING_SIZES)
     thresholds = np.zeros((tile_h, len(CDF_THRESHOLDS) * tile_w), np.uint8)
     # The pupil is the dark end of the eye's intensity CDF.
-    for i, level in enumerate(np.quantile(inside[mask], CDF_THRESHOLDS)):
-        thresholds[pad : pad + h, i * tile_w + pad : i * tile_w + pad + w] = (inside <= level) & mask
+    for i, level in enumerate(quantiles(inside[mask], CDF_THRESHOLDS)):
+        tile = thresholds[pad : pad + h, i * tile_w + pad : i * tile_w + pad + w]
+        np.less_equal(inside, level, out=tile)
+        tile &= mask
     opened = np.concatenate([_morph(thresholds, cv2.MORPH_OPEN, o) for o in OPENING_SIZES])
     closed = np.concatenate([_morph(opened, cv2.MORPH_CLOSE, c) for c in CLOSING_SIZES])
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
+    # 16-bit labels (far fewer components than 65536 in a few thousand pixels) take OpenCV's
+    # faster path: the same labels in a third of the time of 32-bit ones.
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8, ltype=cv2.CV_16U)
     left, top, bw, bh, area = stats[1:].T
     round_ = np.flatnonzero(np.maximum(bw, bh) <= max_aspect * np.minimum(bw, bh))
     if len(round_) == 0:
@@ -290,33 +327,41 @@ def _strong_gradients(patch: EyePatch, stride: int = 1) -> tuple[np.ndarray, ...
     gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
     magnitude = np.hypot(gx, gy)
     # Eyelid edges lie on the polygon's border: keep gradients strictly inside it.
-    inner = cv2.erode(patch.mask.astype(np.uint8), _kernel(3)).astype(bool)
-    if inner.sum() < 10:
+    inner = cv2.erode(patch.mask.view(np.uint8), _kernel(3)).view(bool)
+    if np.count_nonzero(inner) < 10:
         inner = patch.mask
     mags = magnitude[inner]
-    ys, xs = np.nonzero(inner & (magnitude > mags.mean() + 0.3 * mags.std()))
-    ys, xs = ys[::stride], xs[::stride]
-    m = magnitude[ys, xs]
-    return xs, ys, gx[ys, xs] / m, gy[ys, xs] / m
+    strong = inner & (magnitude > mags.mean() + 0.3 * mags.std())
+    ys, xs = np.nonzero(strong)
+    m, gx, gy = magnitude[strong], gx[strong], gy[strong]
+    if stride > 1:
+        ys, xs, m, gx, gy = ys[::stride], xs[::stride], m[::stride], gx[::stride], gy[::stride]
+    return xs, ys, gx / m, gy / m
 
 
 def _gradient_vote(cx: np.ndarray, cy: np.ndarray, gradients: tuple[np.ndarray, ...]) -> np.ndarray:
     """Timm & Barth's objective for candidate centres ``(cx, cy)``: the mean over the strong
     gradients ``g_i`` at ``x_i`` of ``max(0, d_i . g_i)^2``, ``d_i = (x_i - c) / |x_i - c|``."""
     xs, ys, gxs, gys = gradients
-    dx = xs.astype(np.float32) - cx[:, None].astype(np.float32)
-    dy = ys.astype(np.float32) - cy[:, None].astype(np.float32)
-    # In place: the (candidates, gradients) arrays are the method's whole cost.
-    dot = dx * gxs
-    dot += dy * gys
-    np.maximum(dot, 0, out=dot)
+    # x_i - c = (dx, dy) with dx depending only on the candidate's column and dy on its row, so the
+    # terms dx gx, dy gy, dx^2 and dy^2 are small (column or row, gradient) tables, gathered into
+    # (candidate, gradient) arrays: the same float32 operations as on per-candidate dx and dy, with
+    # fewer passes over those arrays, which are the method's whole cost.
+    x0, y0 = cx.min(), cy.min()
+    dx = xs.astype(np.float32) - np.arange(x0, cx.max() + 1, dtype=np.float32)[:, None]
+    dy = ys.astype(np.float32) - np.arange(y0, cy.max() + 1, dtype=np.float32)[:, None]
+    column, row = cx - x0, cy - y0
+    dot = (dx * gxs)[column]
+    dot += (dy * gys)[row]
+    cv2.threshold(dot, 0, 0, cv2.THRESH_TOZERO, dst=dot)  # max(0, dot), faster than np.maximum's
     dot *= dot
-    dx *= dx
-    dy *= dy
-    dx += dy
-    # A gradient at the candidate itself has a zero dot product: make it 0 / tiny, not 0 / 0.
-    dx[dx == 0] = np.float32(1e-12)
-    dot /= dx
+    # A gradient at the candidate itself has a zero dot product: make it 0 / tiny, not 0 / 0. The
+    # tiny term vanishes in the sum with any nonzero dy^2 (an integer), so it can sit in the table.
+    dx2, dy2 = dx * dx, dy * dy
+    dx2[dx2 == 0] = np.float32(1e-12)
+    distance2 = dx2[column]
+    distance2 += dy2[row]
+    dot /= distance2
     return dot.sum(axis=1) / max(len(xs), 1)
 
 
@@ -378,22 +423,30 @@ def darkest_disk(patch: EyePatch, blob: _Blob, iris_radius: float = 0.2) -> tupl
     -------
     (x, y) : patch pixels, to a fraction of a pixel by a parabola through the minimum's neighbours.
     """
-    r = iris_radius * patch.eye_width
-    n = int(np.ceil(r))
-    yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
-    disk = (xx * xx + yy * yy <= r * r).astype(np.float32)
-    mean = cv2.filter2D(patch.rescaled, -1, disk / disk.sum(), borderType=cv2.BORDER_REPLICATE)
-    mean[~patch.mask] = np.inf
-    y, x = np.unravel_index(int(np.argmin(mean)), mean.shape)
+    disk = _mean_disk(iris_radius * patch.eye_width)
+    mean = cv2.filter2D(patch.rescaled, -1, disk, borderType=cv2.BORDER_REPLICATE)
+    mean[patch.outside] = np.inf
+    y, x = divmod(int(np.argmin(mean)), mean.shape[1])
     return x + _parabola_offset(mean[y, x - 1 : x + 2]), y + _parabola_offset(mean[y - 1 : y + 2, x])
+
+
+@lru_cache
+def _mean_disk(radius: float) -> np.ndarray:
+    # The averaging window of a disk of ``radius`` pixels, made once per radius.
+    n = int(np.ceil(radius))
+    yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
+    disk = (xx * xx + yy * yy <= radius * radius).astype(np.float32)
+    return disk / disk.sum()
 
 
 def _parabola_offset(values: np.ndarray) -> float:
     # The vertex of the parabola through three neighbours, when all three are in the eye.
-    if len(values) < 3 or not np.all(np.isfinite(values)):
+    if len(values) < 3 or not np.isfinite(values).all():
         return 0.0
-    curvature = values[0] - 2 * values[1] + values[2]
-    return float(np.clip(0.5 * (values[0] - values[2]) / curvature, -0.5, 0.5)) if curvature > 0 else 0.0
+    before, at, after = values
+    curvature = before - 2 * at + after
+    # Python's min and max: np.clip costs more than the rest of this on one number.
+    return float(min(max(0.5 * (before - after) / curvature, -0.5), 0.5)) if curvature > 0 else 0.0
 
 
 def isophote_centre(patch: EyePatch, blob: _Blob, sigma: float = 0.04) -> tuple[float, float]:
@@ -418,18 +471,19 @@ def isophote_centre(patch: EyePatch, blob: _Blob, sigma: float = 0.04) -> tuple[
     # The displacement to the osculating circle's centre is -g |g|^2 / denominator; a positive
     # denominator means the centre is darker than the isophote.
     denominator = ly * ly * lxx - 2 * lx * lxy * ly + lx * lx * lyy
-    ys, xs = np.nonzero(patch.mask & (denominator > 1e-6))
-    g2 = lx[ys, xs] ** 2 + ly[ys, xs] ** 2
-    k = g2 / denominator[ys, xs]
-    tx = np.round(xs - lx[ys, xs] * k).astype(int)
-    ty = np.round(ys - ly[ys, xs] * k).astype(int)
+    voting = patch.mask & (denominator > 1e-6)
+    ys, xs = np.nonzero(voting)
+    lx, ly, lxx, lxy, lyy = lx[voting], ly[voting], lxx[voting], lxy[voting], lyy[voting]
+    k = (lx**2 + ly**2) / denominator[voting]
+    tx = np.round(xs - lx * k).astype(int)
+    ty = np.round(ys - ly * k).astype(int)
     h, w = patch.mask.shape
     keep = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
-    curvedness = np.sqrt(lxx**2 + 2 * lxy**2 + lyy**2)[ys, xs]
+    curvedness = np.sqrt(lxx**2 + 2 * lxy**2 + lyy**2)
     votes = np.bincount(ty[keep] * w + tx[keep], curvedness[keep], h * w).reshape(h, w).astype(np.float32)
     votes = cv2.GaussianBlur(votes, (0, 0), s)
-    votes[~patch.mask] = -1
-    y, x = np.unravel_index(int(np.argmax(votes)), votes.shape)
+    votes[patch.outside] = -1
+    y, x = divmod(int(np.argmax(votes)), w)
     if votes[y, x] <= 0:
         return blob.cx, blob.cy
     return float(x), float(y)
@@ -445,9 +499,11 @@ def vote_of_centres(
     -------
     (x, y) : patch pixels
     """
-    centres = np.array([_CENTRES[m](patch, blob) for m in voters])
-    x, y = np.median(centres, axis=0) if rule == "median" else centres.mean(axis=0)
-    return float(x), float(y)
+    xs, ys = zip(*(_CENTRES[m](patch, blob) for m in voters))
+    if rule == "median":
+        # statistics.median is np.median's arithmetic on a few numbers, without its overhead.
+        return float(statistics.median(xs)), float(statistics.median(ys))
+    return float(np.mean(xs)), float(np.mean(ys))
 
 
 def _blob_centroid(patch: EyePatch, blob: _Blob) -> tuple[float, float]:

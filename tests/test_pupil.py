@@ -2,7 +2,16 @@ import cv2
 import numpy as np
 import pytest
 
-from gaze_pipeline.pupil import DEFAULT_METHOD, METHODS, REASONS, VOTERS, detect_pupil, eye_openness
+from gaze_pipeline.pupil import (
+    DEFAULT_METHOD,
+    METHODS,
+    REASONS,
+    VOTERS,
+    _gradient_vote,
+    detect_pupil,
+    eye_openness,
+    quantiles,
+)
 
 
 def eye_image(centre=(101.3, 60.6), iris_r=7.0, height=18.0, uniform=False):
@@ -99,3 +108,28 @@ def test_unknown_method_is_refused():
     img, eye = eye_image()
     with pytest.raises(ValueError, match="method"):
         detect_pupil(img, eye, method="hough")
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 50, 401, 1234])
+def test_quantiles_are_numpys_bit_for_bit(n):
+    rng = np.random.default_rng(n)
+    for values in (rng.random(n), rng.integers(0, 256, n), np.minimum(3 * rng.random(n), 1)):
+        values = values.astype(np.float32)
+        for q in ((0.02, 0.98), (0.10, 0.15, 0.20), (0.0, 0.5, 1.0)):
+            assert np.array_equal(quantiles(values, q), np.quantile(values, q))
+
+
+def test_gradient_vote_is_the_direct_float32_computation():
+    # The gathered tables must give the same float32 values as (candidate, gradient) arrays of dx, dy.
+    rng = np.random.default_rng(1)
+    cy, cx = np.nonzero(rng.random((20, 45)) < 0.6)
+    xs, ys = rng.integers(0, 45, 120), rng.integers(0, 20, 120)
+    xs[:3], ys[:3] = cx[:3], cy[:3]  # gradients on candidates: the 0 / tiny case
+    angle = rng.uniform(0, 2 * np.pi, 120)
+    gxs, gys = np.cos(angle).astype(np.float32), np.sin(angle).astype(np.float32)
+    dx = xs.astype(np.float32) - cx[:, None].astype(np.float32)
+    dy = ys.astype(np.float32) - cy[:, None].astype(np.float32)
+    distance2 = dx * dx + dy * dy
+    distance2[distance2 == 0] = np.float32(1e-12)
+    direct = (np.maximum(dx * gxs + dy * gys, 0) ** 2 / distance2).sum(axis=1) / len(xs)
+    assert np.array_equal(_gradient_vote(cx, cy, (xs, ys, gxs, gys)), direct)
