@@ -1,17 +1,18 @@
 """Where the data lives, and the Parquet warehouse IO manager (hive layout, atomic writes)."""
 
+import contextlib
 from pathlib import Path
 
 import dagster as dg
 import pandas as pd
 
-from gaze_pipeline.drives import check_driver_id, data_dir
+from gaze_pipeline.drives import data_dir
 from gaze_pipeline.io import (
     SET_TABLES,
     TableSetError,
     partition_file,
     read_stamp,
-    recover,
+    reading,
     to_arrow,
     write_parquet_atomic,
     write_set,
@@ -92,17 +93,15 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
 
     def load_input(self, context: dg.InputContext) -> pd.DataFrame:
         key = context.partition_key if context.has_partition_key else None
-        if key is not None:
-            check_driver_id(key)
-            recover(self._root() / ".txn", key)
-        path = self._path(context.asset_key, key)
-        if not path.is_file():
-            raise FileNotFoundError(
-                f"{path}: not materialized yet; materialize {context.asset_key.to_user_string()}"
-                + (f" for driver {key}" if key else "")
-                + " first"
-            )
-        df = pd.read_parquet(path)
-        if key is not None:
-            df.attrs["gaze_stamp"] = read_stamp(path)
+        path = self._path(context.asset_key, key)  # checks the key
+        with reading(self._root() / ".txn", key) if key is not None else contextlib.nullcontext():
+            if not path.is_file():
+                raise FileNotFoundError(
+                    f"{path}: not materialized yet; materialize {context.asset_key.to_user_string()}"
+                    + (f" for driver {key}" if key else "")
+                    + " first"
+                )
+            df = pd.read_parquet(path)
+            if key is not None:
+                df.attrs["gaze_stamp"] = read_stamp(path)
         return df

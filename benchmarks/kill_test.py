@@ -53,23 +53,38 @@ def classify(stamps: dict[str, dict | None], old: str, new: str) -> str:
 
 
 def kill_at(cmd, delay, env, cwd=None):
+    """Run ``cmd``; SIGKILL its process group after ``delay`` s. Returns (how, seconds it ran)."""
+    start = time.perf_counter()
     proc = subprocess.Popen(
         cmd, env=env, cwd=cwd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     try:
         proc.wait(timeout=delay)
-        return "finished"
+        return "finished", time.perf_counter() - start
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-        return "killed"
+        return "killed", delay
 
 
-def delays(n: int, full: float, rng: random.Random) -> list[float]:
-    # Half spread over the whole run, half over its last tenth (where the tables are written).
-    return [
-        rng.uniform(0, 1.1 * full) if i % 2 == 0 else rng.uniform(0.9 * full, 1.03 * full) for i in range(n)
-    ]
+class Delays:
+    """Kill points until ``n`` runs were really killed: half spread over the whole run, half over its
+    last sixth (where the tables are written); the run's length follows the runs that finished."""
+
+    def __init__(self, n: int, full: float, rng: random.Random):
+        self.n, self.full, self.rng, self.killed, self.i = n, full, rng, 0, 0
+
+    def __iter__(self):
+        while self.killed < self.n and self.i < 4 * self.n:
+            self.i += 1
+            low = 0 if self.i % 2 else 0.85 * self.full
+            yield self.i, self.rng.uniform(low, self.full)
+
+    def record(self, how: str, seconds: float) -> None:
+        if how == "killed":
+            self.killed += 1
+        else:
+            self.full = 0.5 * self.full + 0.5 * seconds
 
 
 def extract_kills(tmp: Path, drive: Path, n: int, rng: random.Random) -> Counter:
@@ -90,18 +105,20 @@ def extract_kills(tmp: Path, drive: Path, n: int, rng: random.Random) -> Counter
     new = io.read_stamp(probe / "pruning_flags.parquet")["set"]
     print(f"extract --out: a full run takes {full:.1f} s; old set {old}, new set {new}")
     counts = Counter()
-    for i, delay in enumerate(delays(n, full, rng)):
+    points = Delays(n, full, rng)
+    for i, delay in points:
         out = tmp / "extract_out"
         shutil.rmtree(out, ignore_errors=True)
         shutil.copytree(old_dir, out)
-        how = kill_at(base + ["--out", str(out), "--glances", str(glances_new)], delay, env)
+        how, ran = kill_at(base + ["--out", str(out), "--glances", str(glances_new)], delay, env)
+        points.record(how, ran)
         raw = classify(_folder_stamps(out), old, new)
         io.recover(out, "tables")
         seen = classify(_folder_stamps(out), old, new)
         counts[f"{how}: {seen}"] += 1
         if raw != seen:
             counts[f"  (raw on disk before recovery: {raw})"] += 1
-        print(f"  extract kill {i + 1:2d} at {delay:5.2f} s: {how}, {seen}", flush=True)
+        print(f"  extract try {i:2d}, kill at {delay:5.2f} s: {how}, {seen}", flush=True)
     return counts
 
 
@@ -127,29 +144,38 @@ def run_kills(tmp: Path, n: int, rng: random.Random) -> tuple[Counter, Counter]:
     )  # fmt: skip
     cmd = [sys.executable, "-c", RUN, "d001", "default"]
     warehouse = tmp / "data" / "warehouse"
-    subprocess.run(cmd, env=env, check=True, cwd=ROOT)
+    quiet = {
+        "check": True,
+        "env": env,
+        "cwd": ROOT,
+        "stdout": subprocess.DEVNULL,
+        "stderr": subprocess.DEVNULL,
+    }
+    subprocess.run(cmd, **quiet)
     old = _warehouse_stamps(warehouse, "d001")["pruning_flags"]["set"]
     saved = tmp / "warehouse_old"
     shutil.copytree(warehouse, saved)
     glances = tmp / "data" / "drives" / "d001" / "glances.csv"
     glances.write_text(glances.read_text().replace("road", "other", 1))
     start = time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, cwd=ROOT)
+    subprocess.run(cmd, **quiet)
     full = time.perf_counter() - start
     new = _warehouse_stamps(warehouse, "d001")["pruning_flags"]["set"]
     print(f"process_driver: a full run takes {full:.1f} s; old set {old}, new set {new}")
     counts = Counter()
-    for i, delay in enumerate(delays(n, full, rng)):
+    points = Delays(n, full, rng)
+    for i, delay in points:
         shutil.rmtree(warehouse)
         shutil.copytree(saved, warehouse)
-        how = kill_at(cmd, delay, env, ROOT)
+        how, ran = kill_at(cmd, delay, env, ROOT)
+        points.record(how, ran)
         raw = classify(_warehouse_stamps(warehouse, "d001"), old, new)
         io.recover(warehouse / ".txn")
         seen = classify(_warehouse_stamps(warehouse, "d001"), old, new)
         counts[f"{how}: {seen}"] += 1
         if raw != seen:
             counts[f"  (raw on disk before recovery: {raw})"] += 1
-        print(f"  run kill {i + 1:2d} at {delay:5.2f} s: {how}, {seen}", flush=True)
+        print(f"  run try {i:2d}, kill at {delay:5.2f} s: {how}, {seen}", flush=True)
 
     # Two concurrent runs of the partition with different pupil methods (two different sets).
     concurrent = Counter()
@@ -191,9 +217,9 @@ def main() -> int:
         for k, v in sorted(counts.items()):
             print(f"  {v:3d}  {k}")
             bad += v if ("MIXED" in k or "TORN" in k) and not k.startswith("  (raw") else 0
-    n_extract = sum(v for k, v in extract.items() if not k.startswith("  "))
-    n_runs = sum(v for k, v in runs.items() if not k.startswith("  "))
-    print(f"kills: extract {n_extract}, process_driver {n_runs}; mixed or torn after recovery: {bad}")
+    n_extract = sum(v for k, v in extract.items() if k.startswith("killed"))
+    n_runs = sum(v for k, v in runs.items() if k.startswith("killed"))
+    print(f"SIGKILLs: extract {n_extract}, process_driver {n_runs}; mixed or torn after recovery: {bad}")
     return 1 if bad else 0
 
 

@@ -24,7 +24,7 @@ from .face import (
 )
 from .features import extract_features
 from .glances import Glances, region_of
-from .io import SET_TABLES, TableSetError, check_stamps, read_stamp, recover, to_arrow, write_set
+from .io import SET_TABLES, TableSetError, check_stamps, read_stamp, reading, to_arrow, write_set
 from .pupil import DEFAULT_METHOD, Pupil, detect_pupil
 from .schema import arrow_schema
 from .video import probe_video, read_frames
@@ -317,16 +317,16 @@ def read_tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
     """The four tables :func:`write_tables` wrote to ``out_dir``, after finishing any set a killed
     writer left; TableSetError if they are not one set (naming what to do)."""
     out_dir = Path(out_dir)
-    recover(out_dir, "tables")
     paths = {name: out_dir / f"{name}.parquet" for name in SET_TABLES}
-    missing = [str(p) for p in paths.values() if not p.is_file()]
-    if missing:
-        raise TableSetError(
-            f"{out_dir}: missing {', '.join(missing)}; run gaze-pipeline extract --out {out_dir}"
+    with reading(out_dir, "tables"):
+        missing = [str(p) for p in paths.values() if not p.is_file()]
+        if missing:
+            raise TableSetError(
+                f"{out_dir}: missing {', '.join(missing)}; run gaze-pipeline extract --out {out_dir}"
+            )
+        check_stamps(
+            {name: read_stamp(p) for name, p in paths.items()},
+            str(out_dir),
+            f"run gaze-pipeline extract --out {out_dir} again",
         )
-    check_stamps(
-        {name: read_stamp(p) for name, p in paths.items()},
-        str(out_dir),
-        f"run gaze-pipeline extract --out {out_dir} again",
-    )
-    return {name: pd.read_parquet(p) for name, p in paths.items()}
+        return {name: pd.read_parquet(p) for name, p in paths.items()}

@@ -144,6 +144,20 @@ def recover(txn_dir: str | Path, name: str | None = None) -> None:
         leftover.unlink(missing_ok=True)
 
 
+@contextlib.contextmanager
+def reading(txn_dir: str | Path, name: str):
+    """Read a set inside this: what a killed writer left is finished or undone first, and no writer
+    commits while the set is read (its lock is held), so the reader sees all old or all new."""
+    txn_dir = Path(txn_dir)
+    if not txn_dir.is_dir():  # never written through write_set
+        yield
+        return
+    with _locked(txn_dir / f".{name}.lock"):
+        for journal in _journals(txn_dir, name):
+            _apply(txn_dir, journal)
+        yield
+
+
 def write_set(
     tables: dict[Path, pa.Table],
     *,
@@ -262,14 +276,16 @@ def read_partitions(
                     "tables are newer (a run stopped before its features step); run process_driver "
                     "for those partitions"
                 )
-        for f in files:
-            driver = f.parent.name.split("=", 1)[1]
+    frames = []
+    for f in files:
+        driver = f.parent.name.split("=", 1)[1]
+        with reading(warehouse / ".txn", driver):
             base = partition_file(warehouse, "pruning_flags", driver)
-            if table != "pruning_flags" and base.is_file():
+            if consistent and table in SET_TABLES and table != "pruning_flags" and base.is_file():
                 check_stamps(
                     {table: read_stamp(f), "pruning_flags": read_stamp(base)},
                     f"driver {driver}",
                     f"run process_driver for partition {driver}",
                 )
-    frames = [pd.read_parquet(f).assign(driver=f.parent.name.split("=", 1)[1]) for f in files]
+            frames.append(pd.read_parquet(f).assign(driver=driver))
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["driver", "region"])
