@@ -407,7 +407,7 @@ def means_of_gradients(patch: EyePatch, blob: _Blob, darkness_sigma: float = 0.0
     if len(gradients[0]) < 3:
         return blob.cx, blob.cy
     cy, cx = np.nonzero(patch.mask)
-    dark = 255.0 - cv2.GaussianBlur(patch.image, (0, 0), darkness_sigma * patch.eye_width)[cy, cx]
+    dark = 255.0 - cv2.GaussianBlur(patch.image, (0, 0), darkness_sigma * patch.eye_width)[patch.mask]
     best = int(np.argmax(_gradient_vote(cx, cy, gradients) * dark))
     return float(cx[best]), float(cy[best])
 
