@@ -204,6 +204,7 @@ def forest_votes(
     random_state: int,
     n_jobs: int = 1,
     chunk: int = TREE_CHUNK,
+    on_chunk=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The classes and mean class probabilities on ``X_test`` of a forest of the preset's size
     trained on ``X, y``, grown ``chunk`` trees at a time: each chunk votes and is dropped, so memory
@@ -212,6 +213,7 @@ def forest_votes(
     With scikit-learn the chunks continue one random stream and the votes are summed tree by tree
     in order: the result equals ``train_forest(...).predict_proba(X_test)`` with ``n_jobs=1``, bit
     for bit. With ydf each chunk is a forest of its own seed (the same statistic, other draws).
+    ``on_chunk``, if given, is called with each chunk's forest before it is dropped.
     """
     n = preset.n_estimators
     stream = np.random.RandomState(random_state)
@@ -230,6 +232,8 @@ def forest_votes(
             votes = np.zeros((len(X_test), len(part.classes_)))
             for tree in part.estimators_:
                 votes += tree.predict_proba(X_test, check_input=False)
+        if on_chunk is not None:
+            on_chunk(part)  # e.g. to measure it before it is dropped
         if total is None:
             classes, total = part.classes_, votes
         else:
@@ -319,6 +323,32 @@ RESULT_COLUMNS = (
 )
 
 
+def fold_data(
+    features: pd.DataFrame, held_out: str, eligible: list[str]
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The labelled frames of one fold: training (every other eligible driver) and test (the held-out
+    driver)."""
+    if held_out not in eligible:
+        raise ValueError(f"driver {held_out} is not eligible for evaluation")
+    data = features[features.region.notna()]
+    train = data[data.driver.isin([d for d in eligible if d != held_out])]
+    test = data[data.driver == held_out]
+    if train.empty:
+        raise ValueError("no other eligible driver to train on")
+    return train, test
+
+
+def repeat_draws(
+    preset: Preset, held_out: str, repeat: int, train: pd.DataFrame, test: pd.DataFrame
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """One repeat's random draws: balanced training and test indices and the forest's seed (shared
+    by both feature sets)."""
+    rng = _seed(preset, held_out, repeat)
+    train_idx = balance_by_subsampling(train.region.to_numpy(), rng)
+    test_idx = balance_by_supersampling(test.region.to_numpy(), rng)
+    return train_idx, test_idx, int(rng.integers(2**31 - 1))
+
+
 def loso_fold(
     features: pd.DataFrame,
     held_out: str,
@@ -362,20 +392,11 @@ def loso_fold(
         counts ``confusion_<true>__<predicted>`` of kept decisions. With the preset's stopping rule,
         the repeats until it is met.
     """
-    if held_out not in eligible:
-        raise ValueError(f"driver {held_out} is not eligible for evaluation")
-    data = features[features.region.notna()]
-    train = data[data.driver.isin([d for d in eligible if d != held_out])]
-    test = data[data.driver == held_out]
-    if train.empty:
-        raise ValueError("no other eligible driver to train on")
+    train, test = fold_data(features, held_out, eligible)
     sets = feature_sets or compared_features(preset.eyelids)
     rows = []
     for repeat in range(preset.repeats):
-        rng = _seed(preset, held_out, repeat)
-        train_idx = balance_by_subsampling(train.region.to_numpy(), rng)
-        test_idx = balance_by_supersampling(test.region.to_numpy(), rng)
-        forest_seed = int(rng.integers(2**31 - 1))
+        train_idx, test_idx, forest_seed = repeat_draws(preset, held_out, repeat, train, test)
         for name, columns in sets.items():
             classes, proba = forest_votes(
                 train[columns].to_numpy()[train_idx],

@@ -1,0 +1,333 @@
+"""What the paper's protocol costs at full size, and what each faster path costs and changes.
+
+    python benchmarks/protocol_cost.py --warehouse DIR [--folds 2] [--repeats 1] [--trees 2000]
+        [--jobs 2] [--engines sklearn,ydf] [--pilot-trees 200 --pilot-repeats 8 --pilot-folds 4]
+        [--population 40]
+    python benchmarks/protocol_cost.py --warehouse DIR --agreement --folds 8 --repeats 5 [--trees 2000]
+
+Cost: times a sample of folds x repeats x both feature sets at the paper's forest size (2000 trees,
+depth 25), each forest in its own process so its peak resident memory is its own, and extrapolates
+to the whole protocol on this warehouse (every eligible driver x 100 repeats x 2 feature sets) and,
+scaled by training frames, to a population of ``--population`` drivers. Paths, in one run:
+
+- ``paper, as today``: one scikit-learn forest held whole (the fold asset before chunking);
+- ``paper``: scikit-learn grown 200 trees at a time, each chunk voting and dropped (the same
+  decisions, bit for bit);
+- ``paper_stop``: the same forests, each fold repeating until the standard error of its mean
+  accuracy is under 0.5 points (5 to 100 repeats; the repeats needed per driver come from the
+  standard deviation over repeats measured in the sample, or in a pilot with ``--pilot-trees``);
+- ``ydf`` and ``ydf + stop``: Yggdrasil's random forest (changes the statistic: see --agreement).
+
+Core-hours are wall time x cores given to the forest, on this (possibly shared) machine.
+``--agreement`` runs the exact protocol and ydf on the same folds and repeats and prints overall
+accuracy and kept share per feature set, and the correlation of the per-driver increase.
+"""
+
+import argparse
+import json
+import math
+import os
+import pickle
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+STOP_SE = 0.005
+MIN_REPEATS = 5
+REPEATS = 100
+
+
+def _eligible(warehouse: Path) -> list[str]:
+    roster = pd.read_parquet(warehouse / "driver_roster.parquet")
+    return sorted(roster.driver[roster.eligible].astype(str))
+
+
+def _features(warehouse: Path) -> pd.DataFrame:
+    # The hive folders directly: a benchmark reads any warehouse, whichever version wrote it.
+    features = pd.concat(
+        [pd.read_parquet(p).assign(driver=p.parent.name.removeprefix("driver="))
+         for p in sorted((warehouse / "features").glob("driver=*/data.parquet"))],
+        ignore_index=True,
+    )  # fmt: skip
+    return features
+
+
+def child(spec: dict) -> dict:
+    """One forest of one repeat of one fold, as the fold asset grows it; its wall time, peak memory,
+    size on disk and score."""
+    from gaze_pipeline.learning import (
+        Preset,
+        _score,
+        compared_features,
+        decide_proba,
+        fold_data,
+        forest_votes,
+        repeat_draws,
+        train_forest,
+    )
+
+    warehouse = Path(spec["warehouse"])
+    features = _features(warehouse)
+    train, test = fold_data(features, spec["driver"], _eligible(warehouse))
+    preset = Preset(n_estimators=spec["trees"], engine=spec["engine"])
+    train_idx, test_idx, seed = repeat_draws(preset, spec["driver"], spec["repeat"], train, test)
+    columns = compared_features()[spec["features"]]
+    X, y = train[columns].to_numpy()[train_idx], train.region.to_numpy()[train_idx]
+    X_test = test[columns].to_numpy()
+    sizes = []
+    start = time.perf_counter()
+    if spec["mode"] == "whole":
+        forest = train_forest(X, y, preset, seed, n_jobs=spec["jobs"])
+        classes, proba = forest.classes_, forest.predict_proba(X_test)
+        wall = time.perf_counter() - start
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        with tempfile.TemporaryDirectory() as tmp:
+            pickle.dump(forest, open(Path(tmp, "f.pkl"), "wb"), protocol=pickle.HIGHEST_PROTOCOL)
+            sizes.append(Path(tmp, "f.pkl").stat().st_size)
+    else:
+
+        def measure(part) -> None:
+            if spec["engine"] == "ydf":
+                sizes.append(len(part.model.serialize()))
+            else:
+                sizes.append(len(pickle.dumps(part, protocol=pickle.HIGHEST_PROTOCOL)))
+
+        classes, proba = forest_votes(X, y, X_test, preset, seed, n_jobs=spec["jobs"], on_chunk=measure)
+        wall = time.perf_counter() - start  # includes measuring the chunks' sizes, a small share
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    natural = decide_proba(classes, proba, preset.confidence_threshold)
+    from gaze_pipeline.learning import Decisions
+
+    balanced = Decisions(natural.region[test_idx], natural.confidence[test_idx], natural.kept[test_idx])
+    row = _score(
+        spec["driver"], spec["repeat"], spec["features"], test.region.to_numpy()[test_idx], balanced,
+        natural.kept, 1, 30.0,
+    )  # fmt: skip
+    return {
+        "wall_s": wall,
+        "peak_mb": peak,
+        "model_mb": sum(sizes) / 1e6,
+        "training_frames": len(train_idx),
+        "accuracy": row["accuracy"],
+        "kept_share": row["kept_share"],
+        "accuracy_all": row["accuracy_all"],
+    }
+
+
+def run_child(spec: dict) -> dict:
+    out = subprocess.run(
+        [sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True
+    )
+    if out.returncode:
+        raise RuntimeError(out.stderr[-3000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def repeats_needed(acc: pd.Series) -> int:
+    """Repeats the stopping rule would run for a fold whose per-repeat accuracy spread is that of
+    ``acc`` (the standard deviation over repeats; undefined spread: the cap)."""
+    acc = acc.dropna()
+    if len(acc) < 2:
+        return REPEATS
+    sd = acc.std(ddof=1)
+    return int(min(REPEATS, max(MIN_REPEATS, math.ceil((sd / STOP_SE) ** 2))))
+
+
+def stop_repeats(results: pd.DataFrame) -> pd.Series:
+    """Per driver, the repeats the stopping rule needs: the larger over the feature sets."""
+    return results.groupby(["driver", "features"]).accuracy.apply(repeats_needed).groupby("driver").max()
+
+
+def pilot(warehouse: Path, eligible: list[str], args) -> pd.DataFrame:
+    from gaze_pipeline.learning import Preset, loso_fold
+
+    features = _features(warehouse)
+    preset = Preset(n_estimators=args.pilot_trees, repeats=args.pilot_repeats, engine=args.pilot_engine)
+    folds = eligible[:: max(1, len(eligible) // args.pilot_folds)][: args.pilot_folds]
+    return pd.concat(
+        [loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs) for d in folds], ignore_index=True
+    )
+
+
+def cost(args) -> int:
+    warehouse = args.warehouse
+    eligible = _eligible(warehouse)
+    folds = eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+    engines = args.engines.split(",")
+    print(
+        f"warehouse {warehouse}: {len(eligible)} eligible drivers; sample: folds {', '.join(folds)} x "
+        f"{args.repeats} repeat(s) x 2 feature sets at {args.trees} trees, depth 25, {args.jobs} core(s) "
+        f"per forest; load average at start {os.getloadavg()[0]:.1f}",
+        flush=True,
+    )
+    rows = []
+    base = {"warehouse": str(warehouse), "trees": args.trees, "jobs": args.jobs}
+    specs = []
+    if not args.skip_whole:
+        specs.append(base | {"driver": folds[0], "repeat": 0, "features": "head_eye", "engine": "sklearn",
+                             "mode": "whole"})  # fmt: skip
+    for driver in folds:
+        for repeat in range(args.repeats):
+            for fs in ("head", "head_eye"):
+                for engine in engines:
+                    specs.append(base | {"driver": driver, "repeat": repeat, "features": fs,
+                                         "engine": engine, "mode": "chunked"})  # fmt: skip
+    for spec in specs:
+        r = run_child(spec) | spec
+        rows.append(r)
+        print(
+            f"  {r['engine']:7s} {r['mode']:7s} fold {r['driver']} repeat {r['repeat']} {r['features']:8s}: "
+            f"{r['wall_s']:6.1f} s, peak {r['peak_mb']:5.0f} MB, {r['model_mb']:6.0f} MB on disk, "
+            f"accuracy {r['accuracy']:.3f}, kept {r['kept_share']:.3f} "
+            f"({r['training_frames']} training frames)",
+            flush=True,
+        )
+    df = pd.DataFrame(rows)
+    chunked = df[df["mode"] == "chunked"]
+    # Stopping rule: repeats needed per driver, from the spread over repeats at this forest size
+    # when the sample has enough repeats, else from the pilot.
+    need, source = None, ""
+    if args.pilot_trees:
+        p = pilot(warehouse, eligible, args)
+        need = stop_repeats(p)
+        source = (
+            f"pilot: {args.pilot_engine} {args.pilot_trees} trees x {args.pilot_repeats} repeats on "
+            f"{p.driver.nunique()} folds"
+        )
+    elif args.repeats >= 3:
+        need = stop_repeats(chunked[chunked.engine == "sklearn"])
+        source = f"sample: sklearn {args.trees} trees x {args.repeats} repeats"
+    if need is not None:
+        print(f"stopping rule (SE < {STOP_SE:.1%} for both feature sets, {MIN_REPEATS}-{REPEATS} repeats), "
+              f"repeats needed per driver ({source}):")  # fmt: skip
+        print("  " + ", ".join(f"{d}: {n}" for d, n in need.items()))
+    mean_repeats = float(need.mean()) if need is not None else float("nan")
+
+    frames = float(chunked.training_frames.mean())
+    scale = 1.0
+    if args.population:
+        # Training frames grow with the drivers trained on; tree growing is ~ n log n in them.
+        n1 = frames * (args.population - 1) / (len(eligible) - 1)
+        scale = (n1 * math.log(n1)) / (frames * math.log(frames))
+
+    def line(name, engine, mode, repeats, note):
+        sel = df[(df.engine == engine) & (df["mode"] == mode)]
+        if sel.empty:
+            return None
+        per_repeat = 2 * float(sel.groupby("features").wall_s.mean().mean())  # both feature sets
+        core_h = len(eligible) * repeats * per_repeat * args.jobs / 3600
+        out = {
+            "path": name,
+            "repeats": repeats,
+            "s per forest": per_repeat / 2,
+            "core-h (this warehouse)": core_h,
+            "wall h (2 cores)": core_h / 2,
+            "peak MB / worker": float(sel.peak_mb.max()),
+            "2000-tree model MB": float(sel.model_mb.max()),
+            "statistic": note,
+        }
+        if args.population:
+            out[f"core-h ({args.population} drivers)"] = (
+                args.population * repeats * per_repeat * args.jobs * scale / 3600
+            )
+        return out
+
+    lines = [
+        line("paper, as today (one forest held whole)", "sklearn", "whole", REPEATS, "exact"),
+        line("paper (chunks of 200 trees, dropped)", "sklearn", "chunked", REPEATS, "exact, bit for bit"),
+        line("paper_stop (chunks + stopping rule)", "sklearn", "chunked", mean_repeats,
+             "exact forests; first repeats of paper"),
+        line("ydf (chunks)", "ydf", "chunked", REPEATS, "changed: see --agreement"),
+        line("ydf + stopping rule", "ydf", "chunked", mean_repeats, "changed: see --agreement"),
+    ]  # fmt: skip
+    table = pd.DataFrame([x for x in lines if x is not None])
+    print()
+    print(f"mean training frames per forest {frames:.0f}; load average now {os.getloadavg()[0]:.1f}")
+    if args.population:
+        print(
+            f"{args.population}-driver column: per-forest cost scaled by training frames x log ({scale:.2f}x)"
+        )
+    print(table.to_markdown(index=False, floatfmt=".1f"))
+    sample = chunked.groupby(["engine", "features"])[["accuracy", "kept_share", "accuracy_all"]].mean()
+    print("\nsample means (the same folds and repeats):")
+    print(sample.to_markdown(floatfmt=".3f"))
+    return 0
+
+
+def agreement(args) -> int:
+    """The exact protocol (scikit-learn) and ydf on the same folds, repeats and draws."""
+    from gaze_pipeline.evaluation import overall
+    from gaze_pipeline.learning import Preset, loso_fold
+
+    warehouse = args.warehouse
+    eligible = _eligible(warehouse)
+    features = _features(warehouse)
+    folds = eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+    print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
+          f"{args.jobs} cores per forest", flush=True)  # fmt: skip
+    results = {}
+    for engine in ("sklearn", "ydf"):
+        preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine)
+        start = time.perf_counter()
+        results[engine] = pd.concat(
+            [loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs) for d in folds], ignore_index=True
+        )
+        print(f"  {engine}: {time.perf_counter() - start:.0f} s", flush=True)
+    rows = []
+    for engine, res in results.items():
+        o = overall(res).set_index("features")
+        per = res.groupby(["driver", "features"]).accuracy.mean().unstack()
+        rows.append(
+            {"engine": engine}
+            | {f"accuracy {fs}": o.loc[fs, "accuracy"] for fs in ("head", "head_eye")}
+            | {f"kept share {fs}": res[res.features == fs].kept_share.mean() for fs in ("head", "head_eye")}
+            | {"increase": (per.head_eye - per.head).mean()}
+        )
+    table = pd.DataFrame(rows).set_index("engine")
+    print(table.to_markdown(floatfmt=".3f"))
+    inc = {e: (lambda p: p.head_eye - p.head)(r.groupby(["driver", "features"]).accuracy.mean().unstack())
+           for e, r in results.items()}  # fmt: skip
+    both = pd.concat(inc, axis=1).dropna()
+    diff = (table.loc["ydf"] - table.loc["sklearn"]).abs()
+    r = float(np.corrcoef(both.sklearn, both.ydf)[0, 1]) if len(both) >= 3 else float("nan")
+    print(f"largest |difference| in overall accuracy: {diff.filter(like='accuracy').max():.3f}; "
+          f"in kept share: {diff.filter(like='kept').max():.3f}; per-driver increase r = {r:.3f} "
+          f"over {len(both)} drivers")  # fmt: skip
+    ok = diff.filter(like="accuracy").max() <= 0.01 and diff.filter(like="kept").max() <= 0.01 and r >= 0.9
+    print(f"agreement criteria (within 1 point, r >= 0.9): {'met' if ok else 'NOT met'}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--warehouse", type=Path, default=Path("data/warehouse"))
+    parser.add_argument("--folds", type=int, default=2, help="held-out drivers sampled (default 2)")
+    parser.add_argument("--repeats", type=int, default=1, help="repeats per sampled fold (default 1)")
+    parser.add_argument("--trees", type=int, default=2000)
+    parser.add_argument("--jobs", type=int, default=2, help="cores per forest (default 2)")
+    parser.add_argument("--engines", default="sklearn,ydf")
+    parser.add_argument("--skip-whole", action="store_true", help="no whole-forest (as today) measurement")
+    parser.add_argument("--population", type=int, default=40, help="also extrapolate to this many drivers")
+    parser.add_argument("--pilot-trees", type=int, default=0, help="pilot for the stopping rule's repeats")
+    parser.add_argument("--pilot-repeats", type=int, default=8)
+    parser.add_argument("--pilot-folds", type=int, default=4)
+    parser.add_argument("--pilot-engine", default="sklearn")
+    parser.add_argument("--agreement", action="store_true", help="exact protocol vs ydf on the sample")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(json.loads(args.child))))
+        return 0
+    return agreement(args) if args.agreement else cost(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
