@@ -314,7 +314,8 @@ def gaze_model(evaluation: EvaluationSettings) -> dg.MaterializeResult:
     path = warehouse_dir() / "gaze_model" / "model.joblib"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(".model.joblib.tmp")
-    joblib.dump({"forest": forest, "features": HEAD_EYE, "preset": preset.as_dict()}, tmp)
+    # xz-compressed: a 2000-tree forest's node arrays shrink about 8x (joblib.load reads it as is).
+    joblib.dump({"forest": forest, "features": HEAD_EYE, "preset": preset.as_dict()}, tmp, compress=("xz", 3))
     os.replace(tmp, path)
     return dg.MaterializeResult(
         metadata={

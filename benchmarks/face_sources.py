@@ -1,0 +1,47 @@
+"""Which photos of a folder can serve as source faces for ``gaze-pipeline synth --faces``, and why
+the others cannot.
+
+    python benchmarks/face_sources.py [/work/shared/realdata/pexels_pupils_dev]
+
+Each photo goes through the renderer's own ``build_face_model`` (the face detector and 68-point
+alignment, then the mesh's margin); the ones it refuses are listed with its reason.
+"""
+
+import sys
+import time
+from pathlib import Path
+
+from gaze_pipeline.synth.face_model import SourcePhotoError, build_face_model, source_photos
+
+DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "pexels_pupils_dev"
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    folder = Path(argv[0]) if argv else DEFAULT
+    start = time.perf_counter()
+    ok, refused = [], []
+    photos = source_photos(folder)
+    for name, gray in photos:
+        try:
+            model = build_face_model(gray, name)
+        except SourcePhotoError as e:
+            refused.append((name, gray.shape, str(e).removeprefix(f"{name}: ")))
+            continue
+        width = float(model.uv[:, 0].max() - model.uv[:, 0].min())
+        ok.append((name, gray.shape, width))
+    print(f"{folder}: {len(photos)} photos, {len(ok)} can serve as source faces, {len(refused)} cannot "
+          f"({time.perf_counter() - start:.0f} s)")  # fmt: skip
+    for name, shape, reason in refused:
+        print(f"  cannot: {name} ({shape[1]}x{shape[0]}): {reason}")
+    if ok:
+        widths = sorted(w for *_, w in ok)
+        print(
+            f"  can: face mesh width {widths[0]:.0f}-{widths[-1]:.0f} px "
+            f"(median {widths[len(widths) // 2]:.0f})"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
