@@ -20,10 +20,11 @@ from gaze_pipeline.learning import (
     PRESETS,
     RESULT_COLUMNS,
     Preset,
-    decide,
+    decide_proba,
     frame_rate,
     loso_fold,
     train_on_drivers,
+    votes_on_drivers,
 )
 from gaze_pipeline.report import write_report
 
@@ -340,8 +341,9 @@ def gaze_decisions(context: dg.AssetExecutionContext, evaluation: EvaluationSett
     data = read_partitions("features")
     data["driver"] = data.driver.astype(str)
     mine = data[data.driver == driver]
-    forest, _ = train_on_drivers(data, [d for d in _eligible() if d != driver], preset, salt=2)
-    d = decide(forest, mine[HEAD_EYE].to_numpy(), preset.confidence_threshold)
+    others = [d for d in _eligible() if d != driver]
+    classes, proba = votes_on_drivers(data, others, mine[HEAD_EYE].to_numpy(), preset, salt=2)
+    d = decide_proba(classes, proba, preset.confidence_threshold)
     out = pd.DataFrame(
         {
             "frame": mine.frame.to_numpy(),

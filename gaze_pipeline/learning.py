@@ -286,6 +286,18 @@ class YdfForest:
         return proba[:, [labels.index(c) for c in self.classes_]]
 
 
+def _training_set(
+    features: pd.DataFrame, drivers: list[str], preset: Preset, salt: int, feature_set: str
+) -> tuple[np.ndarray, np.ndarray]:
+    data = features[features.driver.astype(str).isin(drivers) & features.region.notna()]
+    if data.empty:
+        raise ValueError(f"no labelled frames for drivers {drivers}")
+    rng = np.random.default_rng([preset.seed, salt])
+    idx = balance_by_subsampling(data.region.to_numpy(), rng)
+    columns = compared_features(preset.eyelids)[feature_set]
+    return data[columns].to_numpy()[idx], data.region.to_numpy()[idx]
+
+
 def train_on_drivers(
     features: pd.DataFrame, drivers: list[str], preset: Preset, salt: int, feature_set: str = "head_eye"
 ) -> tuple[RandomForestClassifier, int]:
@@ -294,16 +306,23 @@ def train_on_drivers(
     Returns the forest and the number of training frames; ``salt`` separates the random draws of
     different uses of the same preset.
     """
-    data = features[features.driver.astype(str).isin(drivers) & features.region.notna()]
-    if data.empty:
-        raise ValueError(f"no labelled frames for drivers {drivers}")
-    rng = np.random.default_rng([preset.seed, salt])
-    idx = balance_by_subsampling(data.region.to_numpy(), rng)
-    columns = compared_features(preset.eyelids)[feature_set]
-    forest = train_forest(
-        data[columns].to_numpy()[idx], data.region.to_numpy()[idx], preset, int(preset.seed)
-    )
-    return forest, len(idx)
+    X, y = _training_set(features, drivers, preset, salt, feature_set)
+    return train_forest(X, y, preset, int(preset.seed)), len(y)
+
+
+def votes_on_drivers(
+    features: pd.DataFrame,
+    drivers: list[str],
+    X_test: np.ndarray,
+    preset: Preset,
+    salt: int,
+    feature_set: str = "head_eye",
+    n_jobs: int = 1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The classes and class probabilities on ``X_test`` of :func:`train_on_drivers`' forest, grown
+    chunk by chunk and dropped (:func:`forest_votes`): flat memory, the same probabilities."""
+    X, y = _training_set(features, drivers, preset, salt, feature_set)
+    return forest_votes(X, y, X_test, preset, int(preset.seed), n_jobs)
 
 
 def _seed(preset: Preset, driver: str, repeat: int) -> np.random.Generator:

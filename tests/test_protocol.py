@@ -6,6 +6,7 @@ import pytest
 from sklearn.ensemble import RandomForestClassifier
 
 from gaze_pipeline.learning import (
+    FEATURE_SETS,
     Preset,
     YdfForest,
     forest_votes,
@@ -13,6 +14,8 @@ from gaze_pipeline.learning import (
     loso_fold,
     settled,
     standard_errors,
+    train_on_drivers,
+    votes_on_drivers,
 )
 
 from .test_learning import _population
@@ -100,3 +103,14 @@ def test_decision_rates_use_the_videos_frame_rate():
     kept = at[25.0].natural_kept_share * len(features[features.driver == eligible[0]])
     assert at[25.0].decision_rate_all_hz == pytest.approx(kept / 24.0)
     assert at[30.0].decision_rate_all_hz == pytest.approx(kept / 20.0)
+
+
+def test_votes_on_drivers_equal_the_trained_forests_probabilities():
+    features = _population(per_region=20)
+    drivers = sorted(features.driver.unique())
+    preset = Preset(n_estimators=30, max_depth=8)
+    X_test = features[features.driver == drivers[0]][FEATURE_SETS["head_eye"]].to_numpy()
+    forest, _ = train_on_drivers(features, drivers[1:], preset, salt=2)
+    classes, proba = votes_on_drivers(features, drivers[1:], X_test, preset, salt=2)
+    assert list(classes) == list(forest.classes_)
+    assert np.array_equal(proba, forest.predict_proba(X_test))
