@@ -8,6 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
 import pyarrow as pa
@@ -278,21 +279,28 @@ def extract_video(
     vision.reset()
     cols = _Columns(info.frame_count)
     n = 0
+    # The frame loop runs OpenCV on small images (eye patches, face windows), where its thread pool
+    # costs more than it gains (~10 % of the loop on 2 cores); drives run in parallel processes.
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
     start = time.perf_counter()
-    with tqdm(
-        total=info.frame_count or None,
-        unit="frame",
-        desc=Path(video).parent.name or str(video),
-        disable=not progress,
-        dynamic_ncols=True,
-    ) as bar:
-        for frame in read_frames(video):
-            result = vision(frame.image)
-            cols.store(frame.index, frame.timestamp_s, result)
-            if on_frame is not None:
-                on_frame(frame.index, frame.image, result)
-            n = frame.index + 1
-            bar.update(1)
+    try:
+        with tqdm(
+            total=info.frame_count or None,
+            unit="frame",
+            desc=Path(video).parent.name or str(video),
+            disable=not progress,
+            dynamic_ncols=True,
+        ) as bar:
+            for frame in read_frames(video):
+                result = vision(frame.image)
+                cols.store(frame.index, frame.timestamp_s, result)
+                if on_frame is not None:
+                    on_frame(frame.index, frame.image, result)
+                n = frame.index + 1
+                bar.update(1)
+    finally:
+        cv2.setNumThreads(threads)
     fps = n / max(time.perf_counter() - start, 1e-9)
     return build_tables(cols, n, glances, fps)
 
