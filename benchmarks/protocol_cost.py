@@ -279,6 +279,9 @@ def agreement(args) -> int:
             [loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs) for d in folds], ignore_index=True
         )
         print(f"  {engine}: {time.perf_counter() - start:.0f} s", flush=True)
+        if args.save:
+            args.save.mkdir(parents=True, exist_ok=True)
+            results[engine].to_parquet(args.save / f"agreement_{engine}.parquet")
     rows = []
     for engine, res in results.items():
         o = overall(res).set_index("features")
@@ -287,12 +290,12 @@ def agreement(args) -> int:
             {"engine": engine}
             | {f"accuracy {fs}": o.loc[fs, "accuracy"] for fs in ("head", "head_eye")}
             | {f"kept share {fs}": res[res.features == fs].kept_share.mean() for fs in ("head", "head_eye")}
-            | {"increase": (per.head_eye - per.head).mean()}
+            | {"increase": (per["head_eye"] - per["head"]).mean()}
         )
     table = pd.DataFrame(rows).set_index("engine")
     print(table.to_markdown(floatfmt=".3f"))
-    inc = {e: (lambda p: p.head_eye - p.head)(r.groupby(["driver", "features"]).accuracy.mean().unstack())
-           for e, r in results.items()}  # fmt: skip
+    per_driver = {e: r.groupby(["driver", "features"]).accuracy.mean().unstack() for e, r in results.items()}
+    inc = {e: p["head_eye"] - p["head"] for e, p in per_driver.items()}
     both = pd.concat(inc, axis=1).dropna()
     diff = (table.loc["ydf"] - table.loc["sklearn"]).abs()
     r = float(np.corrcoef(both.sklearn, both.ydf)[0, 1]) if len(both) >= 3 else float("nan")
@@ -321,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pilot-folds", type=int, default=4)
     parser.add_argument("--pilot-engine", default="sklearn")
     parser.add_argument("--agreement", action="store_true", help="exact protocol vs ydf on the sample")
+    parser.add_argument("--save", type=Path, help="folder for the agreement's per-repeat results")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
