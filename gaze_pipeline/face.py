@@ -148,6 +148,7 @@ class FaceDetector:
         self.threshold = threshold
         self.downscale = downscale
         self.upsample = upsample
+        self._hog = _hog_detector()  # built here, not on the first frame (~0.4 s)
 
     def search(
         self,
@@ -172,7 +173,7 @@ class FaceDetector:
         if x1 - x0 < 1 or y1 - y0 < 1:
             return None
         small = _resized(image[y0:y1, x0:x1], scale)
-        rects, scores, _ = _hog_detector().run(small, upsample, self.threshold)
+        rects, scores, _ = self._hog.run(small, upsample, self.threshold)
         if not rects:
             return None
         best = max(range(len(rects)), key=lambda i: rects[i].area())
@@ -293,8 +294,7 @@ class FaceTracker:
        against the paper's preference for a low false-accept rate.
     2. **A miss.** The detector looks again in a wider window around the face (``search_margin``)
        at a scale where faces down to two thirds of its width are still above the detector's
-       window. While the face stays missing, this window around where it was last seen is searched
-       on every frame: a face lost to glare or a turn comes back where it was.
+       window.
     3. **The whole frame, on a budget.** On every ``full_search_every``-th frame without a face (and
        on the first frame of a video), the detector searches the whole frame as the naive path does
        (at ``detector.downscale``, full resolution by default); only then is there "no face". The
@@ -302,13 +302,14 @@ class FaceTracker:
        whole frame at full resolution.
     4. **Where the picture changed, in between.** On the other frames without a face, the frame is
        compared, cell by cell (16-px cells, mean grey level), with the frame where the face was lost
-       or the last whole-frame search: where cells changed by more than ``change_level``, a face may
-       be coming in, and the detector searches their bounding box (grown by half a face). A change
-       over more than half the frame is the light (a bridge, glare), not a face, and waits for the
-       budget. So a face that comes back is found as it comes in, while a still scene costs nothing.
+       or the last whole-frame search. Where cells changed by more than ``change_level``, a face may
+       be coming in: the detector searches their bounding box, grown by half a face. A change over
+       more than half the frame is the light (a bridge, glare ending): a face it hid is where it
+       was, so the detector searches the wider window around the last face seen. A still scene
+       costs nothing until the budget comes round.
 
-    A face missing for a frame or two costs two window searches; a long stretch without a face
-    about ``1 / full_search_every`` of the naive path, plus the changed regions.
+    A face missing for a frame or two costs two window searches and a thumbnail; a long stretch
+    without a face about ``1 / full_search_every`` of the naive path, plus the changed regions.
 
     Parameters
     ----------
@@ -382,11 +383,8 @@ class FaceTracker:
         left, top, right, bottom = np.tile(centre, 2) + size * self._box_in_landmarks
         return FaceBox(left, top, right, bottom, float("nan"))
 
-    def _changed_region(self, thumb: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int] | None:
-        cells = np.abs(thumb - self._reference) > self.change_level
-        if not cells.any() or cells.mean() > 0.5:
-            return None  # nothing moved, or the light changed: a face does not enter everywhere
-        rows, cols = np.flatnonzero(cells.any(axis=1)), np.flatnonzero(cells.any(axis=0))
+    def _changed_region(self, changed: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
+        rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
         pad = 0.5 * (self._last_seen.width if self._last_seen is not None else 2 * HOG_WINDOW_PX)
         h, w = shape[:2]
         return (
@@ -397,30 +395,30 @@ class FaceTracker:
         )
 
     def _detect(self, image: np.ndarray) -> FaceBox | None:
-        face = None
         if self._landmarks is not None:
             carried = self._carried_box()
             face = self._window(image, carried, self.margin, self.face_px) or self._window(
                 image, carried, self.search_margin, self.search_px
             )
-        elif self._last_seen is not None:
-            face = self._window(image, self._last_seen, self.search_margin, self.search_px)
-        if face is not None:
-            return face
+            if face is not None:
+                return face
         missing = self._misses + 1
         thumb = _thumbnail(image)
-        if missing % self.full_search_every == 0 or (self._last_seen is None and missing == 1):
+        last = self._last_seen
+        if missing % self.full_search_every == 0 or (last is None and missing == 1):
             self._reference = thumb
             return self.detector(image)
         if self._reference is None or self._reference.shape != thumb.shape:  # just lost
             self._reference = thumb
             return None
-        region = self._changed_region(thumb, image.shape)
-        if region is None:
-            return None
-        last = self._last_seen
+        changed = np.abs(thumb - self._reference) > self.change_level
+        if not changed.any():
+            return None  # a still scene: nothing new until the budget comes round
+        if changed.mean() > 0.5:
+            # The light changed (a bridge, glare): a face it hid is where it was.
+            return None if last is None else self._window(image, last, self.search_margin, self.search_px)
         scale = 1.0 if last is None else float(min(1.0, self.search_px / last.width))
-        return self.detector.search(image, region, scale)
+        return self.detector.search(image, self._changed_region(changed, image.shape), scale)
 
     def __call__(self, image: np.ndarray) -> tuple[FaceBox | None, np.ndarray | None]:
         """Find and align the face in the next frame of a video.
