@@ -14,6 +14,7 @@ from . import __version__
 from .face import FaceDetector, ModelNotFoundError, StillFaceDetector
 from .features import EYELIDS
 from .glances import GlanceError, read_glances
+from .learning import PRESETS
 from .pupil import DEFAULT_METHOD, METHODS
 from .synth.face_model import SourcePhotoError
 from .video import VideoError
@@ -346,9 +347,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=NONNEGATIVE_INT, default=0, help="sample population seed (default 0)")
     p.add_argument(
         "--preset",
-        choices=("quick", "paper"),
+        choices=sorted(PRESETS),
         default="quick",
-        help="evaluation preset: quick (minutes on 2 cores) or paper (2000 trees, 100 repeats)",
+        help="evaluation preset: quick (minutes on 2 cores), paper (2000 trees, 100 repeats) or "
+        "paper_stop (the paper's forests, repeats until each driver's mean is within half a point)",
     )
     p.add_argument(
         "--eyelids",
