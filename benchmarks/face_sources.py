@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from gaze_pipeline.synth.face_model import SourcePhotoError, build_face_model, source_photos
+from gaze_pipeline.synth.face_model import source_photos, usable_face_models
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "pexels_pupils_dev"
 
@@ -20,16 +20,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     folder = Path(argv[0]) if argv else DEFAULT
     start = time.perf_counter()
-    ok, refused = [], []
     photos = source_photos(folder)
-    for name, gray in photos:
-        try:
-            model = build_face_model(gray, name)
-        except SourcePhotoError as e:
-            refused.append((name, gray.shape, str(e).removeprefix(f"{name}: ")))
-            continue
-        width = float(model.uv[:, 0].max() - model.uv[:, 0].min())
-        ok.append((name, gray.shape, width))
+    models, reasons = usable_face_models(photos)
+    shapes = dict(photos)
+    refused = [(name, shapes[name].shape, reason) for name, reason in reasons.items()]
+    ok = [
+        (name, shapes[name].shape, float(m.uv[:, 0].max() - m.uv[:, 0].min())) for name, m in models.items()
+    ]
     print(f"{folder}: {len(photos)} photos, {len(ok)} can serve as source faces, {len(refused)} cannot "
           f"({time.perf_counter() - start:.0f} s)")  # fmt: skip
     for name, shape, reason in refused:

@@ -184,8 +184,19 @@ def cmd_synth(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     if args.faces is not None and not args.faces.is_dir():
         raise UsageError(f"--faces {args.faces}: not a folder; give a folder of frontal face photos")
+
+    def refused(name: str, reason: str) -> None:
+        print(f"gaze-pipeline synth: {args.faces / name}: skipped, {reason}", file=sys.stderr)
+
     drives = render_population(
-        args.drivers, args.seconds, args.seed, args.out, args.faces, jobs=args.jobs, progress=not args.quiet
+        args.drivers,
+        args.seconds,
+        args.seed,
+        args.out,
+        args.faces,
+        jobs=args.jobs,
+        progress=not args.quiet,
+        on_refused=refused,
     )
     frames = sum(d.frames for d in drives)
     cpu = sum(d.seconds_spent for d in drives)

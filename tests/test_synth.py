@@ -158,3 +158,31 @@ def test_glasses_reflect_in_short_spells_over_the_whole_drive(model):
         shares.append(reflects.mean())
         longest.append((edges[1::2] - edges[::2]).max() / FPS)
     assert 0.2 < np.mean(shares) < 0.45 and max(longest) < 8.0, (shares, longest)
+
+
+def test_synth_skips_photos_that_cannot_serve_and_names_them(tmp_path, astronaut, capsys):
+    faces = tmp_path / "faces"
+    faces.mkdir()
+    cv2.imwrite(str(faces / "astronaut.png"), astronaut)
+    cv2.imwrite(str(faces / "wall.png"), np.full((300, 300), 128, np.uint8))
+    out = tmp_path / "drives"
+    args = [
+        "synth",
+        "--drivers",
+        "1",
+        "--seconds",
+        "0.2",
+        "--faces",
+        str(faces),
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    assert main([*args, "--jobs", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "wall.png: skipped, no frontal face found" in err and "astronaut.png" not in err
+    assert json.loads((out / "d001" / "drive.json").read_text())["photo"] == "astronaut.png"
+
+    (faces / "astronaut.png").unlink()
+    assert main([*args, "--out", str(tmp_path / "none")]) == 2
+    assert "no photo can serve as a source face (wall.png: no frontal face found" in capsys.readouterr().err

@@ -29,7 +29,14 @@ import pyarrow.parquet as pq
 
 from ..glances import region_of, write_glances
 from .behaviour import VEHICLES, Strategy, glance_sequence, simulate_motion
-from .face_model import FaceModel, Identity, build_face_model, source_photos
+from .face_model import (
+    FaceModel,
+    Identity,
+    SourcePhotoError,
+    build_face_model,
+    source_photos,
+    usable_face_models,
+)
 from .render import (
     DETECTABLE_PITCH,
     DETECTABLE_YAW,
@@ -209,17 +216,25 @@ def render_population(
     faces_dir: str | Path | None = None,
     jobs: int | None = None,
     progress: bool = True,
+    on_refused: Callable[[str, str], None] | None = None,
 ) -> list[RenderedDrive]:
     """Render ``drivers`` drive folders under ``out``, ``jobs`` drivers at a time.
 
-    The same ``seed`` gives the same truth and the same frames, whatever ``jobs`` is.
+    The same ``seed`` gives the same truth and the same frames, whatever ``jobs`` is. A photo of
+    ``faces_dir`` that cannot serve as a source face is left out and passed, with the reason, to
+    ``on_refused(name, reason)``; SourcePhotoError when none can.
     """
     from tqdm import tqdm
 
-    photos = source_photos(faces_dir)
-    # Built here first so an unusable photo fails early, in the parent, before any worker starts.
-    models = {name: build_face_model(gray, name) for name, gray in photos}
-    specs = plan_population(drivers, seed, [name for name, _ in photos])
+    # Built here first, in the parent, so unusable photos are known before any worker starts.
+    models, refused = usable_face_models(source_photos(faces_dir))
+    for name, reason in refused.items():
+        if on_refused is not None:
+            on_refused(name, reason)
+    if not models:
+        reasons = "; ".join(f"{name}: {reason}" for name, reason in refused.items())
+        raise SourcePhotoError(f"{faces_dir}: no photo can serve as a source face ({reasons})")
+    specs = plan_population(drivers, seed, list(models))
     jobs = max(1, min(jobs or os.cpu_count() or 1, drivers))
     total = drivers * int(round(seconds * FPS))
     done = []

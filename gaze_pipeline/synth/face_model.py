@@ -147,6 +147,18 @@ def build_face_model(gray: np.ndarray, name: str) -> FaceModel:
     )
 
 
+def usable_face_models(photos: list[tuple[str, np.ndarray]]) -> tuple[dict[str, FaceModel], dict[str, str]]:
+    """The face model of each photo that can serve as a source face, by name, and why each other
+    photo cannot (no frontal face, head too close to the border), by name."""
+    models, refused = {}, {}
+    for name, gray in photos:
+        try:
+            models[name] = build_face_model(gray, name)
+        except SourcePhotoError as err:
+            refused[name] = str(err).removeprefix(f"{name}: ")
+    return models, refused
+
+
 def source_photos(faces_dir: str | Path | None) -> list[tuple[str, np.ndarray]]:
     """The source photos: the user's folder of photos, or the scikit-image astronaut and its mirror
     image (a second identity at no cost)."""
