@@ -273,25 +273,19 @@ def _thumbnail(image: np.ndarray) -> np.ndarray:
     return cv2.resize(image, cells, interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
-def _centre_and_size(landmarks: np.ndarray) -> tuple[np.ndarray, float]:
-    centre = landmarks.mean(axis=0)
-    return centre, float(np.sqrt(((landmarks - centre) ** 2).sum(axis=1).mean()))
-
-
 class FaceTracker:
     """Steps 1 and 2 on video: find the face, fit its 68 landmarks, and follow it.
 
     The naive path runs the detector over the whole frame on every frame (~35 ms at 800 x 600).
     The tracker spends detection where the face can be:
 
-    1. **Following.** The face's box is carried from the previous frame by its landmarks: the box
-       the detector last gave, kept in the landmarks' frame of reference (centre and size), moved
-       and scaled with them. The detector confirms it on that box grown by ``margin``, resized so the
-       face is ``face_px`` wide whatever its size in the frame (~0.5 ms), and gives the box the
-       landmarks are fitted in, as on a fresh detection. Every frame is confirmed: fitting the
-       frames between confirmations in the carried box alone (OpenFace's way) saved under 0.6 ms
-       a frame on a rendered drive and kept faces through frames the detector rejects (glare),
-       against the paper's preference for a low false-accept rate.
+    1. **Following.** The detector confirms the face on the previous frame's box grown by
+       ``margin``, resized so the face is ``face_px`` wide whatever its size in the frame (~0.5 ms),
+       and gives the box the landmarks are fitted in, as on a fresh detection. Every frame is
+       confirmed: fitting the frames between confirmations in a box carried by the landmarks alone
+       (OpenFace's way) saved under 0.6 ms a frame on a rendered drive and kept faces through
+       frames the detector rejects (glare), against the paper's preference for a low false-accept
+       rate.
     2. **A miss.** The detector looks again in a wider window around the face (``search_margin``)
        at a scale where faces down to two thirds of its width are still above the detector's
        window.
@@ -321,7 +315,7 @@ class FaceTracker:
         Width of the followed face at the scale it is confirmed at: above the 80-px HOG window
         with room for a 10 % shrink between frames.
     margin : float, default 0.15
-        Confirmation window: the carried box grown by this fraction of its size on every side.
+        Confirmation window: the previous frame's box grown by this fraction of its size on every side.
     search_px : float, default 120
         Width the face gets in the wider window (faces down to 2/3 of it are found).
     search_margin : float, default 0.5
@@ -368,8 +362,6 @@ class FaceTracker:
 
     def reset(self) -> None:
         """Forget the followed face (call between videos)."""
-        self._landmarks: np.ndarray | None = None
-        self._box_in_landmarks: np.ndarray | None = None
         self._last_seen: FaceBox | None = None
         self._reference: np.ndarray | None = None  # thumbnail compared with while lost
         self._misses = 0  # consecutive frames without a face
@@ -377,11 +369,6 @@ class FaceTracker:
     def _window(self, image: np.ndarray, box: FaceBox, margin: float, px: float) -> FaceBox | None:
         scale = float(min(self.max_upscale, px / box.width))
         return self.detector.search(image, box.grown(margin, image.shape), scale)
-
-    def _carried_box(self) -> FaceBox:
-        centre, size = _centre_and_size(self._landmarks)
-        left, top, right, bottom = np.tile(centre, 2) + size * self._box_in_landmarks
-        return FaceBox(left, top, right, bottom, float("nan"))
 
     def _changed_region(self, changed: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
         rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
@@ -395,16 +382,15 @@ class FaceTracker:
         )
 
     def _detect(self, image: np.ndarray) -> FaceBox | None:
-        if self._landmarks is not None:
-            carried = self._carried_box()
-            face = self._window(image, carried, self.margin, self.face_px) or self._window(
-                image, carried, self.search_margin, self.search_px
+        last = self._last_seen
+        if last is not None and self._misses == 0:  # following
+            face = self._window(image, last, self.margin, self.face_px) or self._window(
+                image, last, self.search_margin, self.search_px
             )
             if face is not None:
                 return face
         missing = self._misses + 1
         thumb = _thumbnail(image)
-        last = self._last_seen
         if missing % self.full_search_every == 0 or (last is None and missing == 1):
             self._reference = thumb
             return self.detector(image)
@@ -435,12 +421,8 @@ class FaceTracker:
         face = self._detect(image)
         if face is None:
             self._misses += 1
-            self._landmarks = None
             return None, None
         landmarks = self.predictor(image, face)
-        centre, size = _centre_and_size(landmarks)
-        self._box_in_landmarks = (np.array(face.as_list()) - np.tile(centre, 2)) / size
-        self._landmarks = landmarks
         self._last_seen = face
         self._misses = 0
         self._reference = None

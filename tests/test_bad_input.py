@@ -247,7 +247,7 @@ def test_demo_bad_data_folder(kind, tmp_path, monkeypatch, capsys):
 
 COVERAGE = {
     "glances header only": ("start_s,end_s,label\n", "no intervals"),
-    "glances in milliseconds": ("start_s,end_s,label\n0,200,road\n200,400,left\n", "cover 50.0%"),
+    "glances in milliseconds": ("start_s,end_s,label\n0,200,road\n200,400,left\n", "no label"),
     "glances all after the end": ("start_s,end_s,label\n100,200,road\n", "milliseconds"),
 }
 
@@ -257,8 +257,6 @@ def test_extract_warns_when_glances_miss_the_video(kind, clip, tmp_path, capsys)
     content, message = COVERAGE[kind]
     glances = tmp_path / "glances.csv"
     glances.write_text(content)
-    if kind == "glances in milliseconds":
-        message = "cover 0.0%" if False else "no label"
     status, err = _cli(
         [
             "extract",
