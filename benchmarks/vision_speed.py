@@ -96,6 +96,8 @@ class Run:
     Attributes
     ----------
     face_found : ndarray of shape (n,), bool
+    pupils_found : ndarray of shape (n,), bool
+        Both pupils found: the frame goes on to classification (``pruning_flags.usable``).
     face_box : ndarray of shape (n, 4), float, pixels (NaN where no face)
     frames_per_second : float
         As ``extract_video`` measures it: decode and steps 1-3 over the frame loop.
@@ -104,6 +106,7 @@ class Run:
     """
 
     face_found: np.ndarray
+    pupils_found: np.ndarray
     face_box: np.ndarray
     frames_per_second: float
     step_ms: dict[str, float]
@@ -189,7 +192,8 @@ def run_path(video: Path, vision: VisionPath) -> Run:
     step_ms = {name: 1000 * clock.seconds / n for name, clock in clocks.items()}
     step_ms["other"] = 1000 * wall / n - sum(step_ms.values())
     box = lm[["face_left", "face_top", "face_right", "face_bottom"]].to_numpy(dtype=float)
-    return Run(lm.face_found.to_numpy(dtype=bool), box, tables.frames_per_second, step_ms)
+    usable = tables.pruning_flags.usable.to_numpy(dtype=bool)
+    return Run(lm.face_found.to_numpy(dtype=bool), usable, box, tables.frames_per_second, step_ms)
 
 
 def make_videos(out: Path, seconds: float, frames: int) -> list[Video]:
@@ -280,6 +284,11 @@ def report_video(video: Video, naive: Run, pipeline: Run) -> None:
     bound = _free_detection_ratio(naive, pipeline)
     print(f"   ratio {ratio:.1f}x; with face detection free it would be {bound:.1f}x")
     _row("face reported, all frames", f"{naive.face_found.mean():.1%}", f"{pipeline.face_found.mean():.1%}")
+    _row(
+        "both pupils found, all frames",
+        f"{naive.pupils_found.mean():.1%}",
+        f"{pipeline.pupils_found.mean():.1%}",
+    )
     if truth is not None:
         rates = [found_rate(r, truth) for r in (naive, pipeline)]
         _row("found on the face, face not absent", f"{rates[0]:.1%}", f"{rates[1]:.1%}")
@@ -319,8 +328,8 @@ def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
     print("\nTargets (issue 11): found >= naive - 1 pt; frames/s >= 10x naive (drive), 5x (others);")
     print("no false accepts")
     print(
-        f"{'video':<22}{'found naive':>12}{'pipeline':>10}    {'speed':>7}{'target':>8}    "
-        f"{'false accepts (naive)':>22}"
+        f"{'video':<22}{'found naive':>12}{'pipeline':>10}    {'pupils naive':>13}{'pipeline':>10}"
+        f"{'speed':>9}{'target':>8}    {'false accepts (naive)':>22}"
     )
     for video, naive, pipeline in results:
         f_naive, f_pipe = found_rate(naive, video.truth), found_rate(pipeline, video.truth)
@@ -330,7 +339,8 @@ def summary_table(results: list[tuple[Video, Run, Run]]) -> None:
         speed_mark = mark(ratio >= video.speed_target and found_ok) + ("*" if not found_ok else " ")
         line = (
             f"{video.name:<22}{f_naive:>12.1%}{f_pipe:>10.1%}  {mark(found_ok)} "
-            f"{ratio:>7.1f}x{video.speed_target:>7.0f}x  {speed_mark}"
+            f"{naive.pupils_found.mean():>13.1%}{pipeline.pupils_found.mean():>10.1%}"
+            f"{ratio:>8.1f}x{video.speed_target:>7.0f}x  {speed_mark}"
         )
         if video.truth is None:
             print(line + f"{'n/a (no truth)':>22}")
