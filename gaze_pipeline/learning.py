@@ -15,12 +15,14 @@ the held-out driver and drops the trees, so memory stays flat whatever the fores
 scikit-learn the votes are bit for bit those of one forest grown at once.
 """
 
+import itertools
 import zlib
 from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
 from sklearn.ensemble import RandomForestClassifier
+from sklearn.metrics import confusion_matrix
 
 from .features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES
 from .glances import REGIONS
@@ -483,8 +485,13 @@ def _score(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total
         row[f"accuracy_above_{t:g}"] = accuracy(above)
         row[f"kept_share_above_{t:g}"] = float(above.mean())
     for r in REGIONS:
-        k = kept & (truth == r)
-        row[f"accuracy_{r}"] = accuracy(k)
-        for p in REGIONS:
-            row[f"confusion_{r}__{p}"] = int((k & (d.region == p)).sum())
+        row[f"accuracy_{r}"] = accuracy(kept & (truth == r))
+    # scikit-learn refuses an empty input: with nothing kept, every count is 0.
+    counts = (
+        confusion_matrix(truth[kept], d.region[kept], labels=list(REGIONS))
+        if kept.any()
+        else np.zeros((len(REGIONS), len(REGIONS)), int)
+    )
+    for (i, t), (j, p) in itertools.product(enumerate(REGIONS), repeat=2):
+        row[f"confusion_{t}__{p}"] = int(counts[i, j])
     return row
