@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from .face import N_LANDMARKS
 from .glances import LABELS, REGIONS
 
 _KEY = [
@@ -18,7 +19,7 @@ _KEY = [
 
 _LANDMARK_XY = [
     (f"{axis}{i}", pa.float64(), f"landmark {i} {axis}, pixels (NaN without a face)")
-    for i in range(68)
+    for i in range(N_LANDMARKS)
     for axis in ("x", "y")
 ]
 
@@ -45,7 +46,7 @@ _PUPIL = [
 
 _NORMALISED_XY = [
     (f"{axis}{i}", pa.float64(), f"landmark {i} {axis}, eyes-and-nose box = unit square")
-    for i in range(68)
+    for i in range(N_LANDMARKS)
     for axis in ("x", "y")
 ]
 

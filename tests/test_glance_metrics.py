@@ -1,0 +1,203 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaze_pipeline import glance_metrics as gm
+from gaze_pipeline.glances import REGIONS, Glances
+
+ROAD, CS, IC, MIRROR, LEFT, RIGHT = range(6)
+FPS = 10.0
+
+
+def spans(table: pd.DataFrame) -> list[tuple[str, int, int]]:
+    return list(zip(table.region, table.start_frame, table.end_frame))
+
+
+def glances(*rows: tuple[str, int, int]) -> pd.DataFrame:
+    """A glance table from (region, start_frame, end_frame) rows at FPS."""
+    codes = np.full(max(e for _, _, e in rows), -1)
+    for r, s, e in rows:
+        codes[s:e] = REGIONS.index(r)
+    return gm.segment(codes, FPS)
+
+
+def test_segment_breaks_at_gaps_changes_and_missing_frames_and_keeps_the_drive_edges():
+    codes = np.array([ROAD, ROAD, -1, -1, LEFT, LEFT, ROAD, LEFT, LEFT, LEFT])
+    out = gm.segment(codes, FPS)
+    assert spans(out) == [("road", 0, 2), ("left", 4, 6), ("road", 6, 7), ("left", 7, 10)]
+    np.testing.assert_allclose(out.duration_s, [0.2, 0.2, 0.1, 0.3])
+    np.testing.assert_allclose(out.end_s - out.start_s, out.duration_s)
+    # Frames 3 and 4 absent from the video: the run of road breaks there.
+    out = gm.segment(np.array([ROAD, ROAD, ROAD, ROAD]), FPS, frame=np.array([0, 1, 2, 5]))
+    assert spans(out) == [("road", 0, 3), ("road", 5, 6)]
+    assert list(gm.segment(np.array([-1, -1]), FPS).columns) == list(gm.GLANCE_COLUMNS)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        gm.segment(np.array([ROAD, ROAD]), FPS, frame=np.array([3, 3]))
+
+
+def obs(frames_total, frame, top, confidence=100.0):
+    """Observations whose top class is ``top`` with ``p1 / p2 = confidence`` on ``frame``."""
+    proba = np.full((len(frame), 6), 1.0)
+    proba[np.arange(len(frame)), top] = confidence
+    proba /= proba.sum(axis=1, keepdims=True)
+    return gm.FrameObservations.from_forest(frames_total, FPS, np.array(frame), np.array(REGIONS), proba)
+
+
+def test_kept_decisions_alone_make_glances_of_single_frames_and_hold_fills_the_gaps():
+    o = obs(12, [2, 3, 6, 7, 9], [LEFT, LEFT, LEFT, ROAD, ROAD], [100, 3, 100, 100, 100])
+    kept = gm.confident_codes(o, 10.0)
+    assert spans(gm.segment(kept, FPS)) == [("left", 2, 3), ("left", 6, 7), ("road", 7, 8), ("road", 9, 10)]
+    every = gm.every_decision_codes(o)
+    assert spans(gm.segment(every, FPS)) == [("left", 2, 4), ("left", 6, 7), ("road", 7, 8), ("road", 9, 10)]
+    hold = gm.hold_codes(o, 10.0)
+    # Nothing before the first confident decision; the last one holds to the drive's end.
+    assert spans(gm.segment(hold, FPS)) == [("left", 2, 7), ("road", 7, 12)]
+
+
+def flat_prior(stay=0.95, missing=0.2):
+    t = np.full((6, 6), (1 - stay) / 5)
+    np.fill_diagonal(t, stay)
+    return gm.TemporalPrior(np.full(6, 1 / 6), t, np.full(6, missing), FPS)
+
+
+def test_viterbi_removes_a_flicker_and_fills_frames_without_features():
+    frame = [0, 1, 2, 3, 4, 5, 9, 10, 11, 12, 13, 14]  # frames 6-8 have no features
+    top = [ROAD] * 4 + [LEFT] + [ROAD] + [ROAD] * 6  # a one-frame flicker to left at frame 4
+    o = obs(15, frame, top, confidence=4.0)
+    path = gm.viterbi_codes(o, flat_prior(), emission_weight=0.3)
+    assert len(path) == 15 and (path == ROAD).all()
+    # Without the sticky chain the flicker stays.
+    assert gm.every_decision_codes(o)[4] == LEFT
+
+
+def test_viterbi_turns_no_features_into_the_region_the_face_turns_away_for():
+    # Training drivers lose the face on most right-glance frames and rarely otherwise.
+    prior = flat_prior(stay=0.97)
+    prior = gm.TemporalPrior(
+        prior.initial, prior.transition, np.array([0.02, 0.05, 0.05, 0.05, 0.05, 0.9]), FPS
+    )
+    o = obs(30, list(range(10)) + list(range(20, 30)), [ROAD] * 20, confidence=4.0)
+    path = gm.viterbi_codes(o, prior, emission_weight=0.5)
+    assert (path[:10] == ROAD).all() and (path[20:] == ROAD).all()
+    assert (path[12:18] == RIGHT).all()
+
+
+def test_a_predicted_glance_never_spans_frames_the_video_lacks():
+    with pytest.raises(ValueError, match="frame 12 has a decision but the video has frames 0..9"):
+        obs(10, [3, 12], [ROAD, ROAD])
+    o = obs(10, [7, 8, 9], [LEFT, LEFT, LEFT])
+    for codes in gm.method_codes(o, flat_prior()).values():
+        assert len(codes) == 10
+        assert gm.segment(codes, FPS).end_frame.max() <= 10
+    # An annotation running past the video's end is cut at its last frame.
+    ann = Glances(np.array([0.0, 0.5]), np.array([0.5, 3.0]), ("road", "left_blindspot"))
+    assert spans(gm.reference_glances(ann, 10, FPS)) == [("road", 0, 5), ("left", 5, 10)]
+
+
+def test_timeline_lays_every_method_on_every_frame():
+    o = obs(8, [1, 2, 5], [MIRROR, MIRROR, ROAD], [100, 2, 100])
+    t = gm.timeline(o, flat_prior(), threshold=10.0)
+    assert len(t) == 8 and list(t.frame) == list(range(8))
+    assert t.has_features.tolist() == [False, True, True, False, False, True, False, False]
+    assert t.region_kept.fillna("-").tolist() == ["-", "rearview_mirror", "-", "-", "-", "road", "-", "-"]
+    assert t.region_hold.fillna("-").tolist() == ["-"] + ["rearview_mirror"] * 4 + ["road"] * 3
+    assert t.region_viterbi.notna().all()
+    assert spans(gm.predicted_glances(t, "hold", FPS)) == [("rearview_mirror", 1, 5), ("road", 5, 8)]
+
+
+def test_prior_counts_transitions_within_each_drivers_consecutive_annotated_frames():
+    labels = ["road", "road", "road", "left", "left", None, "left", "road"] + ["road", "right", "right"]
+    pf = pd.DataFrame(
+        {
+            "driver": ["a"] * 8 + ["b"] * 3,
+            "frame": list(range(8)) + [0, 1, 2],
+            "timestamp_s": np.r_[np.arange(8), np.arange(3)] / FPS,
+            "usable": [True, True, True, False, False, True, True, True, True, False, True],
+            "label": labels,
+        }
+    )
+    with np.errstate(invalid="ignore"):  # no pseudo-counts: regions never seen have no row
+        p = gm.estimate_prior(pf, pseudo_count=0.0)
+    # From road: 2 to road, 1 to left (driver a), 1 to right (driver b); not across the unlabelled
+    # frame, nor from one driver's last frame to the next driver's first.
+    np.testing.assert_allclose(p.transition[ROAD], [2 / 4, 0, 0, 0, 1 / 4, 1 / 4])
+    assert p.transition[LEFT, ROAD] == pytest.approx(1 / 2) and p.transition[RIGHT, RIGHT] == 1.0
+    np.testing.assert_allclose(p.missing[[ROAD, LEFT, RIGHT]], [0 / 5, 2 / 3, 1 / 2])
+    assert p.fps == pytest.approx(FPS)
+
+
+# A drive at 10 frames/s with known glances.
+TRUE = glances(
+    ("road", 0, 30), ("rearview_mirror", 30, 45), ("road", 45, 90), ("left", 90, 150), ("road", 150, 155)
+)
+PREDICTED = glances(
+    ("road", 0, 33),  # onset of the mirror glance 0.3 s late
+    ("rearview_mirror", 33, 45),
+    ("road", 45, 60),
+    ("center_stack", 60, 62),  # a flicker inside the road glance
+    ("road", 62, 90),  # 28 of the true road glance's 45 frames: still more than half
+    ("left", 95, 155),  # 0.5 s late, runs over the last road glance
+)
+
+
+def test_glances_match_by_region_and_half_of_each():
+    pairs = gm.match_glances(PREDICTED, TRUE)
+    assert list(zip(pairs.predicted, pairs.true)) == [(0, 0), (1, 1), (4, 2), (5, 3)]
+    np.testing.assert_allclose(pairs.onset_error_s, [0.0, 0.3, 1.7, 0.5])
+    np.testing.assert_allclose(pairs.duration_error_s, [0.3, -0.3, -1.7, 0.0])
+    np.testing.assert_allclose(pairs.overlap_s, [3.0, 1.2, 2.8, 5.5])
+    # Half of the shorter glance is not enough: 15 common frames of a 45-frame glance.
+    assert gm.match_glances(glances(("road", 45, 60)), glances(("road", 45, 90))).empty
+
+
+def test_glance_scores_on_a_known_drive():
+    s = gm.glance_scores(PREDICTED, TRUE, min_duration_s=0.5).set_index("region")
+    # True glances >= 0.5 s: road 3.0, mirror 1.5, road 4.5, left 6.0, road 0.5 (5; the last unmatched).
+    assert s.loc["all", "true_glances"] == 5 and s.loc["all", "recalled"] == 4
+    assert s.loc["road", "recall"] == pytest.approx(2 / 3)
+    assert s.loc["rearview_mirror", "recall"] == 1.0 and s.loc["left", "recall"] == 1.0
+    # Predicted glances >= 0.5 s: all but the 0.2-s flicker (5), of which the 1.5-s road one misses.
+    assert s.loc["all", "predicted_glances"] == 5 and s.loc["all", "precision"] == pytest.approx(4 / 5)
+    assert np.isnan(s.loc["center_stack", "precision"])  # the flicker is too short to count
+    assert s.loc["all", "onset_error_median_s"] == pytest.approx(0.4)
+    assert s.loc["rearview_mirror", "duration_error_median_s"] == pytest.approx(-0.3)
+
+
+def test_glance_confusion_counts_each_true_glance_once_by_its_majority():
+    codes = np.full(155, -1)
+    for r, s, e in spans(PREDICTED):
+        codes[s:e] = REGIONS.index(r)
+    codes[:30] = -1  # nothing predicted over the first road glance
+    c = gm.glance_confusion(TRUE, codes)
+    assert c.loc["road", "none"] == 1 and c.loc["road", "road"] == 1 and c.loc["road", "left"] == 1
+    assert c.loc["rearview_mirror", "rearview_mirror"] == 1 and c.loc["left", "left"] == 1
+    assert c.to_numpy().sum() == len(TRUE)
+
+
+def test_drive_metrics_on_a_known_annotation():
+    g = glances(
+        ("road", 0, 20), ("center_stack", 20, 45), ("road", 45, 50), ("left", 50, 60),
+        ("rearview_mirror", 60, 65), ("road", 70, 80), ("center_stack", 80, 95),
+    )  # fmt: skip
+    m = gm.drive_metrics(g, max_gap_s=0.5)
+    assert m["coded_s"] == pytest.approx(9.0)
+    assert m["eyes_off_road_s"] == pytest.approx(5.5)  # 2.5 + 1.0 + 0.5 + 1.5
+    assert m["eyes_off_road_share"] == pytest.approx(5.5 / 9.0)
+    assert m["long_off_road_glances"] == 1 and m["longest_off_road_s"] == pytest.approx(2.5)
+    assert m["glances_center_stack"] == 2 and m["mean_duration_center_stack_s"] == pytest.approx(2.0)
+    assert m["p85_duration_center_stack_s"] == pytest.approx(1.5 + 0.85 * 1.0)
+    assert np.isnan(m["mean_duration_right_s"]) and m["glances_right"] == 0
+    assert m["transitions_road__center_stack"] == 2 and m["transitions_left__rearview_mirror"] == 1
+    assert m["transitions_rearview_mirror__road"] == 1  # across a 0.5-s gap
+    assert gm.drive_metrics(g, max_gap_s=0.4)["transitions_rearview_mirror__road"] == 0
+    side = gm.metrics_side_by_side(glances(("road", 0, 90)), g).set_index("metric")
+    assert side.loc["eyes_off_road_share", "predicted"] == 0.0
+    assert side.loc["eyes_off_road_share", "difference"] == pytest.approx(-5.5 / 9.0)
+
+
+def test_timeline_figure_has_a_panel_per_drive():
+    fig = gm.glance_timeline_figure(
+        {"d1": {"annotated": TRUE, "viterbi": PREDICTED}, "d2": {"annotated": TRUE}}
+    )
+    assert len(fig.axes) == 2
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["annotated", "viterbi"]
