@@ -124,14 +124,19 @@ def _glance_table(code: np.ndarray, start: np.ndarray, end: np.ndarray, fps: flo
     )
 
 
+def label_codes(labels: np.ndarray, region_of_label: dict[str, str] | None = None) -> np.ndarray:
+    """Region codes of study labels per frame (e.g. ``pruning_flags.label``); -1 for no label and
+    for labels without a region (uncodable, other)."""
+    return region_codes(region_of(np.asarray(labels, dtype=object), region_of_label))
+
+
 def annotated_codes(
     glances: Glances, frames_total: int, fps: float, region_of_label: dict[str, str] | None = None
 ) -> np.ndarray:
     """The annotation's region of every frame of the video (-1 outside every interval and for labels
     without a region), for frames ``0 .. frames_total-1`` at ``frame / fps``: intervals past the
     video's end are cut at its last frame."""
-    labels = glances.label_at(np.arange(frames_total) / fps)
-    return region_codes(region_of(labels, region_of_label))
+    return label_codes(glances.label_at(np.arange(frames_total) / fps), region_of_label)
 
 
 def reference_glances(
@@ -386,6 +391,63 @@ def predicted_glances(timeline_table: pd.DataFrame, method: str, fps: float) -> 
         raise ValueError(f"method must be one of {METHODS}, not {method!r}")
     codes = region_codes(timeline_table[f"region_{method}"].to_numpy(dtype=object, na_value=None))
     return segment(codes, fps, timeline_table.frame.to_numpy())
+
+
+def drive_glances(
+    obs: FrameObservations,
+    prior: TemporalPrior,
+    reference: np.ndarray,
+    threshold: float = 10.0,
+    emission_weight: float = 0.3,
+) -> pd.DataFrame:
+    """A drive's annotated glances and each method's predicted glances, in one table.
+
+    Parameters
+    ----------
+    obs : FrameObservations
+    prior : TemporalPrior
+        From the other drivers (:func:`estimate_prior`).
+    reference : ndarray of shape (frames_total,), int
+        The annotation's region code per frame (:func:`label_codes` of ``pruning_flags.label``, or
+        :func:`annotated_codes`).
+    threshold, emission_weight : float
+        See :func:`confident_codes` and :func:`viterbi_codes`.
+
+    Returns
+    -------
+    DataFrame
+        ``source`` (``"annotated"`` or one of :data:`METHODS`) and :data:`GLANCE_COLUMNS`.
+    """
+    if len(reference) != obs.frames_total:
+        raise ValueError(f"{len(reference)} annotated frames for a video of {obs.frames_total}")
+    tables = {"annotated": segment(reference, obs.fps)}
+    for method, codes in method_codes(obs, prior, threshold, emission_weight).items():
+        tables[method] = segment(codes, obs.fps)
+    return pd.concat([t.assign(source=name) for name, t in tables.items()], ignore_index=True).reindex(
+        columns=["source", *GLANCE_COLUMNS]
+    )
+
+
+def drive_glance_tables(glances: pd.DataFrame, max_gap_s: float = 0.5) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Scores and analysts' metrics of every method of a :func:`drive_glances` table.
+
+    Returns
+    -------
+    (scores, metrics) : DataFrame, DataFrame
+        ``scores``: ``method`` and the columns of :func:`glance_scores`, one row per method and
+        region; ``metrics``: ``method`` and the columns of :func:`metrics_side_by_side`.
+    """
+    true = glances[glances.source == "annotated"].reset_index(drop=True)
+    scores, metrics = [], []
+    for method in METHODS:
+        pred = glances[glances.source == method].reset_index(drop=True)
+        scores.append(glance_scores(pred, true).assign(method=method))
+        metrics.append(metrics_side_by_side(pred, true, max_gap_s).assign(method=method))
+    scores, metrics = pd.concat(scores, ignore_index=True), pd.concat(metrics, ignore_index=True)
+    return (
+        scores.reindex(columns=["method", *SCORE_COLUMNS]),
+        metrics.reindex(columns=["method", "metric", "annotated", "predicted", "difference"]),
+    )
 
 
 # ---- glance-level scores ---------------------------------------------------------------------------

@@ -201,3 +201,23 @@ def test_timeline_figure_has_a_panel_per_drive():
     )
     assert len(fig.axes) == 2
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["annotated", "viterbi"]
+
+
+def test_drive_glances_and_their_tables_cover_every_method():
+    reference = np.r_[np.full(10, ROAD), np.full(10, LEFT), np.full(5, -1)]
+    o = obs(25, list(range(0, 20, 2)), [ROAD] * 5 + [LEFT] * 5)
+    g = gm.drive_glances(o, flat_prior(), reference)
+    assert list(g.columns) == ["source", *gm.GLANCE_COLUMNS]
+    assert set(g.source) == {"annotated", *gm.METHODS}
+    assert spans(g[g.source == "annotated"]) == [("road", 0, 10), ("left", 10, 20)]
+    assert g.end_frame.max() <= 25
+    scores, metrics = gm.drive_glance_tables(g)
+    assert list(scores.method.unique()) == list(gm.METHODS)
+    hold = scores[(scores.method == "hold") & (scores.region == "all")].iloc[0]
+    # Hold carries the left glance over the 5 unannotated frames to the drive's end: still matched.
+    assert hold.true_glances == 2 and hold.recalled == 2
+    assert hold.duration_error_median_s == pytest.approx((0.0 + 0.5) / 2)
+    share = metrics[(metrics.method == "viterbi") & (metrics.metric == "eyes_off_road_share")].iloc[0]
+    assert share.annotated == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="24 annotated frames for a video of 25"):
+        gm.drive_glances(o, flat_prior(), reference[:24])
