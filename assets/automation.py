@@ -5,7 +5,7 @@ import json
 import dagster as dg
 
 from gaze_pipeline.drives import DRIVER_ID, DriveError, scan_drives
-from gaze_pipeline.io import partition_file, read_stamp
+from gaze_pipeline.io import SET_TABLES
 
 from .evaluation import (
     correlation_screen,
@@ -17,7 +17,7 @@ from .evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
-from .resources import drives_dir, warehouse_dir
+from .resources import Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
 process_driver = dg.define_asset_job(
@@ -31,6 +31,26 @@ evaluate_driver = dg.define_asset_job(
     selection=dg.AssetSelection.assets(loso_folds, gaze_decisions),
     description="One held-out driver: its leave-one-driver-out fold and its decisions.",
 )
+
+
+def celery_jobs() -> list:
+    """``evaluate_driver`` on Dagster's Celery executor, when the ``[celery]`` extra is installed:
+    each step a task for the workers (docs/protocol.md, "Across machines"); else none."""
+    try:
+        from dagster_celery import celery_executor
+    except ImportError:
+        return []
+    return [
+        dg.define_asset_job(
+            "evaluate_driver_celery",
+            selection=dg.AssetSelection.assets(loso_folds, gaze_decisions),
+            executor_def=celery_executor,
+            description="evaluate_driver with each step a Celery task (run config: execution: config: "
+            "broker, backend).",
+        )
+    ]
+
+
 evaluate = dg.define_asset_job(
     "evaluate",
     selection=dg.AssetSelection.assets(
@@ -44,14 +64,13 @@ def _run_key(driver: str, content_hash: str) -> str:
     return f"{driver}:{content_hash[:16]}"
 
 
-def in_warehouse(driver: str) -> str | None:
+def in_warehouse(warehouse: Warehouse, driver: str) -> str | None:
     """The content hash the warehouse's tables of ``driver`` were built from, when its four
     per-drive tables are there as one set; else ``None`` (it needs a run)."""
     stamps = []
-    for table in ("landmarks", "pupils", "pruning_flags", "features"):
-        path = partition_file(warehouse_dir(), table, driver)
+    for table in SET_TABLES:
         try:
-            stamps.append(read_stamp(path) if path.is_file() else None)
+            stamps.append(warehouse.stamp(table, driver))
         except Exception:  # an unreadable file: the drive needs a run
             return None
     if any(s is None for s in stamps) or len({s["set"] for s in stamps}) != 1:
@@ -68,7 +87,7 @@ def _load_cursor(raw: str | None) -> dict:
 
 
 @dg.sensor(job=process_driver, minimum_interval_seconds=30, default_status=dg.DefaultSensorStatus.RUNNING)
-def new_drives(context: dg.SensorEvaluationContext) -> dg.SensorResult | dg.SkipReason:
+def new_drives(context: dg.SensorEvaluationContext, warehouse: Warehouse) -> dg.SensorResult | dg.SkipReason:
     """Add a partition for each new valid drive folder and request its run; a drive whose video or
     glances changed is requested again (its content hash is in the run key). Invalid folders are
     reported by name with the reason and skipped; the others go on.
@@ -105,7 +124,7 @@ def new_drives(context: dg.SensorEvaluationContext) -> dg.SensorResult | dg.Skip
         if drive.driver_id not in known:
             new.append(drive.driver_id)
         changed = not isinstance(before, dict) or before.get("hash") != content
-        if changed and in_warehouse(drive.driver_id) != content:
+        if changed and in_warehouse(warehouse, drive.driver_id) != content:
             requests.append(
                 dg.RunRequest(partition_key=drive.driver_id, run_key=_run_key(drive.driver_id, content))
             )

@@ -4,6 +4,7 @@ import dagster as dg
 
 from . import evaluation, vision
 from .automation import (
+    celery_jobs,
     evaluate,
     evaluate_driver,
     new_drives,
@@ -13,14 +14,14 @@ from .automation import (
     rerun_all_drivers,
     update_roster,
 )
-from .resources import WarehouseIOManager
+from .resources import warehouse_resources
 
 defs = dg.Definitions(
     assets=dg.load_assets_from_modules([vision, evaluation]),
     asset_checks=dg.load_asset_checks_from_modules([vision, evaluation]),
-    jobs=[process_driver, update_roster, evaluate_driver, evaluate],
+    jobs=[process_driver, update_roster, evaluate_driver, evaluate, *celery_jobs()],
     sensors=[new_drives],
     schedules=[rerun_all_drivers, nightly_roster, nightly_evaluation],
-    resources={"warehouse": WarehouseIOManager(), "evaluation": evaluation.default_settings()},
+    resources=warehouse_resources() | {"evaluation": evaluation.default_settings()},
     executor=dg.multiprocess_executor.configured({"max_concurrent": 2}),
 )

@@ -10,13 +10,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import dagster as dg
-import pandas as pd
 
-from gaze_pipeline.drives import scan_drives
+from gaze_pipeline.drives import MIN_ELIGIBLE, eligible_drivers, scan_drives
 from gaze_pipeline.evaluation import overall
 
 from .definitions import defs
-from .resources import drives_dir, warehouse_dir
+from .resources import Warehouse, drives_dir
 from .vision import drivers_partitions
 
 #: Keep the console to warnings: the per-event log is in the UI.
@@ -42,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2, help="drivers processed at once (default 2)")
     args = parser.parse_args(argv)
     instance = dg.DagsterInstance.get()
+    warehouse = Warehouse()  # the code location's, as its runs here see it (no base_dir in their config)
     valid, invalid = scan_drives(drives_dir())
     for folder, reason in invalid:
         print(f"skipped {folder}: {reason}", file=sys.stderr)
@@ -58,26 +58,24 @@ def main(argv: list[str] | None = None) -> int:
     )
     if not _run("update_roster", instance):
         return 1
-    roster = pd.read_parquet(warehouse_dir() / "driver_roster.parquet")
-    eligible = sorted(roster.driver[roster.eligible].astype(str))
+    roster = warehouse.read_table("driver_roster")
+    eligible = eligible_drivers(roster)
     print(
         f"driver_roster: {len(eligible)} of {len(roster)} drivers eligible (enough usable frames per region)"
     )
-    if len(eligible) < 2:
+    if len(eligible) < MIN_ELIGIBLE:
         print("fewer than 2 eligible drivers: skipping the evaluation (render more or longer drives)")
         return 1 if failed else 0
     start = time.perf_counter()
     failed += _per_driver([k for k in keys if k not in failed], "evaluate_driver", args.jobs)
     print(f"leave-one-driver-out folds and decisions: {time.perf_counter() - start:.0f} s")
     ok = _run("evaluate", instance)
-    report = warehouse_dir() / "gaze_report" / "report.md"
+    report = warehouse.folder("gaze_report") / "report.md"
     if ok:
-        summary = (
-            overall(pd.read_parquet(warehouse_dir() / "loso_results.parquet")).set_index("features").accuracy
-        )
+        summary = overall(warehouse.read_table("loso_results")).set_index("features").accuracy
         print(f"accuracy, head pose: {summary['head']:.1%}; head + eye pose: {summary['head_eye']:.1%}")
         print(f"report: {report}")
-    print(f"warehouse: {warehouse_dir()}")
+    print(f"warehouse: {warehouse.root}")
     return 0 if ok and not failed else 1
 
 

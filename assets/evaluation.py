@@ -1,135 +1,158 @@
 """Leave-one-driver-out evaluation, owlness, owl / lizard groups, the correlation screen, the report,
 and the deployable model with its per-driver decisions."""
 
-import base64
+import enum
 import os
 import re
 import time
 from pathlib import Path
+from typing import Literal
 
+import cv2
 import dagster as dg
 import joblib
 import numpy as np
 import pandas as pd
+import pydantic
+from pydantic import Field, model_validator
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline.drives import check_driver_id
-from gaze_pipeline.io import partition_file
+from gaze_pipeline.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
+from gaze_pipeline.features import EYELIDS
 from gaze_pipeline.learning import (
+    ENGINES,
     FEATURE_SETS,
     PRESETS,
     RESULT_COLUMNS,
     Preset,
-    decide_proba,
+    combine_folds,
+    decisions_for_driver,
     frame_rate,
     loso_fold,
     train_on_drivers,
-    votes_on_drivers,
 )
 from gaze_pipeline.report import write_report
 
-from .resources import warehouse_dir
-from .vision import driver_roster_asset, drivers_partitions, features, read_partitions
+from . import metadata
+from .resources import Warehouse
+from .vision import driver_roster_asset, drivers_partitions, features
 
 HEAD_EYE = FEATURE_SETS["head_eye"]
 #: Unpartitioned evaluation assets refresh once a night, after the per-driver folds.
 NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 
+#: Each asset's code_version. Bump an asset's number when the same inputs and settings would give
+#: different outputs (an algorithm, a default or a column changes), so the UI marks what it wrote
+#: stale; not for a refactor.
+CODE_VERSIONS = {
+    "loso_folds": "1", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
+    "correlation_screen": "1", "gaze_report": "1", "gaze_model": "1", "gaze_decisions": "1",
+}  # fmt: skip
+
+#: A forest engine other than the preset's (``None``: the preset's own).
+Engine = enum.Enum("Engine", {e: e for e in ENGINES}, type=str)
+
 
 class EvaluationSettings(dg.ConfigurableResource):
-    """The evaluation preset: ``quick`` (default; minutes on 2 cores) or ``paper`` (2000 trees,
-    depth 25, 100 repeats, confidence threshold 10). Fields left unset take the preset's value.
-    ``eyelids`` says which pose the eye-contour landmarks 36-47 count toward: ``head`` (the paper)
-    or ``eye`` (head pose is then the 56 other landmarks). The environment variables
-    ``GAZE_PRESET`` and ``GAZE_EYELIDS`` set both for the code location. ``paper_stop`` is the
-    paper's forests with the repeat-stopping rule (docs/protocol.md); ``engine`` and ``stop_se``
-    override a preset's forest engine and stopping rule; ``n_jobs`` is the cores per forest (the
-    results do not depend on it)."""
+    """The evaluation preset (``gaze_pipeline.learning.PRESETS``) and what overrides it; the
+    environment variables ``GAZE_PRESET`` and ``GAZE_EYELIDS`` set both for the code location.
+    Dagster refuses an unknown name before the run starts, and a number out of bounds when it builds
+    the resource, before any step's work."""
 
-    preset: str = "quick"
-    n_estimators: int | None = None
-    max_depth: int | None = None
-    repeats: int | None = None
-    confidence_threshold: float | None = None
-    seed: int = 0
-    eyelids: str = "head"
-    engine: str | None = None
-    stop_se: float | None = None
-    n_jobs: int = 1
+    preset: Literal[tuple(PRESETS)] = Field(
+        default="quick",
+        description="quick (minutes on 2 cores), paper (2000 trees, depth 25, 100 repeats, confidence "
+        "threshold 10) or paper_stop (the paper's forests with the repeat-stopping rule, "
+        "docs/protocol.md). Fields left unset take the preset's value.",
+    )
+    n_estimators: int | None = Field(default=None, ge=1, description="Trees per forest.")
+    max_depth: int | None = Field(default=None, ge=1, description="Tree depth.")
+    repeats: int | None = Field(
+        default=None, ge=1, description="Repeats of each fold (at most, with stop_se)."
+    )
+    confidence_threshold: float | None = Field(
+        default=None, ge=1, description="Decisions with p1 / p2 at most this are dropped (p1 / p2 >= 1)."
+    )
+    seed: int = Field(default=0, ge=0, description="Root of every random draw.")
+    eyelids: Literal[EYELIDS] = Field(
+        default="head",
+        description="Which pose the eye-contour landmarks 36-47 count toward: head (the paper) or eye "
+        "(head pose is then the 56 other landmarks).",
+    )
+    engine: Engine | None = Field(default=None, description="The forest engine, if not the preset's.")
+    stop_se: float | None = Field(
+        default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."
+    )
+    n_jobs: int = Field(default=1, ge=1, description="Cores per forest (the results do not depend on it).")
+
+    @model_validator(mode="after")
+    def _resolves(self) -> "EvaluationSettings":
+        self.resolve()  # e.g. a stopping rule with fewer repeats than it needs: refused here
+        return self
 
     def resolve(self) -> Preset:
-        if self.preset not in PRESETS:
-            raise ValueError(f"unknown preset {self.preset!r}; use one of {sorted(PRESETS)}")
         base = PRESETS[self.preset].as_dict()
         overrides = {
             "n_estimators": self.n_estimators, "max_depth": self.max_depth, "repeats": self.repeats,
-            "confidence_threshold": self.confidence_threshold, "engine": self.engine,
-            "stop_se": self.stop_se,
+            "confidence_threshold": self.confidence_threshold,
+            "engine": self.engine.value if self.engine else None, "stop_se": self.stop_se,
         }  # fmt: skip
         fixed = {"seed": self.seed, "eyelids": self.eyelids}
         return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | fixed))
 
 
 def default_settings() -> EvaluationSettings:
-    return EvaluationSettings(
-        preset=os.environ.get("GAZE_PRESET", "quick"), eyelids=os.environ.get("GAZE_EYELIDS", "head")
-    )
-
-
-def _roster() -> pd.DataFrame:
-    path = warehouse_dir() / "driver_roster.parquet"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: materialize driver_roster first")
-    return pd.read_parquet(path)
-
-
-def _eligible() -> list[str]:
-    roster = _roster()
-    eligible = sorted(roster.driver[roster.eligible].astype(str))
-    if len(eligible) < 2:
+    preset, eyelids = os.environ.get("GAZE_PRESET", "quick"), os.environ.get("GAZE_EYELIDS", "head")
+    try:
+        return EvaluationSettings(preset=preset, eyelids=eyelids)
+    except pydantic.ValidationError as err:
         raise ValueError(
-            f"{len(eligible)} eligible driver(s) in driver_roster; leave-one-driver-out needs at least 2 "
-            "(add drives, or lower driver_roster's min_frames_per_region)"
-        )
-    return eligible
+            f"GAZE_PRESET={preset!r} / GAZE_EYELIDS={eyelids!r}: presets are {', '.join(PRESETS)}; "
+            f"eyelids {' or '.join(EYELIDS)} ({err.errors()[0]['msg']})"
+        ) from err
 
 
-def _video(driver: str) -> tuple[int, float]:
-    """All frames of the driver's video and its frame rate."""
-    flags = pd.read_parquet(
-        partition_file(warehouse_dir(), "pruning_flags", driver),  # checks the driver id
-        columns=["frame", "timestamp_s"],
-    )
-    return len(flags), frame_rate(flags.frame, flags.timestamp_s)
+def _eligible(warehouse: Warehouse) -> list[str]:
+    return eligible_drivers(warehouse.read_table("driver_roster"), at_least=MIN_ELIGIBLE)
+
+
+def _video(warehouse: Warehouse, driver: str) -> tuple[int, float]:
+    """All frames of the driver's video (from the Parquet footer) and its frame rate."""
+    flags, _ = warehouse.read_partition("pruning_flags", driver, columns=["frame", "timestamp_s"])
+    return warehouse.row_count("pruning_flags", driver), frame_rate(flags.frame, flags.timestamp_s)
+
+
+def _kinds_and_version(name: str, *kinds: str) -> dict:
+    return {"code_version": CODE_VERSIONS[name], "kinds": set(kinds)}
 
 
 @dg.asset(
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
     deps=[driver_roster_asset, features, dg.AssetKey("pruning_flags")],
     group_name="evaluation",
     description="One held-out driver: every repeat of the leave-one-driver-out protocol, head and "
     "head + eye features (forests are not persisted).",
+    **_kinds_and_version("loso_folds", "scikit-learn", "parquet"),
 )
-def loso_folds(context: dg.AssetExecutionContext, evaluation: EvaluationSettings) -> dg.Output:
+def loso_folds(
+    context: dg.AssetExecutionContext, evaluation: EvaluationSettings, warehouse: Warehouse
+) -> dg.Output:
     driver = check_driver_id(context.partition_key)
     preset = evaluation.resolve()
-    roster = _roster().set_index("driver")
-    if driver not in roster.index or not roster.loc[driver, "eligible"]:
-        need = (
-            "not in driver_roster"
-            if driver not in roster.index
-            else (f"{roster.loc[driver, 'min_region_frames']} usable frames in its sparsest region")
-        )
-        empty = pd.DataFrame(columns=list(RESULT_COLUMNS))
+    why = why_not_eligible(warehouse.read_table("driver_roster"), driver)
+    if why is not None:
         return dg.Output(
-            empty, metadata={"dagster/row_count": 0, "skipped": f"driver {driver} not eligible: {need}"}
+            pd.DataFrame(columns=list(RESULT_COLUMNS)),
+            metadata={"dagster/row_count": 0, "skipped": f"driver {driver} not eligible: {why}"},
         )
     start = time.perf_counter()
-    frames_total, fps = _video(driver)
+    eligible = _eligible(warehouse)
+    frames_total, fps = _video(warehouse, driver)
     results = loso_fold(
-        read_partitions("features"), driver, _eligible(), preset, frames_total, fps, n_jobs=evaluation.n_jobs
-    )
+        warehouse.read_partitions("features", eligible), driver, eligible, preset, frames_total, fps,
+        n_jobs=evaluation.n_jobs,
+    )  # fmt: skip
     means = results.groupby("features").accuracy.mean()
     return dg.Output(
         results,
@@ -146,159 +169,153 @@ def loso_folds(context: dg.AssetExecutionContext, evaluation: EvaluationSettings
 
 
 @dg.asset(
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     deps=[loso_folds],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="All folds: one row per driver, repeat and feature set (accuracy, per-region accuracy, "
     "kept share, decision rates, confusion counts; accuracy over every decision and at other "
     "confidence thresholds).",
+    **_kinds_and_version("loso_results", "pandas", "parquet"),
 )
-def loso_results() -> dg.Output:
-    eligible = _eligible()
-    folds = read_partitions("loso_folds")
-    missing = sorted(set(eligible) - set(folds.driver.astype(str)))
-    if missing:
-        raise FileNotFoundError(
-            f"loso_folds missing for eligible drivers {', '.join(missing)}: "
-            "materialize those partitions first"
-        )
-    results = folds[folds.driver.astype(str).isin(eligible)].reset_index(drop=True)
-    results["driver"] = results.driver.astype(str)
-    # Only accuracies may be undefined (nothing kept); a gap elsewhere is a fold from an older version.
-    results = results.reindex(columns=list(RESULT_COLUMNS))
-    always = [c for c in RESULT_COLUMNS if not c.startswith("accuracy") or c == "accuracy_all"]
-    gaps = results[always].isna()
-    if gaps.any().any():
-        stale = sorted(results.driver[gaps.any(axis=1)].unique())
-        raise ValueError(
-            f"loso_folds for {', '.join(stale)} lack columns this version writes "
-            f"({', '.join(gaps.columns[gaps.any()])}): written by an older gaze-pipeline; "
-            "rematerialize those partitions"
-        )
-    table = ev.overall(results)
+def loso_results(warehouse: Warehouse) -> dg.Output:
+    eligible = _eligible(warehouse)
+    results = combine_folds(warehouse.read_partitions("loso_folds"), eligible)
     return dg.Output(
         results,
         metadata={
             "dagster/row_count": len(results),
             "drivers": len(eligible),
-            "overall": dg.MetadataValue.md(table.to_markdown(index=False, floatfmt=".3f")),
+            "overall": metadata.table(ev.overall(results)),
         },
     )
 
 
 @dg.asset(
     name="owlness",
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     deps=[features, driver_roster_asset],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Per driver: M = d_h / (d_h + d_p) averaged over its usable frames (paper, equation 1).",
+    **_kinds_and_version("owlness", "pandas", "parquet"),
 )
-def owlness_asset() -> dg.Output:
-    df = ev.owlness_table(read_partitions("features"))
-    roster = _roster()[["driver", "eligible"]]
-    roster["driver"] = roster.driver.astype(str)
-    df = df.merge(roster, on="driver", how="left")
-    return dg.Output(
-        df, metadata={"dagster/row_count": len(df), "preview": dg.MetadataValue.md(df.to_markdown())}
+def owlness_asset(warehouse: Warehouse) -> dg.Output:
+    roster = warehouse.read_table("driver_roster", columns=["driver", "eligible"])
+    df = ev.owlness_table(warehouse.read_partitions("features")).merge(
+        roster.assign(driver=roster.driver.astype(str)), on="driver", how="left"
     )
+    return dg.Output(df, metadata={"dagster/row_count": len(df), "preview": metadata.table(df)})
 
 
 class GroupsConfig(dg.Config):
     """Owlness thresholds: lizard below ``lizard_below``, owl above ``owl_above``, mixed between.
     Unset, each is the population's owlness tercile (the groups are thirds of the drivers)."""
 
-    lizard_below: float | None = None
-    owl_above: float | None = None
+    lizard_below: float | None = Field(default=None, ge=0, le=1)
+    owl_above: float | None = Field(default=None, ge=0, le=1)
 
-
-def _load(name: str) -> pd.DataFrame:
-    return pd.read_parquet(warehouse_dir() / f"{name}.parquet")
+    @model_validator(mode="after")
+    def _ordered(self) -> "GroupsConfig":
+        if (
+            self.lizard_below is not None
+            and self.owl_above is not None
+            and self.lizard_below > self.owl_above
+        ):
+            raise ValueError(f"lizard_below ({self.lizard_below}) is above owl_above ({self.owl_above})")
+        return self
 
 
 @dg.asset(
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     deps=[loso_results, owlness_asset],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Owl / mixed / lizard by owlness, with each driver's accuracy increase from eye pose.",
+    **_kinds_and_version("owl_lizard_groups", "pandas", "parquet"),
 )
-def owl_lizard_groups(config: GroupsConfig) -> dg.Output:
-    accuracy = ev.per_driver_accuracy(_load("loso_results"))
+def owl_lizard_groups(config: GroupsConfig, warehouse: Warehouse) -> dg.Output:
+    accuracy = ev.per_driver_accuracy(warehouse.read_table("loso_results"))
     # The thresholds used travel with the groups (as columns), so the report draws those.
     per_driver, summary = ev.owl_lizard_groups(
-        _load("owlness"), accuracy, config.lizard_below, config.owl_above
+        warehouse.read_table("owlness"), accuracy, config.lizard_below, config.owl_above
     )
     return dg.Output(
         per_driver,
-        metadata={"dagster/row_count": len(per_driver), "groups": dg.MetadataValue.md(summary.to_markdown())},
+        metadata={"dagster/row_count": len(per_driver), "groups": metadata.table(summary, index=True)},
     )
 
 
 @dg.asset(
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     deps=[loso_results, owlness_asset, dg.AssetKey("pruning_flags")],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Per-driver variables against the accuracy increase: Pearson r and p, ranked by |r|.",
+    **_kinds_and_version("correlation_screen", "scipy", "parquet"),
 )
-def correlation_screen() -> dg.Output:
-    accuracy = ev.per_driver_accuracy(_load("loso_results"))
+def correlation_screen(warehouse: Warehouse) -> dg.Output:
+    accuracy = ev.per_driver_accuracy(warehouse.read_table("loso_results"))
     summaries = ev.driver_summaries(
-        read_partitions("features"), read_partitions("pruning_flags"), _load("owlness"), accuracy
+        warehouse.read_partitions("features"),
+        warehouse.read_partitions("pruning_flags"),
+        warehouse.read_table("owlness"),
+        accuracy,
     )
     screen = ev.correlation_screen(summaries)
     return dg.Output(
         screen,
-        metadata={
-            "dagster/row_count": len(screen),
-            "top": dg.MetadataValue.md(screen.head(10).to_markdown()),
-        },
+        metadata={"dagster/row_count": len(screen), "top": metadata.table(screen.head(10), index=True)},
     )
 
 
-def _inline_images(markdown: str, folder: Path) -> str:
-    """The report's Markdown with its PNGs embedded, for the Dagster UI."""
+FIGURE = re.compile(r"!\[([^\]]*)\]\(([^)]+\.png)\)")
 
-    def embed(m: re.Match) -> str:
-        data = base64.b64encode((folder / m.group(2)).read_bytes()).decode()
-        return f"![{m.group(1)}](data:image/png;base64,{data})"
 
-    return re.sub(r"!\[([^\]]*)\]\(([^)]+\.png)\)", embed, markdown)
+def _report_metadata(path: Path) -> dict:
+    """The report's text with each figure named (the figures stay files beside it), a thumbnail of
+    the figures side by side, and the path of each file."""
+    text = path.read_text()
+    figures = [(alt, path.parent / name) for alt, name in FIGURE.findall(text)]
+    named = FIGURE.sub(lambda m: f"*Figure: {m.group(1)} (`{m.group(2)}` beside the report)*", text)
+    images = [cv2.imread(str(f)) for _, f in figures]
+    out = {"report": dg.MetadataValue.md(named), "report_file": dg.MetadataValue.path(str(path))}
+    if images:
+        out["figures"] = metadata.thumbnail(metadata.contact_sheet(images), "the report's figures", 900)
+    out |= {f"figure_{f.stem}": dg.MetadataValue.path(str(f)) for _, f in figures}
+    return out
 
 
 @dg.asset(
     deps=[loso_results, owl_lizard_groups, correlation_screen],
     group_name="evaluation",
     automation_condition=NIGHTLY,
-    description="Markdown report with figures, written to <warehouse>/gaze_report/report.md.",
+    description="Markdown report with figures: `gaze_report/report.md` and its PNGs in the warehouse.",
+    **_kinds_and_version("gaze_report", "matplotlib", "markdown"),
 )
-def gaze_report(evaluation: EvaluationSettings) -> dg.MaterializeResult:
-    results = _load("loso_results")
-    groups = _load("owl_lizard_groups")
+def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.MaterializeResult:
+    results = warehouse.read_table("loso_results")
+    groups = warehouse.read_table("owl_lizard_groups")
     accuracy = ev.per_driver_accuracy(results)
     thresholds = (float(groups.lizard_below.iloc[0]), float(groups.owl_above.iloc[0]))
-    _, summary = ev.owl_lizard_groups(_load("owlness"), accuracy, *thresholds)
-    folder = warehouse_dir() / "gaze_report"
+    _, summary = ev.owl_lizard_groups(warehouse.read_table("owlness"), accuracy, *thresholds)
     path = write_report(
-        folder,
+        warehouse.folder("gaze_report"),
         results,
         accuracy,
         groups,
         summary,
-        _load("correlation_screen"),
+        warehouse.read_table("correlation_screen"),
         thresholds,
         evaluation.resolve().as_dict(),
     )
     table = ev.overall(results).set_index("features")
     return dg.MaterializeResult(
         metadata={
-            "path": dg.MetadataValue.path(str(path)),
             "accuracy_head": float(table.loc["head", "accuracy"]),
             "accuracy_head_eye": float(table.loc["head_eye", "accuracy"]),
-            "report": dg.MetadataValue.md(_inline_images(path.read_text(), folder)),
         }
+        | _report_metadata(path)
     )
 
 
@@ -306,18 +323,21 @@ def gaze_report(evaluation: EvaluationSettings) -> dg.MaterializeResult:
     deps=[features, driver_roster_asset],
     group_name="evaluation",
     automation_condition=NIGHTLY,
-    description="The deployable forest (head + eye features) trained on every eligible driver, as "
-    "<warehouse>/gaze_model/model.joblib.",
+    description="The deployable forest (head + eye features) trained on every eligible driver: "
+    "`gaze_model/model.joblib` in the warehouse.",
+    **_kinds_and_version("gaze_model", "scikit-learn", "joblib"),
 )
-def gaze_model(evaluation: EvaluationSettings) -> dg.MaterializeResult:
+def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.MaterializeResult:
     preset = evaluation.resolve()
-    forest, frames = train_on_drivers(read_partitions("features"), _eligible(), preset, salt=1)
-    path = warehouse_dir() / "gaze_model" / "model.joblib"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(".model.joblib.tmp")
+    eligible = _eligible(warehouse)
+    forest, frames = train_on_drivers(
+        warehouse.read_partitions("features", eligible), eligible, preset, salt=1
+    )
+    model = {"forest": forest, "features": HEAD_EYE, "preset": preset.as_dict()}
     # xz-compressed: a 2000-tree forest's node arrays shrink about 8x (joblib.load reads it as is).
-    joblib.dump({"forest": forest, "features": HEAD_EYE, "preset": preset.as_dict()}, tmp, compress=("xz", 3))
-    os.replace(tmp, path)
+    path = warehouse.write_file(
+        "gaze_model", "model.joblib", lambda tmp: joblib.dump(model, tmp, compress=("xz", 3))
+    )
     return dg.MaterializeResult(
         metadata={
             "path": dg.MetadataValue.path(str(path)),
@@ -328,32 +348,21 @@ def gaze_model(evaluation: EvaluationSettings) -> dg.MaterializeResult:
 
 
 @dg.asset(
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
     deps=[features, driver_roster_asset],
     group_name="evaluation",
     description="What a deployed system outputs for this driver: region and confidence per usable frame, "
     "from a forest (head + eye) trained on every other eligible driver.",
+    **_kinds_and_version("gaze_decisions", "scikit-learn", "parquet"),
 )
-def gaze_decisions(context: dg.AssetExecutionContext, evaluation: EvaluationSettings) -> dg.Output:
+def gaze_decisions(
+    context: dg.AssetExecutionContext, evaluation: EvaluationSettings, warehouse: Warehouse
+) -> dg.Output:
     driver = check_driver_id(context.partition_key)
-    preset = evaluation.resolve()
-    data = read_partitions("features")
-    data["driver"] = data.driver.astype(str)
-    mine = data[data.driver == driver]
-    others = [d for d in _eligible() if d != driver]
-    classes, proba = votes_on_drivers(data, others, mine[HEAD_EYE].to_numpy(), preset, salt=2)
-    d = decide_proba(classes, proba, preset.confidence_threshold)
-    out = pd.DataFrame(
-        {
-            "frame": mine.frame.to_numpy(),
-            "timestamp_s": mine.timestamp_s.to_numpy(),
-            "region": d.region.astype(str),
-            "confidence": d.confidence,
-            "kept": d.kept,
-            "true_region": mine.region.to_numpy(dtype=object, na_value=None),
-        }
-    )
+    eligible = _eligible(warehouse)
+    data = warehouse.read_partitions("features", sorted(set(eligible) | {driver}))
+    out = decisions_for_driver(data, driver, eligible, evaluation.resolve())
     kept = out[out.kept & out.true_region.notna()]
     return dg.Output(
         out,

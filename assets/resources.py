@@ -1,107 +1,147 @@
-"""Where the data lives, and the Parquet warehouse IO manager (hive layout, atomic writes)."""
+"""The warehouse: one resource that owns its paths, its reads and its atomic writes, and the IO
+manager that stores asset outputs through it (hive layout, one set per drive)."""
 
-import contextlib
+from collections.abc import Callable
 from pathlib import Path
 
 import dagster as dg
 import pandas as pd
+import pyarrow as pa
+from pydantic import Field
 
+from gaze_pipeline import io
 from gaze_pipeline.drives import data_dir
-from gaze_pipeline.io import (
-    SET_TABLES,
-    TableSetError,
-    partition_file,
-    read_stamp,
-    reading,
-    to_arrow,
-    write_parquet_atomic,
-    write_set,
-)
-
-#: The tables one vision step writes; they are committed together, and the drive's old
-#: ``features`` (built from the tables they replace) go with the old ones.
-VISION_TABLES = ("landmarks", "pupils", "pruning_flags")
-
-# Vision outputs of a step waiting for the rest of their set: (run, step, partition) -> {name: table}.
-_PENDING: dict[tuple[str, str, str], dict[str, object]] = {}
-
-
-def warehouse_dir() -> Path:
-    return data_dir() / "warehouse"
 
 
 def drives_dir() -> Path:
     return data_dir() / "drives"
 
 
-class WarehouseIOManager(dg.ConfigurableIOManager):
-    """DataFrames as Parquet: ``<warehouse>/<asset>/driver=<id>/data.parquet`` per partition, else
-    ``<warehouse>/<asset>.parquet``; written to a temporary file and renamed, so a failed run never
-    leaves a truncated file and the previous good one survives.
+class Warehouse(dg.ConfigurableResource):
+    """The Parquet warehouse: ``<base_dir>/<table>/driver=<id>/data.parquet`` per driver, else
+    ``<base_dir>/<table>.parquet``; files beside a table (the report, the model, pictures) in
+    ``<base_dir>/<table>/``. Every write goes through a temporary file and a rename, a drive's
+    tables as one set (``gaze_pipeline.io``), so a failed run never leaves a truncated file.
 
-    ``base_dir`` defaults to ``$GAZE_DATA_DIR/warehouse`` (the project's ``data/warehouse``), an
-    absolute path whatever the code server's working directory.
+    Every asset, the sensor and ``gaze-pipeline demo`` read and write through this resource, so
+    ``base_dir`` moves all of it.
     """
 
-    base_dir: str = ""
+    base_dir: str = Field(
+        default="",
+        description="The warehouse folder; empty: $GAZE_DATA_DIR/warehouse (the project's "
+        "data/warehouse), an absolute path whatever the code server's working directory.",
+    )
 
-    def _root(self) -> Path:
-        return Path(self.base_dir) if self.base_dir else warehouse_dir()
+    @property
+    def root(self) -> Path:
+        # Resolved on use, not at import: GAZE_DATA_DIR may be set after the code location loads.
+        return Path(self.base_dir).expanduser().resolve() if self.base_dir else data_dir() / "warehouse"
 
-    def _path(self, asset_key: dg.AssetKey, partition_key: str | None) -> Path:
-        name = asset_key.path[-1]
-        if partition_key is None:
-            return self._root() / f"{name}.parquet"
-        return partition_file(self._root(), name, partition_key)  # checks the key: never a path outside
+    def path(self, table: str, driver: str | None = None) -> Path:
+        """The Parquet file of ``table`` (of ``driver``'s partition, after checking the id)."""
+        if driver is None:
+            return self.root / f"{table}.parquet"
+        return io.partition_file(self.root, table, driver)
+
+    def folder(self, table: str, driver: str | None = None) -> Path:
+        """Where files beside ``table``'s data go (``<table>/`` or ``<table>/driver=<id>/``)."""
+        return self.path(table, driver).parent if driver is not None else self.root / table
+
+    # -- reads --------------------------------------------------------------------------------------
+
+    def read_table(self, table: str, columns: list[str] | None = None) -> pd.DataFrame:
+        """An unpartitioned table (``columns``: only those)."""
+        path = self.path(table)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: not materialized yet; materialize {table} first")
+        return pd.read_parquet(path, columns=columns)
+
+    def read_partition(
+        self, table: str, driver: str, columns: list[str] | None = None
+    ) -> tuple[pd.DataFrame, dict | None]:
+        """One driver's table and its stamp, read under the set's lock."""
+        return io.read_partition(self.root, table, driver, columns)
+
+    def read_partitions(
+        self, table: str, drivers: list[str] | None = None, columns: list[str] | None = None
+    ) -> pd.DataFrame:
+        """Every driver's partition of ``table`` (or ``drivers``'), with the ``driver`` column; the
+        per-drive tables of one driver are checked to belong to one set."""
+        return io.read_partitions(self.root, table, drivers, columns=columns)
+
+    def row_count(self, table: str, driver: str) -> int:
+        """Rows of one driver's partition, from the Parquet footer."""
+        return io.row_count(self.path(table, driver))
+
+    def stamp(self, table: str, driver: str) -> dict | None:
+        """The stamp of one driver's partition, ``None`` when it is absent or unstamped."""
+        path = self.path(table, driver)
+        return io.read_stamp(path) if path.is_file() else None
+
+    # -- writes -------------------------------------------------------------------------------------
+
+    def write_table(self, table: str, df: pd.DataFrame, driver: str | None = None) -> Path:
+        """A table that is not part of a drive's set (atomic)."""
+        return io.write_parquet_atomic(df, self.path(table, driver))
+
+    def write_vision_set(self, driver: str, tables: dict[str, pa.Table]) -> None:
+        io.write_vision_set(self.root, driver, tables)
+
+    def write_features(self, driver: str, df: pd.DataFrame, stamp: dict | None) -> Path:
+        return io.write_features(self.root, driver, io.to_arrow(df, None, stamp), stamp)
+
+    def write_file(
+        self, table: str, name: str, write: Callable[[Path], object], driver: str | None = None
+    ) -> Path:
+        """``<table>/[driver=<id>/]<name>``, made by ``write(tmp)`` and renamed into place."""
+        return io.write_atomic(self.folder(table, driver) / name, write)
+
+
+# Vision outputs of a step waiting for the rest of their set: (run, step, partition) -> {name: table}.
+_PENDING: dict[tuple[str, str, str], dict[str, pa.Table]] = {}
+
+
+class WarehouseIOManager(dg.ConfigurableIOManager):
+    """Asset outputs (DataFrames) stored in the :class:`Warehouse`: a partition per driver, the three
+    vision tables of a step committed together, and a drive's ``features`` only beside the vision
+    tables they were built from."""
+
+    warehouse: dg.ResourceDependency[Warehouse]
 
     def handle_output(self, context: dg.OutputContext, obj: pd.DataFrame) -> None:
         if obj is None:
             return
-        key = context.partition_key if context.has_partition_key else None
         name = context.asset_key.path[-1]
-        path = self._path(context.asset_key, key)
-        if key is None or name not in SET_TABLES:
-            write_parquet_atomic(obj, path)
-        elif name in VISION_TABLES:
+        key = context.partition_key if context.has_partition_key else None
+        path = self.warehouse.path(name, key)  # checks the key: never a path outside
+        if key is None or name not in io.SET_TABLES:
+            self.warehouse.write_table(name, obj, key)
+        elif name in io.VISION_TABLES:
             pending = _PENDING.setdefault((context.run_id, context.step_key, key), {})
-            pending[name] = to_arrow(obj, None, obj.attrs.get("gaze_stamp"))
-            if set(pending) == set(VISION_TABLES):
+            pending[name] = io.to_arrow(obj, None, obj.attrs.get("gaze_stamp"))
+            if set(pending) == set(io.VISION_TABLES):
                 del _PENDING[(context.run_id, context.step_key, key)]
-                write_set(
-                    {self._path(dg.AssetKey(n), key): pending[n] for n in VISION_TABLES},
-                    txn_dir=self._root() / ".txn",
-                    name=key,
-                    remove=(self._path(dg.AssetKey("features"), key),),
-                )
+                self.warehouse.write_vision_set(key, pending)
         else:
-            stamp = obj.attrs.get("gaze_stamp")
-            base = self._path(dg.AssetKey("pruning_flags"), key)
-
-            def same_pass() -> None:
-                current = read_stamp(base) if base.is_file() else None
-                if stamp and current and current["set"] != stamp["set"]:
-                    raise TableSetError(
-                        f"driver {key}: the vision tables were replaced (set {current['set']}) while this "
-                        f"run built features from set {stamp['set']} (another run of the partition?); "
-                        f"these features were not written: run process_driver for {key} again"
-                    )
-
-            write_set(
-                {path: to_arrow(obj, None, stamp)}, txn_dir=self._root() / ".txn", name=key, check=same_pass
-            )
+            self.warehouse.write_features(key, obj, obj.attrs.get("gaze_stamp"))
         context.add_output_metadata({"path": dg.MetadataValue.path(str(path))})
 
     def load_input(self, context: dg.InputContext) -> pd.DataFrame:
-        key = context.partition_key if context.has_partition_key else None
-        path = self._path(context.asset_key, key)  # checks the key
-        with reading(self._root() / ".txn", key) if key is not None else contextlib.nullcontext():
-            if not path.is_file():
-                raise FileNotFoundError(
-                    f"{path}: not materialized yet; materialize {context.asset_key.to_user_string()}"
-                    + (f" for driver {key}" if key else "")
-                    + " first"
-                )
-            df = pd.read_parquet(path)
-            if key is not None:
-                df.attrs["gaze_stamp"] = read_stamp(path)
+        name = context.asset_key.path[-1]
+        if not context.has_partition_key:
+            return self.warehouse.read_table(name)
+        df, stamp = self.warehouse.read_partition(name, context.partition_key)
+        df.attrs["gaze_stamp"] = stamp
         return df
+
+
+def warehouse_resources(warehouse: Warehouse | None = None) -> dict[str, dg.ConfigurableResource]:
+    """The ``warehouse`` resource and the ``warehouse_io`` IO manager that writes through it.
+
+    Without an argument the warehouse is configured at launch, so a ``base_dir`` set in a run's
+    config (``resources: warehouse: config: base_dir``) reaches the IO manager too; a Warehouse
+    given here (tests, scripts) is shared as it is.
+    """
+    warehouse = warehouse if warehouse is not None else Warehouse.configure_at_launch()
+    return {"warehouse": warehouse, "warehouse_io": WarehouseIOManager(warehouse=warehouse)}

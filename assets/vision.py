@@ -1,12 +1,13 @@
 """Per-driver assets: one pass over the video gives landmarks, pupils and pruning flags; then the
 features with their glance regions; then the roster of drivers with enough data to train on."""
 
-import base64
+from typing import Literal
 
 import cv2
 import dagster as dg
 import numpy as np
 import pandas as pd
+from pydantic import Field, field_validator
 
 from gaze_pipeline import io
 from gaze_pipeline.draw import draw_landmarks
@@ -21,36 +22,65 @@ from gaze_pipeline.glances import (
     coverage_problem,
     read_glances,
 )
-from gaze_pipeline.pupil import DEFAULT_METHOD
+from gaze_pipeline.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.schema import arrow_schema, describe, table_problems
 from gaze_pipeline.video import probe_video
 
-from .resources import drives_dir, warehouse_dir
+from . import metadata
+from .resources import Warehouse, drives_dir
 
 drivers_partitions = dg.DynamicPartitionsDefinition(name="drivers")
 
-PER_DRIVER_TABLES = ("landmarks", "pupils", "pruning_flags")
+PER_DRIVER_TABLES = io.VISION_TABLES
+
+# code_version: bump a step's number when the same drive would give different tables (an algorithm,
+# a default or a column changes), so the UI marks the partitions it wrote stale; not for refactors.
+VISION_VERSION = "1"
+FEATURES_VERSION = "1"
+ROSTER_VERSION = "1"
 
 
 class VisionConfig(dg.Config):
-    """Steps 1-3. ``pupil_method``: one of ``gaze_pipeline.pupil.METHODS``; "vote" (the default,
-    chosen by cross-validation on real photos) or "cdf" (the paper's, as written)."""
+    """Steps 1-3."""
 
-    pupil_method: str = DEFAULT_METHOD
-    face_found_warning_floor: float = 0.5
+    pupil_method: Literal[METHODS] = Field(
+        default=DEFAULT_METHOD,
+        description="Pupil detector (gaze_pipeline.pupil.METHODS): vote (the default, chosen by "
+        "cross-validation on real photos), cdf (the paper's, as written), or another.",
+    )
+    face_found_warning_floor: float = Field(
+        default=0.5, ge=0, le=1, description="Share of frames with a face below which the check warns."
+    )
 
 
 class FeaturesConfig(dg.Config):
-    """Step 4. ``region_of_label`` maps the study's 11 labels to the paper's 6 regions; labels it
-    leaves out (by default uncodable and other) are excluded."""
+    """Step 4."""
 
-    region_of_label: dict[str, str] = dict(DEFAULT_REGION_OF_LABEL)
+    region_of_label: dict[str, str] = Field(
+        default=dict(DEFAULT_REGION_OF_LABEL),
+        description="The study's labels (gaze_pipeline.glances.LABELS) to the paper's 6 regions; labels "
+        "left out (by default uncodable and other) are excluded.",
+    )
+
+    @field_validator("region_of_label")
+    @classmethod
+    def _known(cls, mapping: dict[str, str]) -> dict[str, str]:
+        labels = sorted(set(mapping) - set(LABELS))
+        regions = sorted({r for r in mapping.values() if r not in REGIONS})
+        problems = []
+        if labels:
+            problems.append(f"labels outside the vocabulary {list(LABELS)}: {labels}")
+        if regions:
+            problems.append(f"regions outside {list(REGIONS)}: {regions}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return mapping
 
 
 class RosterConfig(dg.Config):
-    """``min_frames_per_region``: usable frames a driver needs in every region (paper: 120)."""
-
-    min_frames_per_region: int = 120
+    min_frames_per_region: int = Field(
+        default=120, ge=0, description="Usable frames a driver needs in every region (paper: 120)."
+    )
 
 
 def _schema_metadata(name: str) -> dg.TableSchema:
@@ -63,7 +93,7 @@ def _schema_metadata(name: str) -> dg.TableSchema:
 
 
 def _preview(df: pd.DataFrame, columns: list[str]) -> dg.MetadataValue:
-    return dg.MetadataValue.md(df[columns].head(8).to_markdown(index=False, floatfmt=".3f"))
+    return metadata.table(df[columns].head(8))
 
 
 def _check(asset: str, problems: list[str]) -> dg.AssetCheckResult:
@@ -75,18 +105,25 @@ def _check(asset: str, problems: list[str]) -> dg.AssetCheckResult:
     )
 
 
-def _picture(frames: list[tuple[np.ndarray, object]]) -> dg.MetadataValue:
-    tiles = [cv2.resize(draw_landmarks(image, result), (400, 300)) for image, result in frames]
-    ok, png = cv2.imencode(".png", np.hstack(tiles))
-    return dg.MetadataValue.md(
-        f"![landmarks and pupils](data:image/png;base64,{base64.b64encode(png).decode()})"
-    )
+def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, object]]) -> dict:
+    """The frames with their landmarks and pupils: the full picture in the warehouse beside the
+    driver's pupils, a thumbnail and the file's path in metadata."""
+    picture = np.hstack([cv2.resize(draw_landmarks(image, result), (400, 300)) for image, result in frames])
+    png = metadata.png_bytes(picture)
+    path = warehouse.write_file("pupils", "preview.png", lambda tmp: tmp.write_bytes(png), driver=driver)
+    return {
+        "picture": metadata.thumbnail(picture, "landmarks and pupils"),
+        "picture_file": dg.MetadataValue.path(str(path)),
+    }
 
 
 @dg.multi_asset(
     outs={
         name: dg.AssetOut(
-            io_manager_key="warehouse", description=f"per-frame {name}; columns in gaze_pipeline.schema"
+            io_manager_key="warehouse_io",
+            description=f"per-frame {name}; columns in gaze_pipeline.schema",
+            code_version=VISION_VERSION,
+            kinds={"opencv", "dlib", "parquet"},
         )
         for name in PER_DRIVER_TABLES
     },
@@ -104,7 +141,7 @@ def _picture(frames: list[tuple[np.ndarray, object]]) -> dg.MetadataValue:
     description="Face detection, 68-point alignment and pupil detection over one driver's video, "
     "in one pass.",
 )
-def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
+def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, warehouse: Warehouse):
     drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
     info = probe_video(drive.video)
     glances = read_glances(drive.glances)
@@ -144,14 +181,14 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
     for name in PER_DRIVER_TABLES:
         df = getattr(tables, name)
         df.attrs["gaze_stamp"] = stamp | {"table": name}
-        metadata = common | {
+        meta = common | {
             "dagster/row_count": len(df),
             "dagster/column_schema": _schema_metadata(name),
             "preview": _preview(df, previews[name]),
         }
         if name == "pupils" and keep:
-            metadata["picture"] = _picture(keep)
-        yield dg.Output(df, name, metadata=metadata)
+            meta |= _picture(warehouse, drive.driver_id, keep)
+        yield dg.Output(df, name, metadata=meta)
         yield _check(name, table_problems(name, df))
     floor = config.face_found_warning_floor
     yield dg.AssetCheckResult(
@@ -175,9 +212,11 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig):
 
 
 @dg.asset(
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
     group_name="vision",
+    code_version=FEATURES_VERSION,
+    kinds={"python", "parquet"},
     check_specs=[dg.AssetCheckSpec("valid_table", asset="features")],
     description="Normalised head and eye features of the frames that passed face and pupil detection, "
     "with their glance label and the paper's region.",
@@ -189,9 +228,6 @@ def features(
     pupils: pd.DataFrame,
     pruning_flags: pd.DataFrame,
 ):
-    unknown = set(config.region_of_label) - set(LABELS)
-    if unknown:
-        raise ValueError(f"region_of_label names labels outside the vocabulary: {sorted(unknown)}")
     driver = context.partition_key
     stamp = io.check_stamps(
         {n: t.attrs.get("gaze_stamp") for n, t in zip(PER_DRIVER_TABLES, (landmarks, pupils, pruning_flags))},
@@ -207,35 +243,36 @@ def features(
             "dagster/row_count": len(df),
             "dagster/column_schema": _schema_metadata("features"),
             "usable_share": float(len(df) / max(len(pruning_flags), 1)),
-            "frames_per_region": dg.MetadataValue.md(per_region.to_frame("frames").to_markdown()),
+            "frames_per_region": metadata.table(
+                per_region.rename_axis("region").to_frame("frames"), index=True
+            ),
             "preview": _preview(df, ["frame", "x30", "y30", "right_pupil_x", "right_pupil_y", "region"]),
         },
     )
     yield _check("features", table_problems("features", df))
 
 
-def read_partitions(asset: str) -> pd.DataFrame:
-    """Every driver's Parquet file of a per-driver asset, with the hive ``driver`` column."""
-    return io.read_partitions(warehouse_dir(), asset)
-
-
 @dg.asset(
     name="driver_roster",
-    io_manager_key="warehouse",
+    io_manager_key="warehouse_io",
     deps=[features],
     group_name="vision",
+    code_version=ROSTER_VERSION,
+    kinds={"pandas", "parquet"},
     automation_condition=dg.AutomationCondition.eager(),
     description="Per driver: usable frames per region and eligibility for training (paper: >= 120 in each).",
 )
-def driver_roster_asset(config: RosterConfig) -> dg.Output:
-    # Reads the Parquet files directly: loading every partition through the IO manager would hold
-    # them all in memory at once (and returns a bare frame when there is only one).
-    df = driver_roster(read_partitions("features")[["driver", "region"]], config.min_frames_per_region)
+def driver_roster_asset(config: RosterConfig, warehouse: Warehouse) -> dg.Output:
+    # Reads the two columns it needs from the warehouse: loading every partition through the IO
+    # manager would hold them all in memory at once (and returns a bare frame when there is only one).
+    df = driver_roster(
+        warehouse.read_partitions("features", columns=["driver", "region"]), config.min_frames_per_region
+    )
     return dg.Output(
         df,
         metadata={
             "dagster/row_count": len(df),
             "eligible_drivers": int(df.eligible.sum()),
-            "roster": dg.MetadataValue.md(df.to_markdown(index=False)),
+            "roster": metadata.table(df),
         },
     )

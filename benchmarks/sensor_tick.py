@@ -50,6 +50,7 @@ def main() -> int:
         import dagster as dg
 
         from assets.automation import new_drives
+        from assets.resources import Warehouse
 
         make_drives(Path(tmp) / "drives", args.drives, args.megabytes, args.dense)
         size = sum(p.stat().st_size for p in Path(tmp, "drives").rglob("video.mp4")) / 1e9
@@ -58,7 +59,10 @@ def main() -> int:
 
             def tick(cursor):
                 start = time.perf_counter()
-                result = new_drives(dg.build_sensor_context(instance=instance, cursor=cursor))
+                context = dg.build_sensor_context(
+                    instance=instance, cursor=cursor, resources={"warehouse": Warehouse()}
+                )
+                result = new_drives(context)
                 return time.perf_counter() - start, result
 
             first, result = tick(None)

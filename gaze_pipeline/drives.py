@@ -204,3 +204,34 @@ def driver_roster(features: pd.DataFrame, min_frames_per_region: int = 120) -> p
     out["min_region_frames"] = counts.min(axis=1).to_numpy() if len(counts) else np.array([], np.int64)
     out["eligible"] = out.min_region_frames >= min_frames_per_region
     return out
+
+
+#: Leave-one-driver-out needs a driver to hold out and at least one to train on.
+MIN_ELIGIBLE = 2
+
+
+def eligible_drivers(roster: pd.DataFrame, at_least: int = 0) -> list[str]:
+    """The drivers :func:`driver_roster` marks eligible, sorted.
+
+    Raises
+    ------
+    ValueError
+        If fewer than ``at_least`` are (saying how to get more).
+    """
+    eligible = sorted(roster.driver[roster.eligible.astype(bool)].astype(str))
+    if len(eligible) < at_least:
+        raise ValueError(
+            f"{len(eligible)} eligible driver(s) in driver_roster; leave-one-driver-out needs at least "
+            f"{at_least} (add drives, or lower driver_roster's min_frames_per_region)"
+        )
+    return eligible
+
+
+def why_not_eligible(roster: pd.DataFrame, driver: str) -> str | None:
+    """Why ``driver`` is not eligible (not in the roster, or too few frames in a region), or ``None``."""
+    row = roster[roster.driver.astype(str) == driver]
+    if row.empty:
+        return "not in driver_roster"
+    if bool(row.eligible.iloc[0]):
+        return None
+    return f"{int(row.min_region_frames.iloc[0])} usable frames in its sparsest region"

@@ -22,6 +22,7 @@ import json
 import os
 import tempfile
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
@@ -34,32 +35,46 @@ STAMP_KEY = b"gaze_pipeline"
 #: from the three others.
 SET_TABLES = ("landmarks", "pupils", "pruning_flags", "features")
 
+#: The tables the vision step writes together (the others' ``features`` follows in its own step).
+VISION_TABLES = SET_TABLES[:3]
+
 
 class TableSetError(ValueError):
     """Tables that do not belong together (different drives or versions), or none where some are
     needed; the message names the tables and what to rematerialize."""
 
 
-def write_parquet_atomic(
-    df: pd.DataFrame | pa.Table, path: str | Path, schema: pa.Schema | None = None, stamp: dict | None = None
-) -> Path:
-    """Write ``df`` to ``path`` through a temporary file in the same folder and a rename.
+def write_atomic(path: str | Path, write: Callable[[Path], object]) -> Path:
+    """Make ``path`` with ``write(tmp)``, which writes a temporary file in the same folder, then a rename.
 
     A reader sees either the previous complete file or the new complete file, never a partial one;
-    if writing fails, the temporary file is removed and the previous file is untouched.
+    if ``write`` fails, the temporary file is removed and the previous file is untouched. The
+    temporary file is hidden (``.<name>.<random>.tmp``), so hive readers never list it.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    table = to_arrow(df, schema, stamp)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        pq.write_table(table, tmp)
+        write(Path(tmp))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_parquet_atomic(
+    df: pd.DataFrame | pa.Table, path: str | Path, schema: pa.Schema | None = None, stamp: dict | None = None
+) -> Path:
+    """Write ``df`` to ``path`` as Parquet through :func:`write_atomic`."""
+    table = to_arrow(df, schema, stamp)
+    return write_atomic(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def row_count(path: str | Path) -> int:
+    """The rows of a Parquet file, from its footer (nothing else is read)."""
+    return pq.ParquetFile(path).metadata.num_rows
 
 
 def to_arrow(df: pd.DataFrame | pa.Table, schema: pa.Schema | None, stamp: dict | None) -> pa.Table:
@@ -232,11 +247,65 @@ def partition_file(warehouse: str | Path, table: str, driver: str) -> Path:
     return Path(warehouse, table, f"driver={check_driver_id(driver)}", "data.parquet")
 
 
+def write_vision_set(warehouse: str | Path, driver: str, tables: dict[str, pa.Table]) -> None:
+    """Replace a driver's :data:`VISION_TABLES` in the warehouse as one set (:func:`write_set`); the
+    driver's old ``features``, built from the tables replaced, go with them."""
+    warehouse = Path(warehouse)
+    write_set(
+        {partition_file(warehouse, name, driver): tables[name] for name in VISION_TABLES},
+        txn_dir=warehouse / ".txn",
+        name=driver,
+        remove=(partition_file(warehouse, "features", driver),),
+    )
+
+
+def write_features(warehouse: str | Path, driver: str, table: pa.Table, stamp: dict | None) -> Path:
+    """Write a driver's ``features`` into its set, unless the vision tables they were built from
+    (the set in ``stamp``) were replaced meanwhile: then TableSetError, and nothing is written."""
+    warehouse = Path(warehouse)
+    path, base = (
+        partition_file(warehouse, "features", driver),
+        partition_file(warehouse, "pruning_flags", driver),
+    )
+
+    def same_pass() -> None:
+        current = read_stamp(base) if base.is_file() else None
+        if stamp and current and current["set"] != stamp["set"]:
+            raise TableSetError(
+                f"driver {driver}: the vision tables were replaced (set {current['set']}) while this "
+                f"run built features from set {stamp['set']} (another run of the partition?); "
+                f"these features were not written: run process_driver for {driver} again"
+            )
+
+    write_set({path: table}, txn_dir=warehouse / ".txn", name=driver, check=same_pass)
+    return path
+
+
+def read_partition(warehouse: str | Path, table: str, driver: str, columns: list[str] | None = None):
+    """One driver's table and its stamp, read under the set's lock (:func:`reading`).
+
+    Raises FileNotFoundError (naming the file and what to materialize) when it is not there."""
+    warehouse = Path(warehouse)
+    path = partition_file(warehouse, table, driver)  # checks the id before it becomes a path
+    with reading(warehouse / ".txn", driver):
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{path}: not materialized yet; materialize {table} for driver {driver} first"
+            )
+        return pd.read_parquet(path, columns=columns), read_stamp(path)
+
+
 def read_partitions(
-    warehouse: str | Path, table: str, drivers: list[str] | None = None, *, consistent: bool = True
+    warehouse: str | Path,
+    table: str,
+    drivers: list[str] | None = None,
+    *,
+    consistent: bool = True,
+    columns: list[str] | None = None,
 ) -> pd.DataFrame:
     """Every driver's ``<warehouse>/<table>/driver=<id>/data.parquet`` (or only ``drivers``'), in
     driver order, with the hive ``driver`` column; empty (columns ``driver``, ``region``) when none.
+    ``columns``, if given, are the only ones read (besides ``driver``).
 
     With ``consistent`` (the default), a per-drive table of :data:`SET_TABLES` must carry the same
     stamp as that driver's ``pruning_flags``, so tables from different vision passes are never
@@ -287,5 +356,6 @@ def read_partitions(
                     f"driver {driver}",
                     f"run process_driver for partition {driver}",
                 )
-            frames.append(pd.read_parquet(f).assign(driver=driver))
+            read = [c for c in columns if c != "driver"] if columns is not None else None
+            frames.append(pd.read_parquet(f, columns=read).assign(driver=driver))
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["driver", "region"])

@@ -327,6 +327,36 @@ def votes_on_drivers(
     return forest_votes(X, y, X_test, preset, int(preset.seed), n_jobs)
 
 
+def decisions_for_driver(
+    features: pd.DataFrame, driver: str, eligible: list[str], preset: Preset, salt: int = 2
+) -> pd.DataFrame:
+    """What a deployed system outputs for ``driver``: per usable frame, the region and confidence of a
+    head + eye forest trained on every other eligible driver (:func:`votes_on_drivers`).
+
+    Returns
+    -------
+    DataFrame
+        One row per frame of ``driver`` in ``features``: ``frame``, ``timestamp_s``, ``region``,
+        ``confidence`` (p1 / p2), ``kept`` (above the preset's threshold) and ``true_region`` (the
+        glance label's region, ``None`` where unlabelled).
+    """
+    mine = features[features.driver.astype(str) == driver]
+    others = [d for d in eligible if d != driver]
+    columns = compared_features(preset.eyelids)["head_eye"]
+    classes, proba = votes_on_drivers(features, others, mine[columns].to_numpy(), preset, salt=salt)
+    d = decide_proba(classes, proba, preset.confidence_threshold)
+    return pd.DataFrame(
+        {
+            "frame": mine.frame.to_numpy(),
+            "timestamp_s": mine.timestamp_s.to_numpy(),
+            "region": d.region.astype(str),
+            "confidence": d.confidence,
+            "kept": d.kept,
+            "true_region": mine.region.to_numpy(dtype=object, na_value=None),
+        }
+    )
+
+
 def _seed(preset: Preset, driver: str, repeat: int) -> np.random.Generator:
     return np.random.default_rng([preset.seed, zlib.crc32(driver.encode()), repeat])
 
@@ -342,6 +372,40 @@ RESULT_COLUMNS = (
     + [f"{m}_above_{t:g}" for t in CONFIDENCE_SWEEP for m in ("accuracy", "kept_share")]
     + [f"confusion_{t}__{p}" for t in REGIONS for p in REGIONS]
 )
+
+
+def combine_folds(folds: pd.DataFrame, eligible: list[str]) -> pd.DataFrame:
+    """The eligible drivers' fold results (:func:`loso_fold`) as one table of :data:`RESULT_COLUMNS`.
+
+    Raises
+    ------
+    FileNotFoundError
+        If an eligible driver has no fold results (naming the drivers).
+    ValueError
+        If a fold lacks a column this version writes (an older gaze-pipeline wrote it): only the
+        accuracies among kept decisions may be undefined.
+    """
+    drivers = folds.driver.astype(str)
+    missing = sorted(set(eligible) - set(drivers))
+    if missing:
+        raise FileNotFoundError(
+            f"loso_folds missing for eligible drivers {', '.join(missing)}: "
+            "materialize those partitions first"
+        )
+    results = (
+        folds[drivers.isin(eligible)].reset_index(drop=True).assign(driver=lambda f: f.driver.astype(str))
+    )
+    results = results.reindex(columns=list(RESULT_COLUMNS))
+    always = [c for c in RESULT_COLUMNS if not c.startswith("accuracy") or c == "accuracy_all"]
+    gaps = results[always].isna()
+    if gaps.any().any():
+        stale = sorted(results.driver[gaps.any(axis=1)].unique())
+        raise ValueError(
+            f"loso_folds for {', '.join(stale)} lack columns this version writes "
+            f"({', '.join(gaps.columns[gaps.any()])}): written by an older gaze-pipeline; "
+            "rematerialize those partitions"
+        )
+    return results
 
 
 def fold_data(

@@ -13,7 +13,7 @@ import pytest
 
 from assets.automation import new_drives
 from assets.definitions import defs
-from assets.resources import WarehouseIOManager
+from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 
 PER_DRIVER = [vision_tables, features]
@@ -31,7 +31,7 @@ def _materialize(instance, driver, **kw):
         PER_DRIVER,
         partition_key=driver,
         instance=instance,
-        resources={"warehouse": WarehouseIOManager()},
+        resources=warehouse_resources(Warehouse()),
         **kw,
     )
 
@@ -54,6 +54,9 @@ def test_per_driver_assets_in_hive_layout(data, instance):
     meta = mats["pupils"].materialization.metadata
     assert meta["dagster/row_count"].value == 60
     assert {"face_found_rate", "pupil_found_rate", "frames_per_second", "preview", "picture"} <= set(meta)
+    # The picture is a file beside the driver's pupils; the metadata has a thumbnail and its path.
+    assert meta["picture_file"].value == str(data / "warehouse" / "pupils" / "driver=d001" / "preview.png")
+    assert (data / "warehouse" / "pupils" / "driver=d001" / "preview.png").stat().st_size > 10_000
     flags = pd.read_parquet(data / "warehouse" / "pruning_flags" / "driver=d001" / "data.parquet")
     feats = pd.read_parquet(data / "warehouse" / "features" / "driver=d001" / "data.parquet")
     assert len(feats) == flags.usable.sum()
@@ -88,7 +91,7 @@ def test_roster_reads_every_driver(data, instance):
     result = dg.materialize(
         [driver_roster_asset],
         instance=instance,
-        resources={"warehouse": WarehouseIOManager()},
+        resources=warehouse_resources(Warehouse()),
         run_config={"ops": {"driver_roster": {"config": {"min_frames_per_region": 5}}}},
     )
     assert result.success
@@ -108,7 +111,7 @@ def test_sensor_adds_partitions_skips_invalid_and_reruns_changed(data, instance,
     (drives / "bad id!").mkdir()
     (drives / "no_glances").mkdir()
     shutil.copy(drives / "d001" / "video.mp4", drives / "no_glances" / "video.mp4")
-    ctx = dg.build_sensor_context(instance=instance)
+    ctx = dg.build_sensor_context(instance=instance, resources={"warehouse": Warehouse()})
     warnings = []
     monkeypatch.setattr(ctx.log, "warning", warnings.append)
     result = new_drives(ctx)
@@ -121,7 +124,7 @@ def test_sensor_adds_partitions_skips_invalid_and_reruns_changed(data, instance,
     keys_before = {r.partition_key: r.run_key for r in result.run_requests}
     glances = drives / "d002" / "glances.csv"
     glances.write_text(glances.read_text().replace("road", "other", 1))
-    again = new_drives(dg.build_sensor_context(instance=instance))
+    again = new_drives(dg.build_sensor_context(instance=instance, resources={"warehouse": Warehouse()}))
     keys_after = {r.partition_key: r.run_key for r in again.run_requests}
     assert keys_after["d001"] == keys_before["d001"]  # unchanged: the same run key, never re-run
     assert keys_after["d002"] != keys_before["d002"]  # changed glances: a new run

@@ -17,7 +17,7 @@ import pytest
 
 from assets.automation import new_drives, rerun_all_drivers
 from assets.definitions import defs
-from assets.resources import WarehouseIOManager
+from assets.resources import Warehouse, warehouse_resources
 from assets.vision import features, vision_tables
 from gaze_pipeline import io
 from gaze_pipeline.cli import main
@@ -364,7 +364,7 @@ def instance():
 
 
 def _tick(instance, monkeypatch, cursor=None):
-    ctx = dg.build_sensor_context(instance=instance, cursor=cursor)
+    ctx = dg.build_sensor_context(instance=instance, cursor=cursor, resources={"warehouse": Warehouse()})
     warnings = []
     monkeypatch.setattr(ctx.log, "warning", warnings.append)
     return new_drives(ctx), "\n".join(warnings)
@@ -493,7 +493,7 @@ def materialized(data, instance):
     instance.add_dynamic_partitions("drivers", ["d001"])
     result = dg.materialize(
         [vision_tables, features], partition_key="d001", instance=instance,
-        resources={"warehouse": WarehouseIOManager()},
+        resources=warehouse_resources(Warehouse()),
     )  # fmt: skip
     assert result.success
     return data / "warehouse", result
@@ -516,7 +516,7 @@ def test_warehouse_sets_are_stamped_and_checked(materialized, instance):
     _restamp(io.partition_file(warehouse, "pupils", "d001"), set="3" * 16)
     failed = dg.materialize(
         [vision_tables, features], selection=[features], partition_key="d001", instance=instance,
-        resources={"warehouse": WarehouseIOManager()}, raise_on_error=False,
+        resources=warehouse_resources(Warehouse()), raise_on_error=False,
     )  # fmt: skip
     assert not failed.success
     message = failed.failure_data_for_node("features").error.to_string()
@@ -535,7 +535,7 @@ def test_glance_coverage_check_fails_loudly(data, instance):
     instance.add_dynamic_partitions("drivers", ["d002"])
     result = dg.materialize(
         [vision_tables, features], partition_key="d002", instance=instance,
-        resources={"warehouse": WarehouseIOManager()},
+        resources=warehouse_resources(Warehouse()),
     )  # fmt: skip
     (check,) = [c for c in result.get_asset_check_evaluations() if c.check_name == "glance_coverage"]
     assert not check.passed

@@ -18,8 +18,9 @@ import dagster as dg
 import pandas as pd
 import pytest
 
+from assets.definitions import defs
 from assets.evaluation import EvaluationSettings, gaze_decisions, loso_folds
-from assets.resources import WarehouseIOManager
+from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 
 from .conftest import render_drives
@@ -36,22 +37,13 @@ SETTINGS = {"preset": "quick", "n_estimators": 8, "repeats": 2, "confidence_thre
 
 
 def _resources():
-    return {"warehouse": WarehouseIOManager(), "evaluation": EvaluationSettings(**SETTINGS)}
+    return warehouse_resources(Warehouse()) | {"evaluation": EvaluationSettings(**SETTINGS)}
 
 
 def celery_evaluation():
-    """The per-driver evaluation (the folds and the decisions, two steps) on the Celery executor."""
-    from dagster_celery import celery_executor
-
-    return dg.Definitions(
-        assets=[loso_folds, gaze_decisions, vision_tables, features, driver_roster_asset],
-        resources=_resources(),
-        jobs=[
-            dg.define_asset_job(
-                "evaluate_driver_celery", selection=[loso_folds, gaze_decisions], executor_def=celery_executor
-            )
-        ],
-    ).resolve_job_def("evaluate_driver_celery")
+    """The code location's ``evaluate_driver_celery`` job (the folds and the decisions, two steps on
+    the Celery executor), for the workers to rebuild from this module."""
+    return defs.resolve_job_def("evaluate_driver_celery")
 
 
 def _free_port() -> int:
@@ -215,7 +207,10 @@ def test_evaluation_on_two_celery_workers_equals_in_process(population, tmp_path
             shutil.rmtree(warehouse / asset)
 
         job = dg.reconstructable(celery_evaluation)
-        executor = {"execution": {"config": {"broker": f"{redis_url}/0", "backend": f"{redis_url}/1"}}}
+        executor = {
+            "execution": {"config": {"broker": f"{redis_url}/0", "backend": f"{redis_url}/1"}},
+            "resources": {"evaluation": {"config": SETTINGS}},
+        }
         start = time.perf_counter()
         for d in DRIVERS:
             with dg.execute_job(job, instance, run_config=executor, tags={"dagster/partition": d}) as result:

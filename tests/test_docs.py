@@ -5,7 +5,7 @@ from pathlib import Path
 
 import dagster as dg
 
-from assets.resources import WarehouseIOManager
+from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset
 
 from .test_assets import PER_DRIVER
@@ -18,11 +18,9 @@ def test_warehouse_examples_run(data, capsys):
         instance.add_dynamic_partitions("drivers", ["d001", "d002"])
         for d in ("d001", "d002"):
             dg.materialize(
-                PER_DRIVER, partition_key=d, instance=instance, resources={"warehouse": WarehouseIOManager()}
+                PER_DRIVER, partition_key=d, instance=instance, resources=warehouse_resources(Warehouse())
             )
-        dg.materialize(
-            [driver_roster_asset], instance=instance, resources={"warehouse": WarehouseIOManager()}
-        )
+        dg.materialize([driver_roster_asset], instance=instance, resources=warehouse_resources(Warehouse()))
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
     assert len(blocks) == 3
     namespace = {}

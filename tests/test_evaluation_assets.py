@@ -17,7 +17,7 @@ from assets.evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
-from assets.resources import WarehouseIOManager
+from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 
 from .conftest import render_drives
@@ -33,8 +33,7 @@ def population(tmp_path_factory, face_model):
 def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     shutil.copytree(population, tmp_path / "drives")
     monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
-    resources = {
-        "warehouse": WarehouseIOManager(),
+    resources = warehouse_resources(Warehouse()) | {
         "evaluation": EvaluationSettings(preset="quick", n_estimators=8, repeats=2, confidence_threshold=2.0),
     }
     warehouse = tmp_path / "warehouse"

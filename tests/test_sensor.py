@@ -6,6 +6,7 @@ import pytest
 
 from assets.automation import new_drives
 from assets.definitions import defs
+from assets.resources import Warehouse
 from gaze_pipeline.drives import Drive
 
 
@@ -30,7 +31,8 @@ def hashes(monkeypatch):
 
 
 def _tick(instance, cursor=None):
-    return new_drives(dg.build_sensor_context(instance=instance, cursor=cursor))
+    ctx = dg.build_sensor_context(instance=instance, cursor=cursor, resources={"warehouse": Warehouse()})
+    return new_drives(ctx)
 
 
 def test_cursor_hashes_only_what_changed(data, instance, hashes):
