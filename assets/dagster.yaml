@@ -7,3 +7,8 @@ telemetry:
 concurrency:
   runs:
     max_concurrent_runs: 2
+# Runs print their events to the console of `dagster dev` at INFO instead of Dagster's default
+# DEBUG (step workers, resource inits, inputs and outputs: most of its lines). Dagster's events
+# bypass this level, so the event log and the UI still have every one of them.
+python_logs:
+  python_log_level: INFO

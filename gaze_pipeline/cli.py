@@ -254,27 +254,44 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return status
 
 
-def cmd_dev(args: argparse.Namespace) -> int:
-    env = _dagster_env()
-    root = Path(__file__).resolve().parents[1]
-    print(f"DAGSTER_HOME={env['DAGSTER_HOME']}")
-    os.chdir(root)
+DEV_DESCRIPTION = """\
+Start the Dagster UI on the project's persistent instance: DAGSTER_HOME is data/dagster_home
+(unless set; GAZE_DATA_DIR moves data/), and `dagster dev -w workspace.yaml` runs with every other
+argument passed on to it, for example
+
+  gaze-pipeline dev -h 127.0.0.1 -p 3001    # -h is dagster dev's --host, not help
+
+Runs print their events at INFO (python_logs in the instance's dagster.yaml).
+The options of dagster dev follow.
+"""
+
+
+def _dagster() -> str:
     # The dagster beside this interpreter, so an unactivated virtual environment works too.
     beside = Path(sys.executable).with_name("dagster")
-    dagster = str(beside) if beside.is_file() else "dagster"
-    os.execvpe(dagster, [dagster, "dev", "-w", str(root / "workspace.yaml"), *args.extra], env)
+    return str(beside) if beside.is_file() else "dagster"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="gaze-pipeline",
-        description="Classify where a driver is looking from a driver-facing camera (Owl and Lizard).",
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+def dev_command(extra: list[str]) -> list[str]:
+    """The ``dagster dev`` command line that ``gaze-pipeline dev EXTRA...`` runs."""
+    workspace = Path(__file__).resolve().parents[1] / "workspace.yaml"
+    return [_dagster(), "dev", "-w", str(workspace), *extra]
 
+
+def cmd_dev(args: argparse.Namespace) -> int:
+    import subprocess
+
+    if "--help" in args.extra:
+        print(args.dev_help(), flush=True)
+        return subprocess.run([_dagster(), "dev", "--help"]).returncode
+    env = _dagster_env()
+    print(f"DAGSTER_HOME={env['DAGSTER_HOME']}", flush=True)
+    os.chdir(Path(__file__).resolve().parents[1])
+    command = dev_command(args.extra)
+    os.execvpe(command[0], command, env)
+
+
+def _add_locate(sub) -> None:
     p = sub.add_parser(
         "locate",
         help="find faces, 68 landmarks and both pupils in still images; one JSON line per image",
@@ -303,6 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_locate)
 
+
+def _add_extract(sub) -> None:
     p = sub.add_parser(
         "extract",
         help="run face detection, alignment, pupil detection and features over a video; write Parquet",
@@ -321,12 +340,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_extract)
 
+
+def _add_synth(sub) -> None:
     p = sub.add_parser(
         "synth",
         help="render sample drives (video, glances, truth) from a real photo",
-        description="Render drive folders OUT/<driver>/ with video.mp4 (800x600, 30 fps), glances.csv, "
-        "drive.json and truth.parquet. Drivers spread from lizard (eyes move) to owl (head moves). "
-        "The same --seed gives the same truth and frames.",
+        description="Render drive folders OUT/<driver>/ with video.mp4 (800x600, 30 fps, mp4v at about "
+        "18 MB a minute), glances.csv, drive.json and truth.parquet. Drivers spread from lizard (eyes "
+        "move) to owl (head moves). The same --seed gives the same truth and frames.",
     )
     p.add_argument("--drivers", type=POSITIVE_INT, default=8, help="number of drivers (default 8)")
     p.add_argument("--seconds", type=POSITIVE_FLOAT, default=60.0, help="length of each drive (default 60)")
@@ -344,6 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_synth)
 
+
+def _add_demo(sub) -> None:
     p = sub.add_parser(
         "demo",
         help="render sample drives if data/drives is empty, then materialize the whole asset graph",
@@ -375,13 +398,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_demo)
 
+
+def _add_dev(sub) -> None:
+    # No -h/--help of its own: -h is dagster dev's --host, and --help shows dagster dev's options too.
     p = sub.add_parser(
         "dev",
-        help="start the Dagster UI on the project's persistent instance (dagster dev -w workspace.yaml)",
-        description="Sets DAGSTER_HOME to data/dagster_home (unless set) and runs dagster dev; extra "
-        "arguments go to dagster dev (e.g. -p 3001).",
+        add_help=False,
+        help="start the Dagster UI on the project's persistent instance; dagster dev's options pass "
+        "through (gaze-pipeline dev --help lists them)",
+        usage="gaze-pipeline dev [DAGSTER DEV OPTIONS]",
+        description=DEV_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.set_defaults(func=cmd_dev)
+    p.set_defaults(func=cmd_dev, dev_help=p.format_help)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gaze-pipeline",
+        description="Classify where a driver is looking from a driver-facing camera (Owl and Lizard).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (_add_locate, _add_extract, _add_synth, _add_demo, _add_dev):
+        add(sub)
     return parser
 
 
