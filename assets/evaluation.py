@@ -122,10 +122,6 @@ def _video(warehouse: Warehouse, driver: str) -> tuple[int, float]:
     return warehouse.row_count("pruning_flags", driver), frame_rate(flags.frame, flags.timestamp_s)
 
 
-def _kinds_and_version(name: str, *kinds: str) -> dict:
-    return {"code_version": CODE_VERSIONS[name], "kinds": set(kinds)}
-
-
 @dg.asset(
     io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
@@ -133,7 +129,8 @@ def _kinds_and_version(name: str, *kinds: str) -> dict:
     group_name="evaluation",
     description="One held-out driver: every repeat of the leave-one-driver-out protocol, head and "
     "head + eye features (forests are not persisted).",
-    **_kinds_and_version("loso_folds", "scikit-learn", "parquet"),
+    code_version=CODE_VERSIONS["loso_folds"],
+    kinds={"scikit-learn", "parquet"},
 )
 def loso_folds(
     context: dg.AssetExecutionContext, evaluation: EvaluationSettings, warehouse: Warehouse
@@ -176,7 +173,8 @@ def loso_folds(
     description="All folds: one row per driver, repeat and feature set (accuracy, per-region accuracy, "
     "kept share, decision rates, confusion counts; accuracy over every decision and at other "
     "confidence thresholds).",
-    **_kinds_and_version("loso_results", "pandas", "parquet"),
+    code_version=CODE_VERSIONS["loso_results"],
+    kinds={"pandas", "parquet"},
 )
 def loso_results(warehouse: Warehouse) -> dg.Output:
     eligible = _eligible(warehouse)
@@ -198,7 +196,8 @@ def loso_results(warehouse: Warehouse) -> dg.Output:
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Per driver: M = d_h / (d_h + d_p) averaged over its usable frames (paper, equation 1).",
-    **_kinds_and_version("owlness", "pandas", "parquet"),
+    code_version=CODE_VERSIONS["owlness"],
+    kinds={"pandas", "parquet"},
 )
 def owlness_asset(warehouse: Warehouse) -> dg.Output:
     roster = warehouse.read_table("driver_roster", columns=["driver", "eligible"])
@@ -232,7 +231,8 @@ class GroupsConfig(dg.Config):
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Owl / mixed / lizard by owlness, with each driver's accuracy increase from eye pose.",
-    **_kinds_and_version("owl_lizard_groups", "pandas", "parquet"),
+    code_version=CODE_VERSIONS["owl_lizard_groups"],
+    kinds={"pandas", "parquet"},
 )
 def owl_lizard_groups(config: GroupsConfig, warehouse: Warehouse) -> dg.Output:
     accuracy = ev.per_driver_accuracy(warehouse.read_table("loso_results"))
@@ -252,7 +252,8 @@ def owl_lizard_groups(config: GroupsConfig, warehouse: Warehouse) -> dg.Output:
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Per-driver variables against the accuracy increase: Pearson r and p, ranked by |r|.",
-    **_kinds_and_version("correlation_screen", "scipy", "parquet"),
+    code_version=CODE_VERSIONS["correlation_screen"],
+    kinds={"scipy", "parquet"},
 )
 def correlation_screen(warehouse: Warehouse) -> dg.Output:
     accuracy = ev.per_driver_accuracy(warehouse.read_table("loso_results"))
@@ -291,7 +292,8 @@ def _report_metadata(path: Path) -> dict:
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Markdown report with figures: `gaze_report/report.md` and its PNGs in the warehouse.",
-    **_kinds_and_version("gaze_report", "matplotlib", "markdown"),
+    code_version=CODE_VERSIONS["gaze_report"],
+    kinds={"matplotlib", "markdown"},
 )
 def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.MaterializeResult:
     results = warehouse.read_table("loso_results")
@@ -325,7 +327,8 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     automation_condition=NIGHTLY,
     description="The deployable forest (head + eye features) trained on every eligible driver: "
     "`gaze_model/model.joblib` in the warehouse.",
-    **_kinds_and_version("gaze_model", "scikit-learn", "joblib"),
+    code_version=CODE_VERSIONS["gaze_model"],
+    kinds={"scikit-learn", "joblib"},
 )
 def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.MaterializeResult:
     preset = evaluation.resolve()
@@ -354,7 +357,8 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
     group_name="evaluation",
     description="What a deployed system outputs for this driver: region and confidence per usable frame, "
     "from a forest (head + eye) trained on every other eligible driver.",
-    **_kinds_and_version("gaze_decisions", "scikit-learn", "parquet"),
+    code_version=CODE_VERSIONS["gaze_decisions"],
+    kinds={"scikit-learn", "parquet"},
 )
 def gaze_decisions(
     context: dg.AssetExecutionContext, evaluation: EvaluationSettings, warehouse: Warehouse

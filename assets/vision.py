@@ -33,11 +33,10 @@ drivers_partitions = dg.DynamicPartitionsDefinition(name="drivers")
 
 PER_DRIVER_TABLES = io.VISION_TABLES
 
-# code_version: bump a step's number when the same drive would give different tables (an algorithm,
-# a default or a column changes), so the UI marks the partitions it wrote stale; not for refactors.
-VISION_VERSION = "1"
-FEATURES_VERSION = "1"
-ROSTER_VERSION = "1"
+#: Each step's code_version. Bump a step's number when the same drive and settings would give
+#: different tables (an algorithm, a default or a column changes), so the UI marks the partitions
+#: it wrote stale; not for a refactor.
+CODE_VERSIONS = {"vision_tables": "1", "features": "1", "driver_roster": "1"}
 
 
 class VisionConfig(dg.Config):
@@ -122,7 +121,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
         name: dg.AssetOut(
             io_manager_key="warehouse_io",
             description=f"per-frame {name}; columns in gaze_pipeline.schema",
-            code_version=VISION_VERSION,
+            code_version=CODE_VERSIONS["vision_tables"],
             kinds={"opencv", "dlib", "parquet"},
         )
         for name in PER_DRIVER_TABLES
@@ -215,7 +214,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
     io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
     group_name="vision",
-    code_version=FEATURES_VERSION,
+    code_version=CODE_VERSIONS["features"],
     kinds={"python", "parquet"},
     check_specs=[dg.AssetCheckSpec("valid_table", asset="features")],
     description="Normalised head and eye features of the frames that passed face and pupil detection, "
@@ -257,7 +256,7 @@ def features(
     io_manager_key="warehouse_io",
     deps=[features],
     group_name="vision",
-    code_version=ROSTER_VERSION,
+    code_version=CODE_VERSIONS["driver_roster"],
     kinds={"pandas", "parquet"},
     automation_condition=dg.AutomationCondition.eager(),
     description="Per driver: usable frames per region and eligibility for training (paper: >= 120 in each).",

@@ -41,6 +41,23 @@ def test_definitions_load():
         "landmarks", "pupils", "pruning_flags", "features", "driver_roster", "loso_folds", "loso_results",
         "owlness", "owl_lizard_groups", "correlation_screen", "gaze_report", "gaze_model", "gaze_decisions",
     }  # fmt: skip
+    specs = defs.resolve_all_asset_specs()
+    assert all(spec.code_version and spec.kinds for spec in specs), [
+        s.key.to_user_string() for s in specs if not (s.code_version and s.kinds)
+    ]
+    assert not [s.key for s in specs if "<" in (s.description or "")]  # the UI reads < as HTML
+
+
+def test_code_location_loads_without_celery():
+    code = (
+        "import sys; sys.modules['dagster_celery'] = None\n"  # as if the [celery] extra were absent
+        "from assets.definitions import defs\n"
+        "print(sorted(j.name for j in defs.jobs))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert "evaluate_driver" in out and "evaluate_driver_celery" not in out
+    pytest.importorskip("dagster_celery")
+    assert defs.resolve_job_def("evaluate_driver_celery").executor_def.name == "celery"
 
 
 def test_per_driver_assets_in_hive_layout(data, instance):
