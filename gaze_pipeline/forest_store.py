@@ -76,13 +76,13 @@ def round_down_float32(threshold: np.ndarray) -> np.ndarray:
         return np.where(nearest > threshold, np.nextafter(nearest, np.float32(-np.inf)), nearest)
 
 
-def _scalar(value):
-    """A fitted attribute or parameter as JSON (numpy scalars to Python's)."""
+def _scalar(value, name: str):
+    """A parameter, class or fitted attribute as JSON (numpy scalars to Python's)."""
     if isinstance(value, np.generic):
         return value.item()
     if value is None or isinstance(value, bool | int | float | str):
         return value
-    raise ValueError(f"{value!r} cannot be stored (numbers, strings and None only)")
+    raise ValueError(f"{name}={value!r} cannot be stored (numbers, strings and None only)")
 
 
 def _check_storable(forest: RandomForestClassifier) -> None:
@@ -283,16 +283,16 @@ def save_forest(
     header = {
         "sklearn": sklearn.__version__,
         "numpy": np.__version__,
-        "classes": [_scalar(c) for c in forest.classes_],
+        "classes": [_scalar(c, "a class") for c in forest.classes_],
         "classes_dtype": forest.classes_.dtype.str,
         "features": features,
         "feature_names_in": names is not None,
         "n_features": forest.n_features_in_,
         "n_trees": len(forest.estimators_),
-        "params": {k: _scalar(v) for k, v in forest.get_params().items()},
+        "params": {k: _scalar(v, k) for k, v in forest.get_params().items()},
         "fitted": {"_n_samples": forest._n_samples, "_n_samples_bootstrap": forest._n_samples_bootstrap},
-        "tree_params": {k: _scalar(v) for k, v in first.get_params().items() if k != "random_state"},
-        "max_features_": _scalar(first.max_features_),
+        "tree_params": {k: _scalar(v, k) for k, v in first.get_params().items() if k != "random_state"},
+        "max_features_": _scalar(first.max_features_, "max_features_"),
         "metadata": metadata or {},
         "payload_bytes": len(payload),
         "payload_sha256": hashlib.sha256(payload).hexdigest(),

@@ -196,6 +196,13 @@ def test_refuses_forests_it_would_not_give_back(params, message, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["model.gf"]  # no temporary file left
 
 
+def test_parameters_it_cannot_write_are_named(tmp_path):
+    X, y = _data(100, 8)
+    forest = RandomForestClassifier(n_estimators=2, random_state=np.random.RandomState(0)).fit(X, y)
+    with pytest.raises(ValueError, match=r"random_state=RandomState"):
+        save_forest(tmp_path / "m.gf", forest)
+
+
 def test_save_replaces_atomically(forest, tmp_path):
     path = tmp_path / "model.gf"
     path.write_bytes(b"old")
