@@ -37,7 +37,6 @@ import hashlib
 import io
 import json
 import lzma
-import os
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +44,8 @@ import sklearn
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.tree import DecisionTreeClassifier
 from sklearn.tree._tree import NODE_DTYPE, Tree
+
+from .io import write_atomic
 
 FORMAT = "gaze-forest"
 FORMAT_VERSION = 1
@@ -297,18 +298,14 @@ def save_forest(
         "payload_bytes": len(payload),
         "payload_sha256": hashlib.sha256(payload).hexdigest(),
     }
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+
+    def write(tmp: Path) -> None:
         with open(tmp, "wb") as out:
             out.write(f"{FORMAT} {FORMAT_VERSION}\n".encode())
             out.write(json.dumps(header).encode() + b"\n")
             out.write(payload)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+
+    return write_atomic(path, write)
 
 
 def _read(path: Path, with_payload: bool) -> tuple[dict, bytes]:
