@@ -87,6 +87,8 @@ def _scalar(value, name: str):
 
 
 def _check_storable(forest: RandomForestClassifier) -> None:
+    if not isinstance(forest, RandomForestClassifier):
+        raise ValueError(f"scikit-learn's RandomForestClassifier only (this is a {type(forest).__name__})")
     if not hasattr(forest, "estimators_"):
         raise ValueError("the forest is not fitted")
     extra = set(vars(forest)) - _FOREST_FITTED - set(forest.get_params()) - {"estimator", "estimator_params"}

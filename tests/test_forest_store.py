@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import sklearn
-from sklearn.ensemble import RandomForestClassifier
+from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
 
 from gaze_pipeline.forest_store import (
     FORMAT,
@@ -201,6 +201,13 @@ def test_parameters_it_cannot_write_are_named(tmp_path):
     forest = RandomForestClassifier(n_estimators=2, random_state=np.random.RandomState(0)).fit(X, y)
     with pytest.raises(ValueError, match=r"random_state=RandomState"):
         save_forest(tmp_path / "m.gf", forest)
+
+
+def test_only_fitted_scikit_learn_forests(tmp_path):
+    with pytest.raises(ValueError, match="not fitted"):
+        save_forest(tmp_path / "m.gf", RandomForestClassifier())
+    with pytest.raises(ValueError, match=r"only \(this is a ExtraTreesClassifier\)"):
+        save_forest(tmp_path / "m.gf", ExtraTreesClassifier(n_estimators=2).fit(*_data(50, 9)))
 
 
 def test_save_replaces_atomically(forest, tmp_path):
