@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline.extract import extract_video
+from gaze_pipeline.face import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
 from gaze_pipeline.synth import render_population
 
 
@@ -35,11 +36,11 @@ def score_drive(drive: Path, warehouse: Path | None = None) -> dict:
             for t in ("landmarks", "pupils", "pruning_flags")
         )
     found = lm.face_found.to_numpy()
-    xs = [f"x{i}" for i in range(68)]
-    ys = [f"y{i}" for i in range(68)]
+    xs = [f"x{i}" for i in range(N_LANDMARKS)]
+    ys = [f"y{i}" for i in range(N_LANDMARKS)]
     t_xy = np.stack([truth[xs].to_numpy(), truth[ys].to_numpy()], axis=2)
     f_xy = np.stack([lm[xs].to_numpy(), lm[ys].to_numpy()], axis=2)
-    iod = np.linalg.norm(t_xy[:, 36:42].mean(1) - t_xy[:, 42:48].mean(1), axis=1)
+    iod = np.linalg.norm(t_xy[:, RIGHT_EYE].mean(1) - t_xy[:, LEFT_EYE].mean(1), axis=1)
     lm_err = np.linalg.norm(f_xy - t_xy, axis=2).mean(axis=1) / iod
     p_err = np.hypot(pupils.right_x - truth.right_pupil_x, pupils.right_y - truth.right_pupil_y) / iod
     easy = (np.abs(truth.face_yaw_to_camera) <= 25) & (truth.light == "normal")

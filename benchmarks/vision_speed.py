@@ -46,7 +46,7 @@ import pandas as pd
 
 from gaze_pipeline import extract
 from gaze_pipeline.extract import VisionPath, extract_video
-from gaze_pipeline.face import FaceDetector
+from gaze_pipeline.face import N_LANDMARKS, FaceDetector
 from gaze_pipeline.synth import plan_population, render_drive
 from gaze_pipeline.synth.clips import render_photo_clip
 from gaze_pipeline.synth.face_model import build_face_model, source_photos
@@ -203,7 +203,7 @@ def make_videos(out: Path, seconds: float, frames: int) -> list[Video]:
     spec = plan_population(1, 11, [name])[0]
     drive = render_drive(spec, build_face_model(gray, name), seconds, out / "drives")
     truth = pd.read_parquet(drive.path / "truth.parquet")
-    xy = np.stack([truth[[f"x{i}" for i in range(68)]], truth[[f"y{i}" for i in range(68)]]], axis=2)
+    xy = np.stack([truth[[f"{a}{i}" for i in range(N_LANDMARKS)]] for a in "xy"], axis=2)
     videos.append(
         Video(
             f"drive ({seconds:g} s)",

@@ -8,10 +8,12 @@ import pytest
 
 from gaze_pipeline.cli import main
 from gaze_pipeline.extract import extract_video
+from gaze_pipeline.face import N_LANDMARKS, RIGHT_EYE
 from gaze_pipeline.features import extract_features, owlness
 from gaze_pipeline.glances import LABELS, read_glances
 from gaze_pipeline.synth import TRUTH_COLUMNS, plan_population, render_drive
-from gaze_pipeline.synth.render import FPS, HeadRenderer, simulate_lighting
+from gaze_pipeline.synth.render import FPS, HeadRenderer, rotation, simulate_lighting
+from gaze_pipeline.video import read_frames
 
 
 @pytest.fixture(scope="module")
@@ -71,12 +73,36 @@ def test_cli_synth_writes_valid_drives(tmp_path):
         truth = pd.read_parquet(d / "truth.parquet")
         expected = [c for c in TRUTH_COLUMNS if " " not in c and "," not in c]
         assert set(expected) <= set(truth.columns)
-        assert {f"x{i}" for i in range(68)} <= set(truth.columns)
+        assert {f"x{i}" for i in range(N_LANDMARKS)} <= set(truth.columns)
         assert len(truth) == 60 and truth.frame.is_monotonic_increasing
         assert truth.detectable.dtype == bool
         meta = json.loads((d / "drive.json").read_text())
         assert meta["driver_id"] == d.name and meta["vehicle"] in ("equinox", "xc60")
         assert {"seed", "renderer_version", "strategy", "camera"} <= set(meta)
+        assert sum(1 for _ in read_frames(d / "video.mp4")) == 60
+        # About 18 MB a minute over a whole drive; 2 s carry the first frame's overhead too.
+        # (OpenCV's default rate for mp4v wrote 100 MB a minute.)
+        assert (d / "video.mp4").stat().st_size * 30 < 25e6
+
+
+def test_rotation_is_yaw_then_pitch_then_roll():
+    def elementary(yaw, pitch, roll):
+        # About camera y (yaw), x (pitch; up is -y, so its sign flips) and z (roll), in that order.
+        y, p, r = np.radians([yaw, -pitch, roll])
+        ry = np.array([[np.cos(y), 0, np.sin(y)], [0, 1, 0], [-np.sin(y), 0, np.cos(y)]])
+        rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
+        rz = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
+        return ry @ rx @ rz
+
+    rng = np.random.default_rng(0)
+    for yaw, pitch, roll in rng.uniform(-180, 180, (200, 3)):
+        np.testing.assert_allclose(
+            rotation(yaw, pitch, roll), elementary(yaw, pitch, roll), rtol=0, atol=1e-12
+        )
+    # Facing the camera (-z), a yaw to the driver's right turns the face to image left (-x), and a
+    # pitch up turns it up (-y).
+    np.testing.assert_allclose(rotation(90, 0, 0) @ [0, 0, -1], [-1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(rotation(0, 90, 0) @ [0, 0, -1], [0, -1, 0], atol=1e-12)
 
 
 def test_glance_sequence_uses_the_eleven_labels(tmp_path, model):
@@ -92,10 +118,7 @@ def test_glance_sequence_uses_the_eleven_labels(tmp_path, model):
 
 
 def _truth_owlness(truth: pd.DataFrame) -> float:
-    lm = np.stack(
-        [truth[[f"x{i}" for i in range(68)]].to_numpy(), truth[[f"y{i}" for i in range(68)]].to_numpy()],
-        axis=2,
-    )
+    lm = np.stack([truth[[f"{a}{i}" for i in range(N_LANDMARKS)]].to_numpy() for a in "xy"], axis=2)
     pr = truth[["right_pupil_x", "right_pupil_y"]].to_numpy()
     f = extract_features(lm, pr, truth[["left_pupil_x", "left_pupil_y"]].to_numpy())
     open_ = truth.eye_openness.to_numpy() > 0.6
@@ -139,7 +162,7 @@ def test_lids_follow_the_eyes_down_so_the_pupil_stays_between_them(tmp_path, mod
     down = truth[(truth.eye_pitch < -12) & (truth.eye_openness > 0.8)]
     assert len(down) > 10
     for _, row in down.iterrows():
-        lids = np.array([[row[f"x{i}"], row[f"y{i}"]] for i in range(36, 42)], np.float32)
+        lids = np.array([[row[f"x{i}"], row[f"y{i}"]] for i in range(N_LANDMARKS)[RIGHT_EYE]], np.float32)
         pupil = (float(row.right_pupil_x), float(row.right_pupil_y))
         assert cv2.pointPolygonTest(lids, pupil, True) > 0  # strictly inside the lid opening
 

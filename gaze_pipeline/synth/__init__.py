@@ -5,7 +5,7 @@ The drive folder — the pipeline's input contract
 ``<drives>/<driver_id>/`` where ``driver_id`` matches ``[A-Za-z0-9_-]{1,64}``:
 
 - ``video.mp4`` (or ``.avi``, ``.mkv``, ``.mov``): the driver-facing camera; rendered drives are
-  grayscale 800x600 at 30 fps, like the study's camera.
+  grayscale 800x600 at 30 fps, like the study's camera (mp4v at :data:`VIDEO_BITRATE`).
 - ``glances.csv``: ``start_s,end_s,label`` intervals with the study's 11 labels
   (:mod:`gaze_pipeline.glances`).
 - ``drive.json`` (optional): driver id, vehicle, camera placement, seed, renderer version and the
@@ -27,6 +27,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..face import N_LANDMARKS
 from ..glances import region_of, write_glances
 from .behaviour import VEHICLES, Strategy, glance_sequence, simulate_motion
 from .face_model import (
@@ -104,6 +105,42 @@ def plan_population(n: int, seed: int, photos: list[str]) -> list[DriverSpec]:
     return specs
 
 
+#: The sample drives' video bit rate, bits/s: about 18 MB a minute at 800x600 and 30 fps.
+#: OpenCV's own default for mp4v, width x height x fps (14.4 Mbit/s, about 100 MB a minute), goes
+#: mostly on the rendered sensor noise; at this rate the encoder drops the noise and keeps the scene,
+#: and the vision path finds the same faces and pupils (``benchmarks/drive_codec.py``).
+VIDEO_BITRATE = 2_400_000
+
+
+def open_drive_writer(path: str | Path, bitrate: int | None = VIDEO_BITRATE) -> cv2.VideoWriter:
+    """A grayscale MPEG-4 Part 2 ("mp4v") writer at the sample drives' size and frame rate.
+
+    mp4v is the encoder of OpenCV's wheel that keeps up with rendering: the wheel's FFmpeg has no
+    H.264 encoder, and its VP8 and VP9 (libvpx) encode 800x600 at 3-5 frames/s against
+    rendering's ~45, while at a set bit rate mp4v encodes and decodes faster than rendering.
+
+    Parameters
+    ----------
+    path : str or Path
+        An ``.mp4`` file.
+    bitrate : int or None, default :data:`VIDEO_BITRATE`
+        Bits per second; ``None`` leaves OpenCV's default.
+
+    Raises
+    ------
+    OSError
+        If OpenCV cannot open the file for writing.
+    """
+    params = [cv2.VIDEOWRITER_PROP_IS_COLOR, 0]
+    if bitrate is not None:
+        params += [cv2.VIDEOWRITER_PROP_BITRATE, int(bitrate)]
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")
+    writer = cv2.VideoWriter(str(path), cv2.CAP_FFMPEG, fourcc, FPS, (WIDTH, HEIGHT), params)
+    if not writer.isOpened():
+        raise OSError(f"{path}: OpenCV cannot write an mp4v video there")
+    return writer
+
+
 @dataclass(frozen=True)
 class RenderedDrive:
     path: Path
@@ -135,12 +172,10 @@ def render_drive(
     motion = simulate_motion(rng, glances, spec.strategy, spec.vehicle, n, FPS, squint=light.glare > 0)
     renderer = HeadRenderer(model, spec)
 
-    landmarks = np.zeros((n, 68, 2))
+    landmarks = np.zeros((n, N_LANDMARKS, 2))
     pupils = np.zeros((n, 2, 2))
     reflection = np.zeros(n, bool)
-    writer = cv2.VideoWriter(
-        str(tmp / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), FPS, (WIDTH, HEIGHT), False
-    )
+    writer = open_drive_writer(tmp / "video.mp4")
     try:
         for i in range(n):
             frame, truth = renderer.render(i, motion, light)
@@ -170,7 +205,7 @@ def render_drive(
         "face_yaw_to_camera": face_yaw,
         "face_pitch_to_camera": face_pitch,
     }
-    for k in range(68):
+    for k in range(N_LANDMARKS):
         columns[f"x{k}"], columns[f"y{k}"] = landmarks[:, k, 0], landmarks[:, k, 1]
     columns |= {
         "right_pupil_x": pupils[:, 0, 0],

@@ -15,13 +15,15 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from ..extract import VisionPath
-from ..face import FaceDetector
+from ..face import LEFT_EYE, RIGHT_EYE, FaceDetector
 
 INTER_OCULAR_MM = 63.0
 #: Depth of the nose landmarks 27-35 in front of the ellipsoid, mm.
 _NOSE_DEPTH = {27: 6, 28: 11, 29: 16, 30: 22, 31: 10, 32: 13, 33: 16, 34: 13, 35: 10}
 #: Ellipsoidal head: half-width, half-height (mm), its depth and the height of its centre.
 _HEAD_A, _HEAD_B, _HEAD_D, _HEAD_Y0 = 80.0, 125.0, 75.0, 20.0
+#: Both eyes' contour landmarks.
+_EYES = np.r_[RIGHT_EYE, LEFT_EYE]
 
 
 class SourcePhotoError(ValueError):
@@ -81,7 +83,7 @@ def _dense_points(lm: np.ndarray) -> np.ndarray:
 def _paint_eyes(gray: np.ndarray, lm_px: np.ndarray) -> np.ndarray:
     """Paint each eye with the lid skin just above it, so the renderer draws its own eyes."""
     out = gray.copy()
-    for eye in (lm_px[36:42], lm_px[42:48]):
+    for eye in (lm_px[RIGHT_EYE], lm_px[LEFT_EYE]):
         width = np.linalg.norm(eye[3] - eye[0])
         mask = np.zeros_like(gray)
         hull = cv2.convexHull(np.round(eye).astype(np.int32))
@@ -115,8 +117,9 @@ def build_face_model(gray: np.ndarray, name: str) -> FaceModel:
     if result.face is None:
         raise SourcePhotoError(f"{name}: no frontal face found; use a frontal, evenly lit photo")
     lm_px = result.landmarks
-    eyes = (lm_px[36:42].mean(axis=0) + lm_px[42:48].mean(axis=0)) / 2
-    mm_per_px = INTER_OCULAR_MM / np.linalg.norm(lm_px[36:42].mean(axis=0) - lm_px[42:48].mean(axis=0))
+    right, left = lm_px[RIGHT_EYE].mean(axis=0), lm_px[LEFT_EYE].mean(axis=0)
+    eyes = (right + left) / 2
+    mm_per_px = INTER_OCULAR_MM / np.linalg.norm(right - left)
     lm = (lm_px - eyes) * mm_per_px
     xy = np.concatenate([lm, _dense_points(lm)])
     uv = xy / mm_per_px + eyes
@@ -128,7 +131,7 @@ def build_face_model(gray: np.ndarray, name: str) -> FaceModel:
     z = generic_depth(xy)
     for i, dz in _NOSE_DEPTH.items():
         z[i] += dz
-    z[36:48] -= 2.0  # eyes sit slightly back in their sockets
+    z[_EYES] -= 2.0  # eyes sit slightly back in their sockets
     triangles = Delaunay(xy).simplices
 
     alpha = np.zeros((h, w), np.float32)
@@ -200,7 +203,7 @@ class Identity:
         p = points.copy()
         p[:, 0] *= self.face_width
         p[:, 1] *= self.face_height
-        p[36:48, 0] *= self.eye_spacing
+        p[_EYES, 0] *= self.eye_spacing
         p[27:36, 1] *= self.nose_length
         p[27:36, 2] *= self.nose_length
         p[0:17, 0] *= self.jaw_width

@@ -12,7 +12,9 @@ from dataclasses import asdict, dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from ..face import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
 from .behaviour import VEHICLES, Motion, Strategy, wander
 from .face_model import FaceModel, Identity
 
@@ -55,12 +57,9 @@ class DriverSpec:
 
 def rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """Rotation in camera axes (x right, y down, z away) for a head turning ``yaw`` to the driver's
-    right, ``pitch`` up and ``roll``, degrees."""
-    y, p, r = np.radians([yaw, -pitch, roll])
-    ry = np.array([[np.cos(y), 0, np.sin(y)], [0, 1, 0], [-np.sin(y), 0, np.cos(y)]])
-    rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
-    rz = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
-    return ry @ rx @ rz
+    right, ``pitch`` up and ``roll``, degrees: intrinsic yaw about y, then pitch about x (up is -y,
+    so its sign flips), then roll about z."""
+    return Rotation.from_euler("YXZ", [yaw, -pitch, roll], degrees=True).as_matrix()
 
 
 def cabin_background(vehicle: str) -> np.ndarray:
@@ -181,13 +180,15 @@ class HeadRenderer:
     def eye_landmarks(self, openness: float, eye_pitch: float) -> np.ndarray:
         """Head-space landmarks with the lids following ``eye_pitch`` (degrees, + up) and the upper
         lids lowered for ``openness`` (1 open, 0 shut)."""
-        pts = self.points[:68].copy()
+        pts = self.points[:N_LANDMARKS].copy()
         travel = -_EYEBALL_MM * np.sin(np.radians(eye_pitch))  # the iris's drop, mm (y is down)
-        for e in (36, 42):
-            pts[[e + 1, e + 2], 1] += _UPPER_LID_FOLLOW * travel
-            pts[[e + 4, e + 5], 1] += _LOWER_LID_FOLLOW * travel
+        for eye in (RIGHT_EYE, LEFT_EYE):
+            # A view of the eye's six points: outer corner, upper lid (1, 2), inner corner, lower lid.
+            contour = pts[eye]
+            contour[[1, 2], 1] += _UPPER_LID_FOLLOW * travel
+            contour[[4, 5], 1] += _LOWER_LID_FOLLOW * travel
             for upper, lower in ((1, 5), (2, 4)):
-                pts[e + upper] = pts[e + lower] + openness * (pts[e + upper] - pts[e + lower])
+                contour[upper] = contour[lower] + openness * (contour[upper] - contour[lower])
         return pts
 
     def render(self, frame_no: int, motion: Motion, light: Lighting) -> tuple[np.ndarray, dict]:
@@ -202,7 +203,7 @@ class HeadRenderer:
         landmarks_3d = self.eye_landmarks(float(motion.openness[i]), float(motion.eye_pitch[i]))
         lm_uv, _ = self.project(landmarks_3d, rot, shake)
         eye_rot = rotation(motion.eye_yaw[i], motion.eye_pitch[i], 0.0)
-        pupils = [self._draw_eye(frame, lm_uv, start, rot, eye_rot, shake) for start in (36, 42)]
+        pupils = [self._draw_eye(frame, lm_uv, eye, rot, eye_rot, shake) for eye in (RIGHT_EYE, LEFT_EYE)]
         reflection = False
         if self.glasses:
             reflection = bool(self.lenses_reflect(motion.head_yaw[i], motion.head_pitch[i], light.sky[i]))
@@ -261,12 +262,13 @@ class HeadRenderer:
         roi += alpha * (tex - roi)
         return x0, y0, x1, y1
 
-    def _draw_eye(self, frame, lm_uv, start, rot, eye_rot, shake) -> np.ndarray:
-        """Draw one eye inside its lids; returns the projected iris (= pupil) centre."""
-        centre = self.points[start : start + 6].mean(axis=0) + [0, 0, _EYEBALL_MM]
+    def _draw_eye(self, frame, lm_uv, eye: slice, rot, eye_rot, shake) -> np.ndarray:
+        """Draw one eye (``face.RIGHT_EYE`` or ``LEFT_EYE``) inside its lids; returns the projected
+        iris (= pupil) centre."""
+        centre = self.points[eye].mean(axis=0) + [0, 0, _EYEBALL_MM]
         iris = centre + eye_rot @ np.array([0, 0, -_EYEBALL_MM])
         (iris_uv,), (iris_z,) = self.project(iris[None], rot, shake)
-        poly = lm_uv[start : start + 6]
+        poly = lm_uv[eye]
         x0, y0 = np.floor(poly.min(axis=0)).astype(int) - 2
         x1, y1 = np.ceil(poly.max(axis=0)).astype(int) + 3
         if x0 < 0 or y0 < 0 or x1 > WIDTH or y1 > HEIGHT:
@@ -333,10 +335,9 @@ class HeadRenderer:
 
     def _draw_glasses(self, frame: np.ndarray, lm_uv: np.ndarray, reflecting: bool) -> None:
         """Draw the rims and bridge, and the lenses washed out where they reflect."""
-        for start in (36, 42):
-            eye = lm_uv[start : start + 6]
-            centre = eye.mean(axis=0)
-            width = np.linalg.norm(eye[3] - eye[0])
+        for contour in (lm_uv[RIGHT_EYE], lm_uv[LEFT_EYE]):
+            centre = contour.mean(axis=0)
+            width = np.linalg.norm(contour[3] - contour[0])
             axes = (int(0.95 * width), int(0.6 * width))
             if reflecting:
                 lens = np.zeros(frame.shape, np.uint8)
@@ -344,10 +345,11 @@ class HeadRenderer:
                 m = lens.astype(bool)
                 frame[m] = 0.1 * frame[m] + 0.9 * 250.0
             cv2.ellipse(frame, tuple(np.round(centre).astype(int)), axes, 0, 0, 360, 70.0, 2, cv2.LINE_AA)
+        # The bridge, between the eyes' inner corners.
         cv2.line(
             frame,
-            tuple(np.round(lm_uv[39] + [3, -4]).astype(int)),
-            tuple(np.round(lm_uv[42] + [-3, -4]).astype(int)),
+            tuple(np.round(lm_uv[RIGHT_EYE][3] + [3, -4]).astype(int)),
+            tuple(np.round(lm_uv[LEFT_EYE][0] + [-3, -4]).astype(int)),
             70.0,
             2,
             cv2.LINE_AA,
