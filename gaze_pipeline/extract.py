@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from .face import (
     LEFT_EYE,
+    N_LANDMARKS,
     RIGHT_EYE,
     FaceBox,
     FaceDetector,
@@ -124,31 +125,60 @@ class VisionTables:
         ]
 
 
-class _Columns:
-    """Preallocated per-frame arrays, grown by doubling when a video has more frames than declared."""
+class FrameColumns:
+    """Steps 1-3 of a video's frames in preallocated arrays, filled frame by frame, turned into
+    tables once by :func:`build_tables`.
 
-    def __init__(self, n: int) -> None:
-        n = max(n, 1)
+    Parameters
+    ----------
+    expected_frames : int
+        The frame count the video declares; the arrays double when more frames come.
+
+    Attributes
+    ----------
+    frames : int
+        Frames stored: the last index stored + 1.
+    timestamp : ndarray of shape (capacity,), seconds
+    box : ndarray of shape (capacity, 5)
+        Face box left, top, right, bottom (pixels) and score; NaN without a face.
+    landmarks : ndarray of shape (capacity, 68, 2), pixels; NaN without a face
+    pupil_xy : ndarray of shape (capacity, 2, 2), pixels
+        Per eye (right, left), the pupil centre; NaN when not found.
+    found : ndarray of shape (capacity, 2), bool
+    openness : ndarray of shape (capacity, 2)
+    blob_area : ndarray of shape (capacity, 2), frame pixels
+    reason : ndarray of shape (capacity, 2), object
+        :data:`gaze_pipeline.pupil.REASONS` key, or None when found.
+    """
+
+    def __init__(self, expected_frames: int) -> None:
+        n = max(expected_frames, 1)
+        self.frames = 0
         self.timestamp = np.zeros(n)
         self.box = np.full((n, 5), np.nan)
-        self.landmarks = np.full((n, 68, 2), np.nan)
+        self.landmarks = np.full((n, N_LANDMARKS, 2), np.nan)
         self.pupil_xy = np.full((n, 2, 2), np.nan)
         self.found = np.zeros((n, 2), bool)
         self.openness = np.full((n, 2), np.nan)
         self.blob_area = np.zeros((n, 2))
         self.reason = np.full((n, 2), None, dtype=object)
 
-    def ensure(self, i: int) -> None:
+    def _arrays(self) -> dict[str, np.ndarray]:
+        return {name: value for name, value in vars(self).items() if isinstance(value, np.ndarray)}
+
+    def _ensure(self, i: int) -> None:
         if i < len(self.timestamp):
             return
-        for name, arr in vars(self).items():
+        for name, arr in self._arrays().items():
             grown = np.empty((2 * len(arr), *arr.shape[1:]), arr.dtype)
             grown[: len(arr)] = arr
             grown[len(arr) :] = None if arr.dtype == object else (np.nan if arr.dtype.kind == "f" else 0)
             setattr(self, name, grown)
 
     def store(self, i: int, timestamp_s: float, result: FrameResult) -> None:
-        self.ensure(i)
+        """Keep frame ``i``'s result."""
+        self._ensure(i)
+        self.frames = max(self.frames, i + 1)
         self.timestamp[i] = timestamp_s
         if result.face is not None:
             self.box[i] = (*result.face.as_list(), result.face.score)
@@ -166,12 +196,14 @@ def _table(name: str, columns: dict) -> pd.DataFrame:
     return pa.Table.from_pydict(columns, schema=arrow_schema(name)).to_pandas()
 
 
-def build_tables(cols: _Columns, n: int, glances: Glances | None, fps: float) -> VisionTables:
-    """Turn the filled arrays of ``n`` frames into the four tables."""
+def build_tables(cols: FrameColumns, glances: Glances | None, fps: float) -> VisionTables:
+    """The four tables of the frames stored in ``cols``; ``glances`` label them, ``fps`` is the
+    vision path's speed over them."""
+    n = cols.frames
     frame = np.arange(n, dtype=np.int64)
     key = {"frame": frame, "timestamp_s": cols.timestamp[:n]}
     face_found = ~np.isnan(cols.box[:n, 0])
-    xy = {f"{a}{i}": cols.landmarks[:n, i, k] for i in range(68) for k, a in enumerate("xy")}
+    xy = {f"{a}{i}": cols.landmarks[:n, i, k] for i in range(N_LANDMARKS) for k, a in enumerate("xy")}
     landmarks = _table(
         "landmarks",
         key
@@ -230,7 +262,7 @@ def build_features(
         Defaults to the paper's (:data:`gaze_pipeline.glances.DEFAULT_REGION_OF_LABEL`).
     """
     usable = pruning_flags.usable.to_numpy()
-    xs, ys = [f"x{i}" for i in range(68)], [f"y{i}" for i in range(68)]
+    xs, ys = [f"x{i}" for i in range(N_LANDMARKS)], [f"y{i}" for i in range(N_LANDMARKS)]
     xy = np.stack([landmarks[xs].to_numpy(), landmarks[ys].to_numpy()], axis=2)[usable]
     right = pupils[["right_x", "right_y"]].to_numpy()[usable]
     left = pupils[["left_x", "left_y"]].to_numpy()[usable]
@@ -277,8 +309,7 @@ def extract_video(
     info = probe_video(video)
     vision = vision or VisionPath()
     vision.reset()
-    cols = _Columns(info.frame_count)
-    n = 0
+    cols = FrameColumns(info.frame_count)
     # The frame loop runs OpenCV on small images (eye patches, face windows), where its thread pool
     # costs more than it gains (~10 % of the loop on 2 cores); drives run in parallel processes.
     threads = cv2.getNumThreads()
@@ -297,12 +328,11 @@ def extract_video(
                 cols.store(frame.index, frame.timestamp_s, result)
                 if on_frame is not None:
                     on_frame(frame.index, frame.image, result)
-                n = frame.index + 1
                 bar.update(1)
     finally:
         cv2.setNumThreads(threads)
-    fps = n / max(time.perf_counter() - start, 1e-9)
-    return build_tables(cols, n, glances, fps)
+    fps = cols.frames / max(time.perf_counter() - start, 1e-9)
+    return build_tables(cols, glances, fps)
 
 
 def write_tables(tables: VisionTables, out_dir: str | Path, stamp: dict | None = None) -> dict[str, Path]:

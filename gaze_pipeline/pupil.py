@@ -258,7 +258,21 @@ def _threshold(rescaled: np.ndarray, mask: np.ndarray, cdf_threshold: float) -> 
 
 
 @dataclass(frozen=True)
-class _Blob:
+class CdfBlob:
+    """The blob the CDF search chose on an eye patch (steps 3-6), in patch pixels.
+
+    Attributes
+    ----------
+    area : int
+        Pixels in the blob.
+    cx, cy : float
+        Its centroid, patch pixels.
+    mask : ndarray of shape (h, w), bool
+        The blob on the patch.
+    params : tuple of (float, int, int)
+        The (CDF threshold, opening, closing) of the grid that gave it.
+    """
+
     area: int
     cx: float
     cy: float
@@ -266,7 +280,7 @@ class _Blob:
     params: tuple[float, int, int]
 
 
-def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> _Blob | None:
+def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> CdfBlob | None:
     """Steps 3-6 over the 27-combination grid: the largest circle-shaped blob, or ``None``.
 
     "Circle-shaped" is a bounding box whose sides differ by at most ``max_aspect`` times. Ties go to
@@ -311,7 +325,7 @@ def search_cdf_blob(patch: EyePatch, max_aspect: float = 2.0) -> _Blob | None:
     blob[box] = labels[r0 : r0 + h, c0 : c0 + w] == label
     ys, xs = np.nonzero(blob)
     params = (CDF_THRESHOLDS[col], OPENING_SIZES[row % n_o], CLOSING_SIZES[row // n_o])
-    return _Blob(len(xs), xs.sum() / len(xs), ys.sum() / len(ys), blob, params)
+    return CdfBlob(len(xs), xs.sum() / len(xs), ys.sum() / len(ys), blob, params)
 
 
 def _morph(binary: np.ndarray, op: int, size: int) -> np.ndarray:
@@ -365,7 +379,7 @@ def _gradient_vote(cx: np.ndarray, cy: np.ndarray, gradients: tuple[np.ndarray, 
     return dot.sum(axis=1) / max(len(xs), 1)
 
 
-def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1) -> tuple[float, float]:
+def refine_by_gradients(patch: EyePatch, blob: CdfBlob, search_radius: float = 0.1) -> tuple[float, float]:
     """Timm & Barth's means-of-gradients centre, searched in the blob's neighbourhood.
 
     The centre maximises the vote of the strong gradients (:func:`_gradient_vote`): dark-to-bright
@@ -394,7 +408,7 @@ def refine_by_gradients(patch: EyePatch, blob: _Blob, search_radius: float = 0.1
     return float(cx[best]), float(cy[best])
 
 
-def means_of_gradients(patch: EyePatch, blob: _Blob, darkness_sigma: float = 0.05) -> tuple[float, float]:
+def means_of_gradients(patch: EyePatch, blob: CdfBlob, darkness_sigma: float = 0.05) -> tuple[float, float]:
     """Timm & Barth's eye centre over the whole eye: the gradient vote (:func:`_gradient_vote`)
     times the darkness of the candidate, ``255 - I*`` with ``I*`` the eye smoothed by a Gaussian of
     ``darkness_sigma`` eye widths.
@@ -412,7 +426,7 @@ def means_of_gradients(patch: EyePatch, blob: _Blob, darkness_sigma: float = 0.0
     return float(cx[best]), float(cy[best])
 
 
-def darkest_disk(patch: EyePatch, blob: _Blob, iris_radius: float = 0.2) -> tuple[float, float]:
+def darkest_disk(patch: EyePatch, blob: CdfBlob, iris_radius: float = 0.2) -> tuple[float, float]:
     """The centre of the darkest disk of the iris's size inside the eye (template matching).
 
     The mean rescaled intensity (step 3, the skin outside the polygon bright) over a disk of
@@ -449,7 +463,7 @@ def _parabola_offset(values: np.ndarray) -> float:
     return float(min(max(0.5 * (before - after) / curvature, -0.5), 0.5)) if curvature > 0 else 0.0
 
 
-def isophote_centre(patch: EyePatch, blob: _Blob, sigma: float = 0.04) -> tuple[float, float]:
+def isophote_centre(patch: EyePatch, blob: CdfBlob, sigma: float = 0.04) -> tuple[float, float]:
     """Valenti & Gevers's isophote centres: every pixel votes for the centre of the circle that its
     isophote (line of equal intensity) osculates, weighted by the curvedness; the most voted point.
 
@@ -490,7 +504,7 @@ def isophote_centre(patch: EyePatch, blob: _Blob, sigma: float = 0.04) -> tuple[
 
 
 def vote_of_centres(
-    patch: EyePatch, blob: _Blob, voters: tuple[str, ...] = VOTERS, rule: str = "median"
+    patch: EyePatch, blob: CdfBlob, voters: tuple[str, ...] = VOTERS, rule: str = "median"
 ) -> tuple[float, float]:
     """A vote of several methods' centres, each at its defaults: their coordinate-wise median
     (``rule="median"``), so one method's miss is outvoted, or their mean (``"mean"``).
@@ -506,7 +520,7 @@ def vote_of_centres(
     return float(np.mean(xs)), float(np.mean(ys))
 
 
-def _blob_centroid(patch: EyePatch, blob: _Blob) -> tuple[float, float]:
+def _blob_centroid(patch: EyePatch, blob: CdfBlob) -> tuple[float, float]:
     return blob.cx, blob.cy
 
 

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from gaze_pipeline.cli import main
-from gaze_pipeline.extract import FrameResult, _Columns, build_tables, extract_video
+from gaze_pipeline.extract import FrameColumns, FrameResult, build_tables, extract_video
 from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, FaceDetector
 from gaze_pipeline.features import extract_features, normalize_landmarks
 from gaze_pipeline.pupil import Pupil
@@ -121,13 +121,27 @@ def test_table_problems_catch_bad_tables(tmp_path, astronaut_frames):
 def test_a_frame_needs_both_pupils(astronaut, vision):
     """Eye pose is both pupils: a frame whose left eye is closed does not go on to classification."""
     seen = vision(astronaut)
-    cols = _Columns(3)
+    cols = FrameColumns(3)
     cols.store(0, 0.0, seen)
     cols.store(1, 1 / 30, FrameResult(seen.face, seen.landmarks, seen.right, Pupil.missing("closed", 0.05)))
     cols.store(2, 2 / 30, FrameResult(seen.face, seen.landmarks, Pupil.missing("no_blob", 0.3), seen.left))
-    tables = build_tables(cols, 3, None, 30.0)
+    tables = build_tables(cols, None, 30.0)
     flags = tables.pruning_flags
     assert flags.usable.tolist() == [True, False, False]
     assert flags.eye_closed.tolist() == [False, True, False]
     assert flags.alignment_failure.tolist() == [False, False, True]
     assert tables.features.frame.tolist() == [0]
+
+
+def test_frame_columns_grow_past_the_declared_count(astronaut, vision):
+    """Containers declare a frame count a frame or more off: the arrays grow, nothing is lost."""
+    seen = vision(astronaut)
+    lost = FrameResult(None, None, Pupil.missing("no_face"), Pupil.missing("no_face"))
+    cols = FrameColumns(1)
+    for i in range(5):
+        cols.store(i, i / 30, seen if i % 2 == 0 else lost)
+    tables = build_tables(cols, None, 30.0)
+    assert cols.frames == 5 and len(tables.landmarks) == 5
+    assert tables.landmarks.face_found.tolist() == [True, False, True, False, True]
+    assert np.allclose(tables.landmarks.timestamp_s, np.arange(5) / 30)
+    assert tables.landmarks.x36.iloc[4] == seen.landmarks[36, 0]
