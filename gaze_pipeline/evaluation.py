@@ -121,6 +121,24 @@ def owl_lizard_groups(
     return df.assign(lizard_below=lizard_below, owl_above=owl_above), summary
 
 
+def pearson(x, y) -> tuple[float, float, int]:
+    """Pearson r between ``x`` and ``y`` over the pairs where both are finite.
+
+    Returns
+    -------
+    (r, p_value, pairs) : float, float, int
+        r, its two-sided p-value and the number of pairs used; r and p are NaN with fewer than 3
+        pairs or when either side is constant there.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    pairs = int(ok.sum())
+    if pairs < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+        return np.nan, np.nan, pairs
+    r, p = stats.pearsonr(x[ok], y[ok])
+    return float(r), float(p), pairs
+
+
 def owlness_increase_correlation(
     per_driver: pd.DataFrame, increase: str = "increase"
 ) -> tuple[float, list[str]]:
@@ -133,7 +151,7 @@ def owlness_increase_correlation(
     """
     ok = np.isfinite(per_driver.owlness.to_numpy(float)) & np.isfinite(per_driver[increase].to_numpy(float))
     left_out = sorted(per_driver.driver[~ok].astype(str))
-    r = float(np.corrcoef(per_driver.owlness[ok], per_driver[increase][ok])[0, 1]) if ok.sum() > 2 else np.nan
+    r, _, _ = pearson(per_driver.owlness, per_driver[increase])
     return r, left_out
 
 
@@ -183,12 +201,9 @@ def correlation_screen(summaries: pd.DataFrame, target: str = "increase") -> pd.
     for name in summaries.columns:
         if name in ("driver", target) or not np.issubdtype(summaries[name].dtype, np.number):
             continue
-        x = summaries[name].to_numpy(float)
-        ok = np.isfinite(x) & np.isfinite(y)
-        if ok.sum() < 3 or np.std(x[ok]) == 0 or np.std(y[ok]) == 0:
-            continue
-        r, p = stats.pearsonr(x[ok], y[ok])
-        rows.append({"variable": name, "r": float(r), "p_value": float(p), "drivers": int(ok.sum())})
+        r, p, drivers = pearson(summaries[name], y)
+        if np.isfinite(r):
+            rows.append({"variable": name, "r": r, "p_value": p, "drivers": drivers})
     out = pd.DataFrame(rows, columns=["variable", "r", "p_value", "drivers"])
     return out.reindex(out.r.abs().sort_values(ascending=False).index).reset_index(drop=True)
 
