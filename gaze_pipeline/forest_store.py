@@ -316,7 +316,7 @@ def _read(path: Path, with_payload: bool) -> tuple[dict, bytes]:
             first = f.readline(64)
             if not first.startswith(FORMAT.encode() + b" "):
                 raise ForestFileError(f"{path}: not a {FORMAT} file (it starts {first[:20]!r})")
-            version = first.split()[1].decode(errors="replace")
+            version = b" ".join(first.split()[1:]).decode(errors="replace") or "(none)"
             if version != str(FORMAT_VERSION):
                 raise ForestFileError(
                     f"{path}: {FORMAT} format version {version}; this gaze_pipeline reads "

@@ -158,6 +158,7 @@ def test_unreadable_files_name_themselves(forest, tmp_path):
         "header": (good[:40], "header is damaged or cut short"),
         "other": (b"PK\x03\x04 a zip", "not a gaze-forest file"),
         "version": (good.replace(b"gaze-forest 1\n", b"gaze-forest 7\n", 1), "format version 7"),
+        "no version": (good.replace(b"gaze-forest 1\n", b"gaze-forest \n", 1), r"format version \(none\);"),
     }
     for name, (content, message) in cases.items():
         path = tmp_path / f"{name}.gf"
