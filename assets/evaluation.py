@@ -31,7 +31,7 @@ from gaze_pipeline.learning import (
     loso_fold,
     train_on_drivers,
 )
-from gaze_pipeline.report import write_report
+from gaze_pipeline.report import ReportInputs, write_report
 
 from . import metadata
 from .resources import Warehouse
@@ -46,7 +46,7 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "1", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "1", "gaze_model": "1", "gaze_decisions": "1",
+    "correlation_screen": "1", "gaze_report": "2", "gaze_model": "1", "gaze_decisions": "1",
 }  # fmt: skip
 
 #: A forest engine other than the preset's (``None``: the preset's own).
@@ -301,16 +301,11 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     accuracy = ev.per_driver_accuracy(results)
     thresholds = (float(groups.lizard_below.iloc[0]), float(groups.owl_above.iloc[0]))
     _, summary = ev.owl_lizard_groups(warehouse.read_table("owlness"), accuracy, *thresholds)
-    path = write_report(
-        warehouse.folder("gaze_report"),
-        results,
-        accuracy,
-        groups,
-        summary,
-        warehouse.read_table("correlation_screen"),
-        thresholds,
-        evaluation.resolve().as_dict(),
+    screen = warehouse.read_table("correlation_screen")
+    inputs = ReportInputs(
+        results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict()
     )
+    path = write_report(warehouse.folder("gaze_report"), inputs)
     table = ev.overall(results).set_index("features")
     return dg.MaterializeResult(
         metadata={

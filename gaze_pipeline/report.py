@@ -1,5 +1,7 @@
 """The gaze report: Markdown with PNG figures, after the paper's "Results" figures."""
 
+from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import matplotlib
@@ -23,14 +25,37 @@ SHORT = {"road": "road", "center_stack": "center\nstack", "instrument_cluster": 
          "rearview_mirror": "rearview\nmirror", "left": "left", "right": "right"}  # fmt: skip
 
 
+#: What an undefined number shows in the report's tables (an accuracy with no decision kept, a group
+#: without drivers).
+BLANK = "—"
+
+
+def markdown_table(df: pd.DataFrame, floatfmt: str = ".3f") -> str:
+    """``df`` (without its index) as a Markdown table: floats with ``floatfmt``, missing values as
+    :data:`BLANK`, numbers right-aligned."""
+    cells = df.astype(object)
+    for column in df.columns:
+        values = df[column]
+        if pd.api.types.is_float_dtype(values):
+            cells[column] = [BLANK if pd.isna(v) else format(v, floatfmt) for v in values]
+        else:
+            cells[column] = [BLANK if pd.api.types.is_scalar(v) and pd.isna(v) else v for v in values]
+    align = ["right" if pd.api.types.is_numeric_dtype(df[c]) else "left" for c in df.columns]
+    return cells.to_markdown(index=False, disable_numparse=True, colalign=align)
+
+
+def _percent(value: float, digits: int = 1) -> str:
+    return BLANK if pd.isna(value) else f"{value:.{digits}%}"
+
+
 def _save(fig: plt.Figure, path: Path) -> None:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # "tight" crops to what was drawn, labels included, however many drivers the axes hold.
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)
 
 
 def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
     for ax, fs in zip(axes, ("head", "head_eye")):
         m = confusion(results, fs).to_numpy(float)
         share = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
@@ -58,7 +83,7 @@ def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
 def _region_increase_figure(table: pd.DataFrame, path: Path) -> None:
     head, both = table.set_index("features").loc["head"], table.set_index("features").loc["head_eye"]
     inc = [both[f"accuracy_{r}"] - head[f"accuracy_{r}"] for r in REGIONS]
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
     ax.bar(range(6), np.array(inc) * 100, color=["#4c72b0" if v >= 0 else "#c44e52" for v in inc])
     ax.axhline(0, color="black", lw=0.8)
     ax.set_xticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
@@ -68,19 +93,28 @@ def _region_increase_figure(table: pd.DataFrame, path: Path) -> None:
 
 
 def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), sharey=True)
+    n = len(acc)
+    fig, axes = plt.subplots(1, 2, figsize=(max(8.0, 4 + 0.35 * n), 3.8), sharey=True, layout="constrained")
+    # Room above the highest error bar, which a fixed 105 % cut off.
+    tops = pd.concat([acc[f"accuracy_{fs}"] + acc[f"std_{fs}"] for fs in ("head", "head_eye")])
+    top = 100 * max(1.0, float(tops.fillna(0).max()))
     for ax, fs in zip(axes, ("head", "head_eye")):
-        d = acc.sort_values(f"accuracy_{fs}")
+        d = acc.sort_values(f"accuracy_{fs}", na_position="first")
+        x = np.arange(n)
         ax.bar(
-            range(len(d)),
+            x,
             d[f"accuracy_{fs}"] * 100,
             yerr=d[f"std_{fs}"] * 100,
             color="#4c72b0",
             error_kw={"elinewidth": 0.8, "capsize": 2},
         )
-        ax.set_xticks(range(len(d)), d.driver, rotation=90, fontsize=6)
-        ax.set_title(f"{LABEL[fs]}: mean {acc[f'accuracy_{fs}'].mean():.1%}")
-        ax.set_ylim(0, 105)
+        # A driver without a kept decision has no accuracy: say so where its bar would be.
+        for i in np.flatnonzero(d[f"accuracy_{fs}"].isna().to_numpy()):
+            ax.text(i, 2, "none kept", rotation=90, ha="center", va="bottom", fontsize=7, color="#555555")
+        ax.set_xticks(x, d.driver, rotation=90 if n > 8 else 0, fontsize=8 if n <= 16 else 6)
+        ax.set_xlim(-0.6, n - 0.4)
+        ax.set_title(f"{LABEL[fs]}: mean {_percent(acc[f'accuracy_{fs}'].mean())}")
+        ax.set_ylim(0, top + 3)
     axes[0].set_ylabel("accuracy (%), error bars: std over repeats")
     _save(fig, path)
 
@@ -88,7 +122,7 @@ def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
 def _owlness_figure(
     groups: pd.DataFrame, r: dict[str, float], thresholds: tuple[float, float], threshold: float, path: Path
 ) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, sharey=True, layout="constrained")
     colors = {"lizard": "#55a868", "mixed": "#8172b2", "owl": "#c44e52"}
     for ax, column, what in (
         (axes[0], "increase", f"kept decisions (confidence > {threshold:g})"),
@@ -108,7 +142,7 @@ def _owlness_figure(
 
 
 def _tradeoff_figure(tradeoff: pd.DataFrame, threshold: float, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
     for fs, color in (("head", "#c44e52"), ("head_eye", "#4c72b0")):
         d = tradeoff[tradeoff.features == fs]
         ax.plot(d.kept_share * 100, d.accuracy * 100, "o-", color=color, label=LABEL[fs])
@@ -127,16 +161,17 @@ def _tradeoff_figure(tradeoff: pd.DataFrame, threshold: float, path: Path) -> No
 
 
 def _group_figure(summary: pd.DataFrame, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = plt.subplots(figsize=(5, 3.6), layout="constrained")
+    x = np.arange(len(summary))
     ax.bar(
-        summary.group,
+        x,
         summary.increase.fillna(0) * 100,
         yerr=summary.increase_std.fillna(0) * 100,
         color=["#55a868", "#8172b2", "#c44e52"],
         capsize=3,
     )
-    for i, n in enumerate(summary.drivers):
-        ax.text(i, 0, f"n={n}", ha="center", va="bottom", fontsize=8)
+    # The group sizes go under the axis, where no bar or error bar can cover them.
+    ax.set_xticks(x, [f"{g}\nn = {n}" for g, n in zip(summary.group, summary.drivers)])
     ax.axhline(0, color="black", lw=0.6)
     ax.set_ylabel("mean accuracy increase (points)")
     ax.set_title("Accuracy increase by gaze strategy")
@@ -150,7 +185,7 @@ def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
         n = int(row[("drivers", fs)])
         if n == 0:
             return "none kept"
-        return f"{row[('accuracy', fs)]:.1%}" + (f" ({n} of {drivers} drivers)" if n < drivers else "")
+        return _percent(row[("accuracy", fs)]) + (f" ({n} of {drivers} drivers)" if n < drivers else "")
 
     t = tradeoff.pivot(index="threshold", columns="features")
     lines = [
@@ -160,59 +195,84 @@ def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
     for threshold, row in t.iterrows():
         name = "every decision" if threshold == 1 else f"> {threshold:g}"
         lines.append(
-            f"| {name} | {row[('kept_share', 'head')]:.1%} | {accuracy(row, 'head')} "
-            f"| {row[('kept_share', 'head_eye')]:.1%} | {accuracy(row, 'head_eye')} |"
+            f"| {name} | {_percent(row[('kept_share', 'head')])} | {accuracy(row, 'head')} "
+            f"| {_percent(row[('kept_share', 'head_eye')])} | {accuracy(row, 'head_eye')} |"
         )
     return "\n".join(lines)
 
 
-def write_report(
-    out_dir: str | Path,
-    results: pd.DataFrame,
-    accuracy: pd.DataFrame,
-    groups: pd.DataFrame,
-    group_summary: pd.DataFrame,
-    screen: pd.DataFrame,
-    thresholds: tuple[float, float],
-    preset: dict,
-) -> Path:
-    """Write ``report.md`` and its figures into ``out_dir``; returns the Markdown's path."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    table = overall(results)
-    r_owl, left_out = owlness_increase_correlation(groups)
-    r_all, _ = owlness_increase_correlation(groups, "increase_all")
-    threshold = float(preset["confidence_threshold"])
-    tradeoff = confidence_tradeoff(results)
-    undefined = (
-        f" ({len(groups) - len(left_out)} drivers; left out, with no confident head-pose or head + eye "
-        f"decision in any repeat: {', '.join(left_out)})"
-        if left_out
-        else ""
-    )
-    _confusion_figure(results, out / "confusion.png")
-    _region_increase_figure(table, out / "region_increase.png")
-    _per_driver_figure(accuracy, out / "per_driver_accuracy.png")
-    _owlness_figure(
-        groups,
-        {"increase": r_owl, "increase_all": r_all},
-        thresholds,
-        threshold,
-        out / "owlness_increase.png",
-    )
-    _tradeoff_figure(tradeoff, threshold, out / "confidence_tradeoff.png")
-    _group_figure(group_summary, out / "groups.png")
-    t = table.set_index("features")
+@dataclass(frozen=True)
+class ReportInputs:
+    """What the report is written from, and what it derives from them once.
+
+    Attributes
+    ----------
+    results : DataFrame
+        The LOSO results (:func:`gaze_pipeline.learning.loso_fold` rows of every driver).
+    accuracy : DataFrame
+        :func:`~gaze_pipeline.evaluation.per_driver_accuracy` of ``results``.
+    groups, group_summary : DataFrame
+        The two tables of :func:`~gaze_pipeline.evaluation.owl_lizard_groups`.
+    screen : DataFrame
+        :func:`~gaze_pipeline.evaluation.correlation_screen`.
+    thresholds : (float, float)
+        The owlness below which a driver is a lizard and above which an owl.
+    preset : dict
+        The evaluation preset (:meth:`gaze_pipeline.learning.Preset.as_dict`).
+    """
+
+    results: pd.DataFrame
+    accuracy: pd.DataFrame
+    groups: pd.DataFrame
+    group_summary: pd.DataFrame
+    screen: pd.DataFrame
+    thresholds: tuple[float, float]
+    preset: dict
+
+    @cached_property
+    def overall(self) -> pd.DataFrame:
+        return overall(self.results)
+
+    @cached_property
+    def tradeoff(self) -> pd.DataFrame:
+        return confidence_tradeoff(self.results)
+
+    @cached_property
+    def correlations(self) -> dict[str, tuple[float, list[str]]]:
+        """Per increase column, Pearson r with owlness and the drivers left out."""
+        return {c: owlness_increase_correlation(self.groups, c) for c in ("increase", "increase_all")}
+
+    @property
+    def threshold(self) -> float:
+        return float(self.preset["confidence_threshold"])
+
+
+def _write_figures(inputs: ReportInputs, out: Path) -> None:
+    _confusion_figure(inputs.results, out / "confusion.png")
+    _region_increase_figure(inputs.overall, out / "region_increase.png")
+    _per_driver_figure(inputs.accuracy, out / "per_driver_accuracy.png")
+    r = {column: r for column, (r, _) in inputs.correlations.items()}
+    _owlness_figure(inputs.groups, r, inputs.thresholds, inputs.threshold, out / "owlness_increase.png")
+    _tradeoff_figure(inputs.tradeoff, inputs.threshold, out / "confidence_tradeoff.png")
+    _group_figure(inputs.group_summary, out / "groups.png")
+
+
+def _accuracy_section(inputs: ReportInputs) -> list[str]:
+    preset, t = inputs.preset, inputs.overall.set_index("features")
     head_pose = (
         "Head pose is all 68 landmarks, as in the paper."
         if preset.get("eyelids", "head") == "head"
         else "Head pose is the 56 landmarks off the eyes: the eye-contour landmarks 36-47 count with the "
         "eye pose (the paper counts them with the head)."
     )
-    lines = [
+
+    def rate(fs: str, column: str) -> str:
+        return BLANK if pd.isna(t.loc[fs, column]) else f"{t.loc[fs, column]:.2f} Hz"
+
+    return [
         "# Gaze classification report",
         "",
-        f"Leave-one-driver-out over {accuracy.driver.nunique()} eligible drivers, "
+        f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
         f"{preset['repeats']} repeats, random forests of {preset['n_estimators']} trees (depth "
         f"{preset['max_depth']}), confidence threshold {preset['confidence_threshold']:g}. "
         f"{head_pose} "
@@ -221,17 +281,17 @@ def write_report(
         "",
         "| | head pose | head + eye pose | paper |",
         "| --- | --- | --- | --- |",
-        f"| accuracy (kept decisions) | {t.loc['head', 'accuracy']:.1%} "
-        f"| {t.loc['head_eye', 'accuracy']:.1%} | 89.2% / 94.6% |",
-        f"| accuracy (every decision, none dropped) | {t.loc['head', 'accuracy_all']:.1%} "
-        f"| {t.loc['head_eye', 'accuracy_all']:.1%} | |",
-        f"| share of decisions kept | {t.loc['head', 'kept_share']:.1%} "
-        f"| {t.loc['head_eye', 'kept_share']:.1%} | 7.1% |",
+        f"| accuracy (kept decisions) | {_percent(t.loc['head', 'accuracy'])} "
+        f"| {_percent(t.loc['head_eye', 'accuracy'])} | 89.2% / 94.6% |",
+        f"| accuracy (every decision, none dropped) | {_percent(t.loc['head', 'accuracy_all'])} "
+        f"| {_percent(t.loc['head_eye', 'accuracy_all'])} | |",
+        f"| share of decisions kept | {_percent(t.loc['head', 'kept_share'])} "
+        f"| {_percent(t.loc['head_eye', 'kept_share'])} | 7.1% |",
         "| confident decisions / s, frames passing detection "
-        f"| {t.loc['head', 'decision_rate_detected_hz']:.2f} Hz "
-        f"| {t.loc['head_eye', 'decision_rate_detected_hz']:.2f} Hz | 2.3 Hz |",
-        f"| confident decisions / s, all frames | {t.loc['head', 'decision_rate_all_hz']:.2f} Hz "
-        f"| {t.loc['head_eye', 'decision_rate_all_hz']:.2f} Hz | 1.3 Hz |",
+        f"| {rate('head', 'decision_rate_detected_hz')} | {rate('head_eye', 'decision_rate_detected_hz')} "
+        "| 2.3 Hz |",
+        f"| confident decisions / s, all frames | {rate('head', 'decision_rate_all_hz')} "
+        f"| {rate('head_eye', 'decision_rate_all_hz')} | 1.3 Hz |",
         "",
         "![confusion matrices](confusion.png)",
         "",
@@ -239,6 +299,11 @@ def write_report(
         "",
         "![per-driver accuracy](per_driver_accuracy.png)",
         "",
+    ]
+
+
+def _threshold_section(inputs: ReportInputs) -> list[str]:
+    return [
         "## The confidence threshold",
         "",
         "Accuracy of the kept decisions and the share kept at other thresholds, means over drivers "
@@ -247,25 +312,53 @@ def write_report(
         "head-pose decisions it keeps are the frames where the head did move, so its accuracy over "
         "kept decisions can stay high while the classifier says little about the rest.",
         "",
-        _tradeoff_table(tradeoff),
+        _tradeoff_table(inputs.tradeoff),
         "",
         "![confidence trade-off](confidence_tradeoff.png)",
         "",
-        f"## Owl and lizard\n\nPearson r between owlness and the accuracy increase: **{r_owl:.2f}**"
-        f"{undefined}; over every decision (none dropped): **{r_all:.2f}**. "
-        f"Groups: lizard below {thresholds[0]:g}, owl above {thresholds[1]:g}.",
+    ]
+
+
+def _owl_lizard_section(inputs: ReportInputs) -> list[str]:
+    (r_owl, left_out), (r_all, _) = inputs.correlations["increase"], inputs.correlations["increase_all"]
+    undefined = (
+        f" ({len(inputs.groups) - len(left_out)} drivers; left out, with no confident head-pose or "
+        f"head + eye decision in any repeat: {', '.join(left_out)})"
+        if left_out
+        else ""
+    )
+    lizard_below, owl_above = inputs.thresholds
+    return [
+        "## Owl and lizard",
         "",
-        group_summary.to_markdown(index=False, floatfmt=".3f"),
+        f"Pearson r between owlness and the accuracy increase: **{r_owl:.2f}**{undefined}; over every "
+        f"decision (none dropped): **{r_all:.2f}**. Groups: lizard below {lizard_below:g}, owl above "
+        f"{owl_above:g}.",
+        "",
+        markdown_table(inputs.group_summary, ".3f"),
         "",
         "![owlness against accuracy increase](owlness_increase.png)",
         "",
         "![groups](groups.png)",
         "",
+    ]
+
+
+def _screen_section(inputs: ReportInputs) -> list[str]:
+    return [
         "## What explains the increase (correlation screen, top 10)",
         "",
-        screen.head(10).to_markdown(index=False, floatfmt=".3g"),
+        markdown_table(inputs.screen.head(10), ".3g"),
         "",
     ]
+
+
+def write_report(out_dir: str | Path, inputs: ReportInputs) -> Path:
+    """Write ``report.md`` and its figures into ``out_dir``; returns the Markdown's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_figures(inputs, out)
+    sections = (_accuracy_section, _threshold_section, _owl_lizard_section, _screen_section)
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    path.write_text("\n".join(line for section in sections for line in section(inputs)))
     return path

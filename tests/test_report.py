@@ -1,0 +1,68 @@
+"""The gaze report's text: undefined numbers as a dash, never ``nan``; every figure written."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaze_pipeline import evaluation as ev
+from gaze_pipeline.glances import REGIONS
+from gaze_pipeline.learning import PRESETS, RESULT_COLUMNS
+from gaze_pipeline.report import BLANK, ReportInputs, markdown_table, write_report
+
+DRIVERS = [f"d{i:03d}" for i in range(1, 7)]
+
+
+def _results(rng: np.random.Generator) -> pd.DataFrame:
+    rows = []
+    for driver in DRIVERS:
+        for repeat in range(2):
+            for features in ("head", "head_eye"):
+                row = {c: float(rng.uniform(0.3, 1.0)) for c in RESULT_COLUMNS}
+                row |= {"driver": driver, "repeat": repeat, "features": features}
+                row |= {f"confusion_{t}__{p}": int(rng.integers(0, 20)) for t in REGIONS for p in REGIONS}
+                rows.append(row)
+    results = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+    # d001 never kept a head-pose decision: its accuracy there, and its increase, are undefined.
+    results.loc[(results.driver == "d001") & (results.features == "head"), "accuracy"] = np.nan
+    return results
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    rng = np.random.default_rng(0)
+    results = _results(rng)
+    accuracy = ev.per_driver_accuracy(results)
+    owl = pd.DataFrame({"driver": DRIVERS, "owlness": rng.uniform(0.1, 0.6, len(DRIVERS))})
+    # Equal thresholds leave the mixed group without drivers.
+    middle = float(owl.owlness.median())
+    groups, summary = ev.owl_lizard_groups(owl, accuracy, middle, middle)
+    screen = ev.correlation_screen(groups[["driver", "owlness", "increase"]])
+    out = tmp_path_factory.mktemp("report")
+    preset = PRESETS["quick"].as_dict()
+    inputs = ReportInputs(results, accuracy, groups, summary, screen, (middle, middle), preset)
+    return write_report(out, inputs)
+
+
+def test_undefined_numbers_show_as_a_dash(report):
+    text = report.read_text()
+    assert "nan" not in text
+    mixed = next(line for line in text.splitlines() if line.startswith("| mixed"))
+    assert mixed.split("|")[2].strip() == "0" and mixed.count(BLANK) == 4
+    assert "left out, with no confident head-pose or head + eye decision in any repeat: d001" in text
+
+
+def test_every_figure_the_report_names_is_written(report):
+    names = [
+        line[line.index("(") + 1 : -1] for line in report.read_text().splitlines() if line.startswith("![")
+    ]
+    assert len(names) == 6
+    for name in names:
+        assert (report.parent / name).stat().st_size > 1000
+
+
+def test_markdown_table_right_aligns_numbers_and_blanks_missing_values():
+    df = pd.DataFrame({"group": ["owl", None], "drivers": [2, 0], "increase": [0.12345, np.nan]})
+    lines = markdown_table(df, ".2f").splitlines()
+    assert lines[1] == "|:--------|----------:|-----------:|"
+    assert lines[2] == "| owl     |         2 |       0.12 |"
+    assert lines[3] == f"| {BLANK}       |         0 |          {BLANK} |"
