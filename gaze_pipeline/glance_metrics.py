@@ -22,8 +22,11 @@ temporal models (:data:`METHODS`):
     glances (:func:`estimate_prior`); a frame with features emits the forest's class
     probabilities, which are proportional to the likelihood because the forest trains on
     class-balanced frames; a frame without features emits "no features", which is likelier for
-    regions the face turns away for. Emissions are raised to ``emission_weight`` < 1 because
-    neighbouring frames are far from independent.
+    regions the face turns away for. Each region's glances last at least the shortest 5% of the
+    training drivers' glances of it (a row of states the chain passes through), so one wrong
+    frame cannot make a glance. Emissions can be raised to an ``emission_weight`` below 1 to trust
+    the chain more; leave-one-driver-out on a rendered 36-driver population chose 1 for every
+    driver (``benchmarks/glance_metrics.py``).
 
 Analysts' metrics follow the NHTSA visual-manual guidelines' vocabulary: eyes-off-road time is
 the total duration of glances to any region but the road (:data:`OFF_ROAD`), and a long glance
@@ -161,6 +164,8 @@ class TemporalPrior:
         rows sum to 1. The diagonal holds the glances' mean length: ``1 / (1 - t_ii)`` frames.
     missing : ndarray of shape (6,)
         Share of each region's annotated frames without features (no face or no pupils).
+    min_frames : ndarray of shape (6,), int
+        The shortest glance the chain allows per region, frames (at least 1).
     fps : float
         The frame rate the counts were made at.
     """
@@ -168,10 +173,13 @@ class TemporalPrior:
     initial: np.ndarray
     transition: np.ndarray
     missing: np.ndarray
+    min_frames: np.ndarray
     fps: float
 
 
-def estimate_prior(pruning_flags: pd.DataFrame, pseudo_count: float = 1.0) -> TemporalPrior:
+def estimate_prior(
+    pruning_flags: pd.DataFrame, pseudo_count: float = 1.0, min_glance_quantile: float = 0.05
+) -> TemporalPrior:
     """Count region-to-region transitions between consecutive annotated frames of each driver.
 
     Parameters
@@ -183,11 +191,15 @@ def estimate_prior(pruning_flags: pd.DataFrame, pseudo_count: float = 1.0) -> Te
     pseudo_count : float, default 1
         Added to every transition count, so a transition no training driver made is unlikely, not
         impossible.
+    min_glance_quantile : float, default 0.05
+        Each region's shortest glance (:attr:`TemporalPrior.min_frames`) is this quantile of the
+        lengths of its annotated glances, glances cut by a drive's start or end left out; 0 allows
+        one-frame glances (a plain HMM).
     """
     df = pruning_flags.sort_values(["driver", "frame"], kind="stable")
     if df.empty:
         raise ValueError("no training frames to estimate glance transitions from")
-    codes = region_codes(region_of(df.label.to_numpy(dtype=object, na_value=None)))
+    codes = label_codes(df.label.to_numpy(dtype=object, na_value=None))
     driver = df.driver.astype(str).to_numpy()
     frame = df.frame.to_numpy()
     k = len(REGIONS)
@@ -199,10 +211,27 @@ def estimate_prior(pruning_flags: pd.DataFrame, pseudo_count: float = 1.0) -> Te
         raise ValueError("the training drivers' frames carry no region label")
     per_region = np.bincount(codes[coded], minlength=k).astype(float)
     unusable = np.bincount(codes[coded & ~df.usable.to_numpy(bool)], minlength=k).astype(float)
+    # Glance lengths: runs within one driver, not touching the drive's first or last frame.
+    new_run = np.ones(len(codes), dtype=bool)
+    new_run[1:] = (codes[1:] != codes[:-1]) | (driver[1:] != driver[:-1]) | (np.diff(frame) != 1)
+    starts = np.flatnonzero(new_run)
+    lengths = np.diff(np.append(starts, len(codes)))
+    ends = starts + lengths - 1
+    first = np.ones(len(codes), dtype=bool)
+    first[1:] = driver[1:] != driver[:-1]
+    last = np.ones(len(codes), dtype=bool)
+    last[:-1] = driver[1:] != driver[:-1]
+    inner = (codes[starts] >= 0) & ~first[starts] & ~last[ends]
+    min_frames = np.ones(k, dtype=np.int64)
+    for r in range(k):
+        runs = lengths[inner & (codes[starts] == r)]
+        if len(runs) and min_glance_quantile > 0:
+            min_frames[r] = max(1, int(np.quantile(runs, min_glance_quantile)))
     return TemporalPrior(
         initial=(per_region + pseudo_count) / (per_region + pseudo_count).sum(),
         transition=counts / counts.sum(axis=1, keepdims=True),
         missing=(unusable + pseudo_count) / (per_region + 2 * pseudo_count),
+        min_frames=min_frames,
         fps=frame_rate(df.frame, df.timestamp_s),
     )
 
@@ -287,17 +316,44 @@ def hold_codes(obs: FrameObservations, threshold: float) -> np.ndarray:
     return np.where(last >= 0, kept[np.clip(last, 0, None)], NO_REGION)
 
 
+def _expanded_chain(prior: TemporalPrior) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The chain with minimum glance lengths: region ``r`` becomes ``m_r = min_frames[r]`` states
+    in a row, entered at the first and left from the last, whose self-loop keeps the region's mean
+    glance length ``1 / (1 - t_rr)``. Returns the region of each state, the log initial
+    probabilities (a drive may start in any state of a glance) and the log transition matrix."""
+    k = len(REGIONS)
+    m = np.maximum(np.asarray(prior.min_frames, dtype=np.int64), 1)
+    region = np.repeat(np.arange(k), m)
+    first = np.concatenate([[0], np.cumsum(m)[:-1]])
+    last = first + m - 1
+    t = np.asarray(prior.transition, dtype=float)
+    mean = 1 / np.maximum(1 - np.diag(t), 1e-9)
+    stay = 1 - 1 / np.maximum(mean - (m - 1), 1 + 1e-6)
+    leave = t / np.maximum(1 - np.diag(t), 1e-12)[:, None]
+    np.fill_diagonal(leave, 0.0)
+    a = np.zeros((len(region), len(region)))
+    inner = np.flatnonzero(np.isin(np.arange(len(region)), last, invert=True))
+    a[inner, inner + 1] = 1.0
+    a[last, last] = stay
+    a[last[:, None], first[None, :]] += (1 - stay)[:, None] * leave
+    with np.errstate(divide="ignore"):
+        return region, np.log(prior.initial[region] / m[region]), np.log(a)
+
+
 def viterbi_codes(
-    obs: FrameObservations, prior: TemporalPrior, emission_weight: float = 0.3, floor: float = 0.01
+    obs: FrameObservations, prior: TemporalPrior, emission_weight: float = 1.0, floor: float = 0.01
 ) -> np.ndarray:
     """The most likely region sequence of the HMM described in the module docstring.
+
+    Each region's glances last at least ``prior.min_frames`` frames (the region is a row of states
+    that must be passed through); a drive may start or end inside a glance.
 
     Parameters
     ----------
     obs : FrameObservations
     prior : TemporalPrior
         From the training drivers (:func:`estimate_prior`).
-    emission_weight : float, default 0.3
+    emission_weight : float, default 1
         Exponent on every frame's emission likelihood, in (0, 1]: lower trusts the transitions more.
     floor : float, default 0.01
         Probabilities are mixed with this share of the uniform distribution, so one frame's
@@ -322,25 +378,26 @@ def viterbi_codes(
     p = (1 - floor) * obs.proba + floor / k
     log_emit[obs.frame] = np.log(p) + np.log1p(-prior.missing)
     log_emit *= emission_weight
-    log_a = np.log(prior.transition)
-    back = np.empty((n, k), dtype=np.int8)
-    score = np.log(prior.initial) + log_emit[0]
-    for t in range(1, n):  # the recursion is sequential; each step is a 6 x 6 array operation
+    region, log_init, log_a = _expanded_chain(prior)
+    states = np.arange(len(region))
+    back = np.empty((n, len(region)), dtype=np.int16)
+    score = log_init + log_emit[0, region]
+    for t in range(1, n):  # the recursion is sequential; each step is one small array operation
         cand = score[:, None] + log_a
         back[t] = np.argmax(cand, axis=0)
-        score = cand[back[t], np.arange(k)] + log_emit[t]
+        score = cand[back[t], states] + log_emit[t, region]
     path = np.empty(n, dtype=np.int64)
     path[-1] = int(np.argmax(score))
     for t in range(n - 1, 0, -1):
         path[t - 1] = back[t, path[t]]
-    return path
+    return region[path]
 
 
 def timeline(
     obs: FrameObservations,
     prior: TemporalPrior,
     threshold: float = 10.0,
-    emission_weight: float = 0.3,
+    emission_weight: float = 1.0,
 ) -> pd.DataFrame:
     """Every frame of the video with its region under each of :data:`METHODS`.
 
@@ -373,7 +430,7 @@ def timeline(
 
 
 def method_codes(
-    obs: FrameObservations, prior: TemporalPrior, threshold: float = 10.0, emission_weight: float = 0.3
+    obs: FrameObservations, prior: TemporalPrior, threshold: float = 10.0, emission_weight: float = 1.0
 ) -> dict[str, np.ndarray]:
     """Per method of :data:`METHODS`, the region code of every frame (-1 for none)."""
     return {
@@ -398,7 +455,7 @@ def drive_glances(
     prior: TemporalPrior,
     reference: np.ndarray,
     threshold: float = 10.0,
-    emission_weight: float = 0.3,
+    emission_weight: float = 1.0,
 ) -> pd.DataFrame:
     """A drive's annotated glances and each method's predicted glances, in one table.
 

@@ -54,10 +54,10 @@ def test_kept_decisions_alone_make_glances_of_single_frames_and_hold_fills_the_g
     assert spans(gm.segment(hold, FPS)) == [("left", 2, 7), ("road", 7, 12)]
 
 
-def flat_prior(stay=0.95, missing=0.2):
+def flat_prior(stay=0.95, missing=0.2, min_frames=1):
     t = np.full((6, 6), (1 - stay) / 5)
     np.fill_diagonal(t, stay)
-    return gm.TemporalPrior(np.full(6, 1 / 6), t, np.full(6, missing), FPS)
+    return gm.TemporalPrior(np.full(6, 1 / 6), t, np.full(6, missing), np.full(6, min_frames), FPS)
 
 
 def test_viterbi_removes_a_flicker_and_fills_frames_without_features():
@@ -70,12 +70,25 @@ def test_viterbi_removes_a_flicker_and_fills_frames_without_features():
     assert gm.every_decision_codes(o)[4] == LEFT
 
 
+def test_viterbi_keeps_glances_at_least_the_shortest_length():
+    # Three confident frames of left inside road: a glance with a minimum of 1 frame, none with 5.
+    top = [ROAD] * 10 + [LEFT] * 3 + [ROAD] * 10
+    o = obs(23, list(range(23)), top, confidence=50.0)
+    short = gm.viterbi_codes(o, flat_prior(stay=0.9), emission_weight=1.0)
+    assert spans(gm.segment(short, FPS)) == [("road", 0, 10), ("left", 10, 13), ("road", 13, 23)]
+    long = gm.viterbi_codes(o, flat_prior(stay=0.9, min_frames=5), emission_weight=1.0)
+    assert (long == ROAD).all()
+    # A drive may start and end inside a glance shorter than the minimum.
+    top = [LEFT] * 2 + [ROAD] * 19 + [LEFT] * 2
+    edges = gm.viterbi_codes(obs(23, list(range(23)), top, 50.0), flat_prior(0.9, min_frames=5), 1.0)
+    assert spans(gm.segment(edges, FPS)) == [("left", 0, 2), ("road", 2, 21), ("left", 21, 23)]
+
+
 def test_viterbi_turns_no_features_into_the_region_the_face_turns_away_for():
     # Training drivers lose the face on most right-glance frames and rarely otherwise.
     prior = flat_prior(stay=0.97)
-    prior = gm.TemporalPrior(
-        prior.initial, prior.transition, np.array([0.02, 0.05, 0.05, 0.05, 0.05, 0.9]), FPS
-    )
+    missing = np.array([0.02, 0.05, 0.05, 0.05, 0.05, 0.9])
+    prior = gm.TemporalPrior(prior.initial, prior.transition, missing, prior.min_frames, FPS)
     o = obs(30, list(range(10)) + list(range(20, 30)), [ROAD] * 20, confidence=4.0)
     path = gm.viterbi_codes(o, prior, emission_weight=0.5)
     assert (path[:10] == ROAD).all() and (path[20:] == ROAD).all()
@@ -123,6 +136,11 @@ def test_prior_counts_transitions_within_each_drivers_consecutive_annotated_fram
     np.testing.assert_allclose(p.transition[ROAD], [2 / 4, 0, 0, 0, 1 / 4, 1 / 4])
     assert p.transition[LEFT, ROAD] == pytest.approx(1 / 2) and p.transition[RIGHT, RIGHT] == 1.0
     np.testing.assert_allclose(p.missing[[ROAD, LEFT, RIGHT]], [0 / 5, 2 / 3, 1 / 2])
+    # Glances not cut by a drive's edges: road 0-2 starts a drive, left 3-4 (2 frames), left 6
+    # (1 frame), road 7 ends one; so only left has inner glances, whose 5% quantile is 1.
+    assert p.min_frames.tolist() == [1, 1, 1, 1, 1, 1]
+    pf.loc[pf.index[5], "label"] = "left"  # left 3-6: one inner glance of 4 frames
+    assert gm.estimate_prior(pf).min_frames[LEFT] == 4
     assert p.fps == pytest.approx(FPS)
 
 
