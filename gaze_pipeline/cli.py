@@ -366,6 +366,22 @@ def _add_synth(sub) -> None:
     p.set_defaults(func=cmd_synth)
 
 
+def _preset_help() -> str:
+    """Each preset of :data:`learning.PRESETS` in a few words, from its own fields."""
+
+    def words(preset) -> str:
+        if preset.stop_se is None:
+            repeats = f"{preset.repeats} repeats"
+        else:
+            repeats = (
+                f"{preset.min_repeats}-{preset.repeats} repeats, until each mean accuracy's standard "
+                f"error is below {100 * preset.stop_se:g} points"
+            )
+        return f"{preset.n_estimators} trees of depth {preset.max_depth}, {repeats}"
+
+    return "; ".join(f"{name}: {words(preset)}" for name, preset in sorted(PRESETS.items()))
+
+
 def _add_demo(sub) -> None:
     p = sub.add_parser(
         "demo",
@@ -383,8 +399,7 @@ def _add_demo(sub) -> None:
         "--preset",
         choices=sorted(PRESETS),
         default="quick",
-        help="evaluation preset: quick (minutes on 2 cores), paper (2000 trees, 100 repeats) or "
-        "paper_stop (the paper's forests, repeats until each driver's mean is within half a point)",
+        help=f"evaluation preset: {_preset_help()}",
     )
     p.add_argument(
         "--eyelids",

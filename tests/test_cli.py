@@ -6,6 +6,7 @@ import dagster as dg
 import pytest
 
 from gaze_pipeline import cli
+from gaze_pipeline.learning import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,3 +63,11 @@ def test_the_project_instance_prints_runs_at_info(data_dir):
     with dg.DagsterInstance.from_config(str(home)) as instance:
         # The console logger of a run without logger config takes this level (Dagster: DEBUG).
         assert instance.python_log_level == "INFO"
+
+
+def test_demo_help_describes_every_preset_from_its_fields(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["demo", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name, preset in PRESETS.items():
+        assert f"{name}: {preset.n_estimators} trees of depth {preset.max_depth}" in text
