@@ -24,11 +24,11 @@ import pandas as pd
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import confusion_matrix
 
-from .features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES
+from .features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES, HEAD_POSE_FEATURES
 from .glances import REGIONS
 
 
-def compared_features(eyelids: str = "head") -> dict[str, list[str]]:
+def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[str, list[str]]:
     """The two feature sets the protocol compares, ``head`` and ``head_eye``.
 
     Parameters
@@ -38,11 +38,22 @@ def compared_features(eyelids: str = "head") -> dict[str, list[str]]:
         head pose is all 68 landmarks. ``"eye"`` leaves head pose the 56 other landmarks, so the
         increase from eye pose includes what the lids say about where the eyes point. Head + eye is
         all 68 landmarks and both pupils either way.
+    geometric : bool, default False
+        Also ``head_geometric`` (yaw, pitch, roll by ``solvePnP``, the paper's geometric
+        alternative) and ``head_geometric_eye`` (those and both pupils). The ``features`` table
+        does not carry the angles: merge :func:`~gaze_pipeline.features.head_pose_table` into it
+        first.
     """
     if eyelids not in EYELIDS:
         raise ValueError(f"eyelids must be one of {EYELIDS}, not {eyelids!r}")
     head = [f for f in HEAD_FEATURES if eyelids == "head" or f not in EYELID_FEATURES]
-    return {"head": head, "head_eye": list(HEAD_FEATURES) + list(EYE_FEATURES)}
+    sets = {"head": head, "head_eye": list(HEAD_FEATURES) + list(EYE_FEATURES)}
+    if geometric:
+        sets |= {
+            "head_geometric": list(HEAD_POSE_FEATURES),
+            "head_geometric_eye": list(HEAD_POSE_FEATURES) + list(EYE_FEATURES),
+        }
+    return sets
 
 
 #: The paper's feature sets.

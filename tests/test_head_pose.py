@@ -77,3 +77,13 @@ def test_head_pose_table_leaves_frames_without_a_face_empty():
     assert list(out.columns) == ["frame", "timestamp_s", *HEAD_POSE_FEATURES]
     np.testing.assert_allclose(out.iloc[0][list(HEAD_POSE_FEATURES)].to_numpy(float), [10, 5, 0], atol=0.05)
     assert out.iloc[1][list(HEAD_POSE_FEATURES)].isna().all()
+
+
+def test_geometric_feature_sets_are_offered_only_when_asked():
+    from gaze_pipeline.features import EYE_FEATURES
+    from gaze_pipeline.learning import compared_features
+
+    assert set(compared_features()) == {"head", "head_eye"}  # the paper's protocol is unchanged
+    sets = compared_features(geometric=True)
+    assert sets["head_geometric"] == list(HEAD_POSE_FEATURES)
+    assert sets["head_geometric_eye"] == list(HEAD_POSE_FEATURES) + list(EYE_FEATURES)
