@@ -261,7 +261,7 @@ argument passed on to it, for example
 
   gaze-pipeline dev -h 127.0.0.1 -p 3001    # -h is dagster dev's --host, not help
 
-Runs print their events at INFO (python_logs in the instance's dagster.yaml).
+Runs print at INFO (python_logs in assets/dagster.yaml, which a new DAGSTER_HOME gets).
 The options of dagster dev follow.
 """
 
