@@ -289,6 +289,22 @@ class FrameObservations:
         return cls(int(frames_total), float(fps), frame, ordered)
 
 
+def observations_from_decisions(decisions: pd.DataFrame, frames_total: int, fps: float) -> FrameObservations:
+    """:class:`FrameObservations` from a driver's ``gaze_decisions`` table (the output of
+    :func:`gaze_pipeline.learning.decisions_for_driver`): its ``frame`` and ``proba_<region>``
+    columns."""
+    missing = [f"proba_{r}" for r in REGIONS if f"proba_{r}" not in decisions]
+    if missing:
+        raise ValueError(
+            f"the decisions lack {', '.join(missing)}: written by an older gaze-pipeline; "
+            "rematerialize gaze_decisions"
+        )
+    proba = decisions[[f"proba_{r}" for r in REGIONS]].to_numpy(float)
+    return FrameObservations.from_forest(
+        frames_total, fps, decisions.frame.to_numpy(), np.array(REGIONS), proba
+    )
+
+
 def confident_codes(obs: FrameObservations, threshold: float) -> np.ndarray:
     """Per frame of the timeline, the region of a decision whose ``p1 / p2`` exceeds ``threshold``
     (the paper's kept decision), -1 elsewhere."""

@@ -348,8 +348,10 @@ def decisions_for_driver(
     -------
     DataFrame
         One row per frame of ``driver`` in ``features``: ``frame``, ``timestamp_s``, ``region``,
-        ``confidence`` (p1 / p2), ``kept`` (above the preset's threshold) and ``true_region`` (the
-        glance label's region, ``None`` where unlabelled).
+        ``confidence`` (p1 / p2), ``kept`` (above the preset's threshold), ``true_region`` (the
+        glance label's region, ``None`` where unlabelled) and ``proba_<region>`` for each of
+        ``REGIONS`` (the forest's class probabilities, which the glance HMM of
+        :mod:`gaze_pipeline.glance_metrics` smooths over time).
     """
     mine = features[features.driver.astype(str) == driver]
     others = [d for d in eligible if d != driver]
@@ -365,6 +367,7 @@ def decisions_for_driver(
             "kept": d.kept,
             "true_region": mine.region.to_numpy(dtype=object, na_value=None),
         }
+        | {f"proba_{r}": proba[:, list(classes).index(r)] if r in classes else 0.0 for r in REGIONS}
     )
 
 

@@ -239,3 +239,31 @@ def test_drive_glances_and_their_tables_cover_every_method():
     assert share.annotated == pytest.approx(0.5)
     with pytest.raises(ValueError, match="24 annotated frames for a video of 25"):
         gm.drive_glances(o, flat_prior(), reference[:24])
+
+
+def test_decisions_of_a_held_out_driver_carry_the_probabilities_the_hmm_reads():
+    from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES
+    from gaze_pipeline.learning import Preset, decisions_for_driver
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for d in range(3):
+        region = np.repeat(np.array(REGIONS, dtype=object), 20)
+        row = {f: rng.normal(0, 1, len(region)) for f in (*HEAD_FEATURES, *EYE_FEATURES)}
+        row["right_pupil_x"] = np.repeat(np.arange(6.0), 20) + rng.normal(0, 0.2, len(region))
+        rows.append(
+            pd.DataFrame(row | {"driver": f"d{d}", "region": region, "frame": np.arange(len(region))})
+        )
+    features = pd.concat(rows, ignore_index=True)
+    features["timestamp_s"] = features.frame / 30.0
+    dec = decisions_for_driver(features, "d0", ["d0", "d1", "d2"], Preset(n_estimators=5, repeats=1))
+    proba = dec[[f"proba_{r}" for r in REGIONS]].to_numpy()
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    # The decision is a top class (ties may go to either).
+    chosen = proba[np.arange(len(dec)), [REGIONS.index(r) for r in dec.region]]
+    np.testing.assert_array_equal(chosen, proba.max(axis=1))
+    o = gm.observations_from_decisions(dec, 130, 30.0)
+    assert o.frames_total == 130 and (o.frame == dec.frame).all()
+    np.testing.assert_array_equal(o.proba, proba)
+    with pytest.raises(ValueError, match="lack proba_road.*rematerialize gaze_decisions"):
+        gm.observations_from_decisions(dec.drop(columns="proba_road"), 130, 30.0)
