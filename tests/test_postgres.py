@@ -22,11 +22,13 @@ from pathlib import Path
 
 import dagster as dg
 import pytest
+import yaml
 
-psycopg2 = pytest.importorskip(
-    "psycopg2", reason="dagster-postgres is not installed (pip install -e '.[test]')"
-)
-pytest.importorskip("dagster_postgres")
+try:
+    import dagster_postgres  # noqa: F401  (the instance's storage classes)
+    import psycopg2
+except ImportError:
+    psycopg2 = None
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "deploy" / "postgres" / "dagster.yaml"
@@ -44,7 +46,10 @@ def _postgres_bin() -> Path | None:
 
 
 PG_BIN = _postgres_bin()
-pytestmark = pytest.mark.skipif(
+requires_client = pytest.mark.skipif(
+    psycopg2 is None, reason="dagster-postgres is not installed (pip install -e '.[test]')"
+)
+requires_server = pytest.mark.skipif(
     PG_BIN is None or not (PG_BIN / "pg_ctl").is_file(),
     reason="initdb/pg_ctl are not installed (apt-get install postgresql)",
 )
@@ -164,6 +169,17 @@ def _wait_for_run(env: dict[str, str], daemon: subprocess.Popen, log: Path, seco
         time.sleep(1)
 
 
+def test_config_is_the_projects_with_postgres_storage_and_in_the_readme():
+    config = yaml.safe_load(CONFIG.read_text())
+    assert config.pop("storage")["postgres"]["postgres_db"]
+    assert config == yaml.safe_load((ROOT / "assets" / "dagster.yaml").read_text())
+    text = CONFIG.read_text()
+    storage = text[text.index("storage:") : text.index("# The rest")]
+    assert f"```yaml\n{storage}```" in (ROOT / "README.md").read_text()
+
+
+@requires_client
+@requires_server
 def test_sensor_and_partition_run_on_postgres(postgres, rendered, tmp_path, monkeypatch):
     home, data = tmp_path / "dagster_home", tmp_path / "data"
     home.mkdir()
