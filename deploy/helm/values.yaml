@@ -61,6 +61,9 @@ postgresql:
   postgresqlUsername: dagster
   postgresqlDatabase: dagster
   postgresqlPassword: change-me
+  # The driver dagster-postgres installs: with SQLAlchemy 2.1 a plain "postgresql" URL loads
+  # psycopg 3, which is not in the image (deploy/postgres/dagster.yaml, tests/test_postgres.py).
+  postgresqlScheme: postgresql+psycopg2
 generatePostgresqlPasswordSecret: true
 
 dagsterDaemon:
