@@ -306,7 +306,7 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
         results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict()
     )
     path = write_report(warehouse.folder("gaze_report"), inputs)
-    table = ev.overall(results).set_index("features")
+    table = inputs.overall.set_index("features")
     return dg.MaterializeResult(
         metadata={
             "accuracy_head": float(table.loc["head", "accuracy"]),

@@ -8,26 +8,16 @@ import dagster as dg
 import numpy as np
 import pandas as pd
 
-#: What an undefined number shows in a table (an accuracy with no decision kept, ...).
-BLANK = "—"
+from gaze_pipeline.report import markdown_table
 
 #: The largest thumbnail inlined in metadata (its base64 Markdown), in bytes.
 THUMBNAIL_BYTES = 60_000
 
 
 def table(df: pd.DataFrame, index: bool = False, floatfmt: str = ".3f") -> dg.MetadataValue:
-    """``df`` as a Markdown table, numbers with ``floatfmt`` and missing values as :data:`BLANK`."""
-    shown = df.reset_index() if index else df
-    cells = shown.astype(object).copy()
-    for column in shown.columns:
-        values = shown[column]
-        if pd.api.types.is_float_dtype(values):
-            cells[column] = [BLANK if pd.isna(v) else format(v, floatfmt) for v in values]
-        else:
-            cells[column] = [
-                BLANK if v is None or (pd.api.types.is_scalar(v) and pd.isna(v)) else v for v in values
-            ]
-    return dg.MetadataValue.md(cells.to_markdown(index=False, disable_numparse=True))
+    """``df`` as the report's Markdown table: numbers with ``floatfmt``, missing values as
+    :data:`~gaze_pipeline.report.BLANK`."""
+    return dg.MetadataValue.md(markdown_table(df.reset_index() if index else df, floatfmt))
 
 
 def thumbnail(image: np.ndarray, alt: str, width: int = 600) -> dg.MetadataValue:

@@ -38,8 +38,8 @@ def _sizes(result) -> dict[str, int]:
         for key, value in values.items():
             if "data:image" in str(value.value):
                 assert len(value.value) <= THUMBNAIL_BYTES, (name, key, len(value.value))
-            # Preview tables (the report's own text is gaze_pipeline.report's).
-            if isinstance(value, dg.MarkdownMetadataValue) and key != "report":
+            # Preview tables and the report text: undefined numbers show as a dash.
+            if isinstance(value, dg.MarkdownMetadataValue):
                 assert "| nan" not in value.value and "nan |" not in value.value, (name, key)
         sizes[name] = max(sizes.get(name, 0), sum(len(dg.serialize_value(v)) for v in values.values()))
     return sizes
