@@ -40,13 +40,20 @@ import pandas as pd
 
 from gaze_pipeline import glance_metrics as gm
 from gaze_pipeline.drives import driver_roster
-from gaze_pipeline.features import EYE_FEATURES, HEAD_POSE_FEATURES, head_pose_table
+from gaze_pipeline.features import HEAD_POSE_FEATURES, head_pose_table
 from gaze_pipeline.glances import region_of
 from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import PRESETS, compared_features, frame_rate, loso_fold, votes_on_drivers
 
 WEIGHTS = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
 TARGET_REGIONS = ("road", "rearview_mirror")
+
+
+def _progress(items, total: int, what: str):
+    """Yield ``items``, counting them on stderr."""
+    for i, item in enumerate(items, start=1):
+        print(f"\r  {what}: {i}/{total}", end="\n" if i == total else "", file=sys.stderr, flush=True)
+        yield item
 
 
 def frame_size(drives: Path, driver: str) -> tuple[int, int]:
@@ -86,7 +93,9 @@ def glance_part(args, warehouse, eligible, features, flags) -> None:
     else:
         run = partial(_probabilities, features=features, eligible=eligible, preset=preset)
         with ProcessPoolExecutor(args.jobs) as pool:
-            votes = {d: (f, c, p) for d, f, c, p in pool.map(run, eligible)}
+            votes = {
+                d: (f, c, p) for d, f, c, p in _progress(pool.map(run, eligible), len(eligible), "forests")
+            }
         if args.votes:
             joblib.dump(votes, args.votes)
     drives, reference = {}, {}
@@ -212,35 +221,33 @@ def pose_part(args, warehouse, eligible, features, data: Path) -> None:
         [head_pose_table(landmarks[landmarks.driver == d], frame_size(drives, d)) for d in eligible],
         ignore_index=True,
     )
+    truth_columns = {
+        "face_yaw_to_camera": "true_yaw",
+        "face_pitch_to_camera": "true_pitch",
+        "head_roll": "true_roll",
+    }
     truth_rows = []
     for d in eligible:
         truth = drives / d / "truth.parquet"
         if truth.is_file():
-            t = pd.read_parquet(
-                truth, columns=["frame", "face_yaw_to_camera", "face_pitch_to_camera", "head_roll"]
-            )
-            truth_rows.append(t.merge(pose[pose.driver == d], on="frame").assign(driver=d))
+            t = pd.read_parquet(truth, columns=["frame", *truth_columns]).rename(columns=truth_columns)
+            truth_rows.append(t.merge(pose[pose.driver == d], on="frame"))
     if truth_rows:
         t = pd.concat(truth_rows).dropna(subset=list(HEAD_POSE_FEATURES))
         print("geometric pose against the renderer's truth (frames with a face), per driver:")
-        for est, true in zip(HEAD_POSE_FEATURES, ("face_yaw_to_camera", "face_pitch_to_camera", "head_roll")):
-            r = t.groupby("driver").apply(lambda g, e=est, k=true: np.corrcoef(g[e], g[k])[0, 1])
-            slope = t.groupby("driver").apply(lambda g, e=est, k=true: np.polyfit(g[k], g[e], 1)[0])
+        for est, true in zip(HEAD_POSE_FEATURES, truth_columns.values()):
+            by = t.groupby("driver")[[est, true]]
+            r = by.corr().xs(est, level=1)[true]
+            slope = by.apply(lambda g, e=est, k=true: np.polyfit(g[k], g[e], 1)[0])
             print(
-                f"  {est}: Pearson r median {r.median():.3f} (min {r.min():.3f}); slope median "
+                f"  {est} vs {true}: Pearson r median {r.median():.3f} (min {r.min():.3f}); slope median "
                 f"{slope.median():.2f} (10th-90th {slope.quantile(0.1):.2f}-{slope.quantile(0.9):.2f})"
             )
     features = features.merge(pose.drop(columns="timestamp_s"), on=["driver", "frame"], how="left")
     missing = features[list(HEAD_POSE_FEATURES)].isna().any(axis=1)
     if missing.any():
         raise ValueError(f"{int(missing.sum())} usable frames without a pose (solvePnP failed)")
-    base = compared_features("head")
-    sets = {
-        "head": base["head"],
-        "head_eye": base["head_eye"],
-        "head_geometric": list(HEAD_POSE_FEATURES),
-        "head_geometric_eye": list(HEAD_POSE_FEATURES) + list(EYE_FEATURES),
-    }
+    sets = compared_features("head", geometric=True)
     preset = PRESETS[args.preset]
     overrides = {k: v for k, v in (("n_estimators", args.trees), ("repeats", args.repeats)) if v}
     preset = type(preset)(**(preset.as_dict() | overrides))
@@ -248,7 +255,9 @@ def pose_part(args, warehouse, eligible, features, data: Path) -> None:
     frames.index = frames.index.astype(str)
     fold = partial(_pose_fold, features=features, eligible=eligible, preset=preset, frames=frames, sets=sets)
     with ProcessPoolExecutor(args.jobs) as pool:
-        results = pd.concat(list(pool.map(fold, eligible)), ignore_index=True)
+        results = pd.concat(
+            list(_progress(pool.map(fold, eligible), len(eligible), "folds")), ignore_index=True
+        )
     if args.save_pose:
         results.to_csv(args.save_pose, index=False)
     print(
@@ -268,7 +277,7 @@ def pose_part(args, warehouse, eligible, features, data: Path) -> None:
             f"({q(p, 'accuracy_all')}), kept share {p.kept_share.mean():.1%}"
         )
     wide = per.accuracy_all.unstack("features")
-    better = (wide.head_geometric > wide.head).mean()
+    better = (wide["head_geometric"] > wide["head"]).mean()
     print(f"  every decision: head_geometric beats head for {better:.0%} of drivers")
 
 
