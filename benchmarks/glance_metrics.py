@@ -72,11 +72,13 @@ def frame_size(drives: Path, driver: str) -> tuple[int, int]:
     raise FileNotFoundError(f"{drives / driver}: no drive.json with width/height and no readable video")
 
 
-def _probabilities(driver, features, eligible, preset):
+def _probabilities(driver, features, eligible, preset, feature_set):
     mine = features[features.driver == driver]
     others = [d for d in eligible if d != driver]
-    columns = compared_features(preset.eyelids)["head_eye"]
-    classes, proba = votes_on_drivers(features, others, mine[columns].to_numpy(), preset, salt=2)
+    columns = compared_features(preset.eyelids, geometric=True)[feature_set]
+    classes, proba = votes_on_drivers(
+        features, others, mine[columns].to_numpy(), preset, salt=2, feature_set=feature_set
+    )
     return driver, mine.frame.to_numpy(), classes, proba
 
 
@@ -85,13 +87,16 @@ def glance_part(args, warehouse, eligible, features, flags) -> None:
     if args.trees:
         preset = type(preset)(**(preset.as_dict() | {"n_estimators": args.trees}))
     print(
-        f"forests: {preset.n_estimators} trees, depth {preset.max_depth}, head + eye features, one per driver"
+        f"forests: {preset.n_estimators} trees, depth {preset.max_depth}, {args.features} features, "
+        "one per driver"
     )
     if args.votes and args.votes.is_file():
         votes = joblib.load(args.votes)
         print(f"forest votes read from {args.votes}")
     else:
-        run = partial(_probabilities, features=features, eligible=eligible, preset=preset)
+        run = partial(
+            _probabilities, features=features, eligible=eligible, preset=preset, feature_set=args.features
+        )
         with ProcessPoolExecutor(args.jobs) as pool:
             votes = {
                 d: (f, c, p) for d, f, c, p in _progress(pool.map(run, eligible), len(eligible), "forests")
@@ -213,14 +218,28 @@ def _pose_fold(driver, features, eligible, preset, frames, sets):
     return loso_fold(features, driver, eligible, preset, frames[driver], feature_sets=sets)
 
 
-def pose_part(args, warehouse, eligible, features, data: Path) -> None:
-    drives = data / "drives"
+def head_poses(warehouse: Path, drives: Path, eligible: list[str]) -> pd.DataFrame:
+    """``driver``, ``frame``, ``timestamp_s`` and the solvePnP angles of every frame of every driver."""
     landmarks = read_partitions(warehouse, "landmarks", eligible)
     landmarks["driver"] = landmarks.driver.astype(str)
-    pose = pd.concat(
+    return pd.concat(
         [head_pose_table(landmarks[landmarks.driver == d], frame_size(drives, d)) for d in eligible],
         ignore_index=True,
     )
+
+
+def with_head_pose(features: pd.DataFrame, pose: pd.DataFrame) -> pd.DataFrame:
+    """The features table with the angles of its frames."""
+    features = features.merge(pose.drop(columns="timestamp_s"), on=["driver", "frame"], how="left")
+    missing = features[list(HEAD_POSE_FEATURES)].isna().any(axis=1)
+    if missing.any():
+        raise ValueError(f"{int(missing.sum())} usable frames without a pose (solvePnP failed)")
+    return features
+
+
+def pose_part(args, warehouse, eligible, features, data: Path) -> None:
+    drives = data / "drives"
+    pose = head_poses(warehouse, drives, eligible)
     truth_columns = {
         "face_yaw_to_camera": "true_yaw",
         "face_pitch_to_camera": "true_pitch",
@@ -243,10 +262,7 @@ def pose_part(args, warehouse, eligible, features, data: Path) -> None:
                 f"  {est} vs {true}: Pearson r median {r.median():.3f} (min {r.min():.3f}); slope median "
                 f"{slope.median():.2f} (10th-90th {slope.quantile(0.1):.2f}-{slope.quantile(0.9):.2f})"
             )
-    features = features.merge(pose.drop(columns="timestamp_s"), on=["driver", "frame"], how="left")
-    missing = features[list(HEAD_POSE_FEATURES)].isna().any(axis=1)
-    if missing.any():
-        raise ValueError(f"{int(missing.sum())} usable frames without a pose (solvePnP failed)")
+    features = with_head_pose(features, pose)
     sets = compared_features("head", geometric=True)
     preset = PRESETS[args.preset]
     overrides = {k: v for k, v in (("n_estimators", args.trees), ("repeats", args.repeats)) if v}
@@ -296,6 +312,12 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         help="eligibility: usable frames per region (default: the roster's, else 120)",
     )
+    parser.add_argument(
+        "--features",
+        choices=sorted(compared_features(geometric=True)),
+        default="head_eye",
+        help="the glance part's feature set (default head_eye, as gaze_decisions)",
+    )
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--figure", type=Path, help="write a timeline PNG of the first drivers here")
     parser.add_argument("--figure-drivers", type=int, default=3)
@@ -324,7 +346,12 @@ def main(argv: list[str] | None = None) -> int:
             warehouse, "pruning_flags", eligible, columns=["frame", "timestamp_s", "usable", "label"]
         )
         flags["driver"] = flags.driver.astype(str)
-        glance_part(args, warehouse, eligible, features, flags)
+        with_pose = (
+            with_head_pose(features, head_poses(warehouse, args.data / "drives", eligible))
+            if args.features.startswith("head_geometric")
+            else features
+        )
+        glance_part(args, warehouse, eligible, with_pose, flags)
     if args.part in ("pose", "both"):
         pose_part(args, warehouse, eligible, features, args.data)
     return 0

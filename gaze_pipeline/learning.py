@@ -307,7 +307,8 @@ def _training_set(
         raise ValueError(f"no labelled frames for drivers {drivers}")
     rng = np.random.default_rng([preset.seed, salt])
     idx = balance_by_subsampling(data.region.to_numpy(), rng)
-    columns = compared_features(preset.eyelids)[feature_set]
+    # Any set of compared_features, the geometric ones too (their angles must be in `features`).
+    columns = compared_features(preset.eyelids, geometric=True)[feature_set]
     return data[columns].to_numpy()[idx], data.region.to_numpy()[idx]
 
 

@@ -87,3 +87,30 @@ def test_geometric_feature_sets_are_offered_only_when_asked():
     sets = compared_features(geometric=True)
     assert sets["head_geometric"] == list(HEAD_POSE_FEATURES)
     assert sets["head_geometric_eye"] == list(HEAD_POSE_FEATURES) + list(EYE_FEATURES)
+
+
+def test_a_forest_trains_on_the_geometric_angles():
+    from gaze_pipeline.glances import REGIONS
+    from gaze_pipeline.learning import Preset, votes_on_drivers
+
+    rng = np.random.default_rng(1)
+    region = np.repeat(np.array(REGIONS, dtype=object), 15)
+    yaw = np.repeat(np.linspace(-30, 30, 6), 15)  # the regions lie at different yaws
+    rows = [
+        pd.DataFrame(
+            {"driver": d, "region": region, "head_yaw": yaw + rng.normal(0, 1, len(yaw))}
+            | {"head_pitch": rng.normal(0, 5, len(yaw)), "head_roll": rng.normal(0, 5, len(yaw))}
+        )
+        for d in ("a", "b")
+    ]
+    features = pd.concat(rows, ignore_index=True)
+    test = features[features.driver == "b"]
+    classes, proba = votes_on_drivers(
+        features,
+        ["a"],
+        test[list(HEAD_POSE_FEATURES)].to_numpy(),
+        Preset(n_estimators=10),
+        0,
+        "head_geometric",
+    )
+    assert (classes[proba.argmax(axis=1)] == test.region.to_numpy()).mean() > 0.8
