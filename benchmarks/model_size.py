@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--min-region-frames", type=int, default=50, help="a training driver's least frames in a region"
     )
-    parser.add_argument("--xz-preset", type=int, default=9, help="forest_store's xz preset (default 9)")
+    parser.add_argument("--xz-preset", type=int, default=6, help="forest_store's xz preset (default 6)")
     parser.add_argument("--out", type=Path, help="folder to keep the files in (default: a temporary one)")
     parser.add_argument("--forest", type=Path, help="the pickle an earlier run kept in --out: measure it")
     args = parser.parse_args(argv)

@@ -117,13 +117,13 @@ def _encode_tree(tree: Tree, n_features: int, n_classes: int) -> dict[str, np.nd
     counts = np.rint(value[leaf] * tree.weighted_n_node_samples[leaf, None]).astype(np.int64)
     pure = (counts > 0).sum(axis=1) == 1
     leaf_class = np.where(pure, np.argmax(counts, axis=1), n_classes)
-    return {
-        "code": np.where(leaf, n_features, tree.feature),
+    return {  # small types already: a 2000-tree forest has some ten million nodes
+        "code": np.where(leaf, n_features, tree.feature).astype(_smallest_uint(n_features)),
         "threshold": round_down_float32(tree.threshold[splits]),
         "missing_left": tree.missing_go_to_left[splits].astype(bool),
-        "leaf_class": leaf_class,
-        "leaf_weight": counts[pure].sum(axis=1),
-        "impure_counts": counts[~pure],
+        "leaf_class": leaf_class.astype(_smallest_uint(n_classes)),
+        "leaf_weight": counts[pure].sum(axis=1).astype(np.uint32),  # at most the bootstrap's size
+        "impure_counts": counts[~pure].astype(np.uint32),
     }
 
 
@@ -218,10 +218,10 @@ def _payload(forest: RandomForestClassifier) -> dict[str, np.ndarray]:
     return {
         "node_count": np.array([t.node_count for t in trees], dtype=np.uint32),
         "max_depth": np.array([t.max_depth for t in trees], dtype=np.uint16),
-        "code": joined["code"].astype(_smallest_uint(n_features)),
+        "code": joined["code"],
         "threshold": joined["threshold"],
         "missing_left": np.packbits(joined["missing_left"]),
-        "leaf_class": joined["leaf_class"].astype(_smallest_uint(n_classes)),
+        "leaf_class": joined["leaf_class"],
         "leaf_weight": joined["leaf_weight"].astype(_smallest_uint(most)),
         "impure_counts": joined["impure_counts"].reshape(-1, n_classes).astype(_smallest_uint(most)),
         "random_state": np.array([e.random_state for e in forest.estimators_], dtype=np.int64),
@@ -243,7 +243,7 @@ def save_forest(
     forest: RandomForestClassifier,
     features: list[str] | None = None,
     metadata: dict | None = None,
-    preset: int = 9,
+    preset: int = 6,
 ) -> Path:
     """Write a fitted forest to ``path`` in this module's format, atomically (a temporary file beside
     it, then a rename).
@@ -257,8 +257,9 @@ def save_forest(
         The names of the columns of X, in order; default ``feature_names_in_`` if the forest has it.
     metadata : dict, optional
         Anything JSON to keep with the forest (e.g. the preset); :func:`read_header` returns it.
-    preset : int, default 9
-        xz preset (0-9): 9 is smallest, lower is faster to write.
+    preset : int, default 6
+        xz preset (0-9). At 2000 trees 9 saves 0.4% (26.47 against 26.57 MB) for about 580 MB more
+        memory while writing (a 64 MiB dictionary against 8 MiB).
 
     Returns
     -------
@@ -281,7 +282,7 @@ def save_forest(
     arrays = _payload(forest)
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
-    payload = lzma.compress(buffer.getvalue(), format=lzma.FORMAT_XZ, preset=preset)
+    payload = lzma.compress(buffer.getbuffer(), format=lzma.FORMAT_XZ, preset=preset)
     first = forest.estimators_[0]
     header = {
         "sklearn": sklearn.__version__,
