@@ -47,10 +47,10 @@ print(json.dumps({"load_s": seconds, "peak_mb": peak_kb / 1024}))
 """
 
 
-def peak_mb() -> float:
+def peak_mb(field: str = "VmHWM") -> float:
     """This process's peak resident memory since it started or since :func:`reset_peak` (VmHWM;
-    ``ru_maxrss`` would carry a parent's peak across exec)."""
-    return int(re.search(r"VmHWM:\s+(\d+)", Path("/proc/self/status").read_text()).group(1)) / 1024
+    ``ru_maxrss`` would carry a parent's peak across exec), or with ``"VmRSS"`` its present one."""
+    return int(re.search(rf"{field}:\s+(\d+)", Path("/proc/self/status").read_text()).group(1)) / 1024
 
 
 def reset_peak() -> None:
@@ -143,8 +143,9 @@ def main(argv: list[str] | None = None) -> int:
                 path, done[name] = args.forest, "(given)"
             else:
                 reset_peak()
+                before = peak_mb("VmRSS")
                 _, seconds = timed(name, lambda write=write, path=path: write(path))
-                done[name] = f"written in {seconds:.1f} s, peak {peak_mb():.0f} MB"
+                done[name] = f"written in {seconds:.1f} s, peak {peak_mb():.0f} MB (from {before:.0f} MB)"
             sizes[name] = path.stat().st_size
 
         X = np.concatenate([X_held, X_edges])

@@ -24,13 +24,16 @@ and this format keeps only that, with nothing rounded that prediction can see:
 Not kept: ``n_node_samples`` (distinct training frames per node; no prediction or importance uses
 it) is -1 on every loaded node, so ``export_graphviz``/``plot_tree`` show "samples = -1". Saving
 re-builds every tree from what it wrote and refuses (``ValueError``) any forest it would not give
-back exactly: trees grown best-first (``max_leaf_nodes``), non-integer sample weights
-(``class_weight``, ``sample_weight``), several outputs, out-of-bag scores.
+back exactly: trees grown best-first (``max_leaf_nodes``), fractional tree weights
+(``class_weight="balanced_subsample"``), forests that keep sample weights for
+``estimators_samples_`` (``sample_weight``, ``class_weight="balanced"``), several outputs, and
+attributes it does not keep (``oob_score_``, or a new scikit-learn's).
 
 File: a first line ``gaze-forest <format version>``, a line of JSON (scikit-learn's version, the
 classes, the features, the forest's parameters, the caller's metadata, the payload's length and
-SHA-256), then the payload: the arrays as an ``.npz``, xz-compressed. Measured by
-``benchmarks/model_size.py``.
+SHA-256), then the payload: the arrays as an ``.npz``, xz-compressed. For 2000 trees of depth 25
+on 35 rendered drivers (``benchmarks/model_size.py``): 26.6 MB, against 1163 MB pickled and 136 MB
+with joblib's xz; thresholds are about 60% of it, node codes 20%, leaves 16%.
 """
 
 import hashlib
