@@ -4,14 +4,17 @@ normalised landmarks (issue 15), leave-one-driver-out, without touching the ware
     python benchmarks/glance_metrics.py --data /tmp/pop40f                 # both parts, quick preset
     python benchmarks/glance_metrics.py --data /tmp/pop40f --part glances --figure /tmp/timeline.png
     python benchmarks/glance_metrics.py --data /tmp/pop40f --part pose --repeats 1
+    python benchmarks/glance_metrics.py --data /tmp/pop40f --part glances --features head_geometric_eye
 
 ``--data`` is a data root with ``warehouse/`` (the vision tables; ``driver_roster.parquet`` if the
 demo got that far) and ``drives/`` (``drive.json`` or the video, for the frame size).
 
 Part ``glances``: for every eligible driver, a head + eye forest of the preset's size trained on
 the other eligible drivers (as the ``gaze_decisions`` asset does) gives class probabilities on all
-its usable frames; the HMM's prior comes from the other drivers' annotations. Each temporal model
-of ``gaze_pipeline.glance_metrics.METHODS`` makes glances, scored against the annotated glances:
+its usable frames (``--features`` picks another set, e.g. ``head_geometric_eye``, whose angles
+it computes from the landmarks); the HMM's prior comes from the other drivers' annotations. Each
+temporal model of ``gaze_pipeline.glance_metrics.METHODS`` makes glances, scored against the
+annotated glances:
 glance recall and precision (>= 0.5 s), per region, and the eyes-off-road share per drive. The
 HMM's emission weight is chosen per held-out driver by the best mean glance F1 over the *other*
 drivers (a grid), and the choice printed. Prints per-driver spreads, not only means.
