@@ -14,10 +14,10 @@ the other eligible drivers (as the ``gaze_decisions`` asset does) gives class pr
 its usable frames (``--features`` picks another set, e.g. ``head_geometric_eye``, whose angles
 it computes from the landmarks); the HMM's prior comes from the other drivers' annotations. Each
 temporal model of ``gaze_pipeline.glance_metrics.METHODS`` makes glances, scored against the
-annotated glances:
-glance recall and precision (>= 0.5 s), per region, and the eyes-off-road share per drive. The
-HMM's emission weight is chosen per held-out driver by the best mean glance F1 over the *other*
-drivers (a grid), and the choice printed. Prints per-driver spreads, not only means.
+annotated glances: glance recall and precision (>= 0.5 s), per region, and the eyes-off-road
+share per drive. The HMM's emission weight is chosen per held-out driver by the best mean glance
+F1 over the *other* drivers (a grid), and the choice printed. Prints per-driver spreads, not only
+means.
 
 Part ``pose``: yaw, pitch and roll by ``solvePnP`` from the landmarks (``features.head_pose``), the
 accuracy of the leave-one-driver-out protocol with feature sets ``head`` (the paper's landmarks),
