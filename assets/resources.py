@@ -94,7 +94,13 @@ class Warehouse(dg.ConfigurableResource):
     def write_file(
         self, table: str, name: str, write: Callable[[Path], object], driver: str | None = None
     ) -> Path:
-        """``<table>/[driver=<id>/]<name>``, made by ``write(tmp)`` and renamed into place."""
+        """``<table>/[driver=<id>/]<name>``, made by ``write(tmp)`` and renamed into place. Beside a
+        partition's data the name must start with ``_``, which hive readers (pyarrow, pandas, DuckDB
+        globs of ``*.parquet``) skip, so a picture never breaks ``pd.read_parquet(<table>)``."""
+        if driver is not None and not name.startswith("_"):
+            raise ValueError(
+                f"{name}: a file beside {table}'s partitions must start with '_' (hive readers skip those)"
+            )
         return io.write_atomic(self.folder(table, driver) / name, write)
 
 
@@ -115,6 +121,12 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
         name = context.asset_key.path[-1]
         key = context.partition_key if context.has_partition_key else None
         path = self.warehouse.path(name, key)  # checks the key: never a path outside
+        if key is not None and "driver" in obj.columns:
+            # The folder name is the driver column (hive layout); the same column inside the file
+            # would clash with it in pandas, pyarrow and DuckDB readers.
+            if not (obj.driver.astype(str) == key).all():
+                raise ValueError(f"{name}: rows of other drivers in partition {key}")
+            obj = obj.drop(columns="driver").pipe(lambda df: setattr(df, "attrs", obj.attrs) or df)
         if key is None or name not in io.SET_TABLES:
             self.warehouse.write_table(name, obj, key)
         elif name in io.VISION_TABLES:

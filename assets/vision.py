@@ -109,7 +109,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
     driver's pupils, a thumbnail and the file's path in metadata."""
     picture = np.hstack([cv2.resize(draw_landmarks(image, result), (400, 300)) for image, result in frames])
     png = metadata.png_bytes(picture)
-    path = warehouse.write_file("pupils", "preview.png", lambda tmp: tmp.write_bytes(png), driver=driver)
+    path = warehouse.write_file("pupils", "_preview.png", lambda tmp: tmp.write_bytes(png), driver=driver)
     return {
         "picture": metadata.thumbnail(picture, "landmarks and pupils"),
         "picture_file": dg.MetadataValue.path(str(path)),

@@ -40,6 +40,7 @@ def test_definitions_load():
     assert {k.to_user_string() for k in defs.resolve_all_asset_keys()} == {
         "landmarks", "pupils", "pruning_flags", "features", "driver_roster", "loso_folds", "loso_results",
         "owlness", "owl_lizard_groups", "correlation_screen", "gaze_report", "gaze_model", "gaze_decisions",
+        "predicted_glances", "glance_scores", "glance_metrics", "glance_summary",
     }  # fmt: skip
     specs = defs.resolve_all_asset_specs()
     assert all(spec.code_version and spec.kinds for spec in specs), [
@@ -72,8 +73,8 @@ def test_per_driver_assets_in_hive_layout(data, instance):
     assert meta["dagster/row_count"].value == 60
     assert {"face_found_rate", "pupil_found_rate", "frames_per_second", "preview", "picture"} <= set(meta)
     # The picture is a file beside the driver's pupils; the metadata has a thumbnail and its path.
-    assert meta["picture_file"].value == str(data / "warehouse" / "pupils" / "driver=d001" / "preview.png")
-    assert (data / "warehouse" / "pupils" / "driver=d001" / "preview.png").stat().st_size > 10_000
+    assert meta["picture_file"].value == str(data / "warehouse" / "pupils" / "driver=d001" / "_preview.png")
+    assert (data / "warehouse" / "pupils" / "driver=d001" / "_preview.png").stat().st_size > 10_000
     flags = pd.read_parquet(data / "warehouse" / "pruning_flags" / "driver=d001" / "data.parquet")
     feats = pd.read_parquet(data / "warehouse" / "features" / "driver=d001" / "data.parquet")
     assert len(feats) == flags.usable.sum()
