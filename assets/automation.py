@@ -17,6 +17,7 @@ from .evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
+from .glances import glance_summary, glance_tables, predicted_glances
 from .resources import Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
@@ -28,8 +29,8 @@ process_driver = dg.define_asset_job(
 update_roster = dg.define_asset_job("update_roster", selection=dg.AssetSelection.assets(driver_roster_asset))
 evaluate_driver = dg.define_asset_job(
     "evaluate_driver",
-    selection=dg.AssetSelection.assets(loso_folds, gaze_decisions),
-    description="One held-out driver: its leave-one-driver-out fold and its decisions.",
+    selection=dg.AssetSelection.assets(loso_folds, gaze_decisions, predicted_glances, glance_tables),
+    description="One held-out driver: its leave-one-driver-out fold, its decisions and their glances.",
 )
 
 
@@ -54,9 +55,16 @@ def celery_jobs() -> list:
 evaluate = dg.define_asset_job(
     "evaluate",
     selection=dg.AssetSelection.assets(
-        loso_results, owlness_asset, owl_lizard_groups, correlation_screen, gaze_report, gaze_model
+        loso_results,
+        owlness_asset,
+        owl_lizard_groups,
+        correlation_screen,
+        glance_summary,
+        gaze_report,
+        gaze_model,
     ),
-    description="Combine the folds: results, owlness, groups, correlation screen, report and the model.",
+    description="Combine the folds: results, owlness, groups, correlation screen, glance summary, report and "
+    "the model.",
 )
 
 

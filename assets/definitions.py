@@ -2,7 +2,7 @@
 
 import dagster as dg
 
-from . import evaluation, vision
+from . import evaluation, glances, vision
 from .automation import (
     celery_jobs,
     evaluate,
@@ -17,8 +17,8 @@ from .automation import (
 from .resources import warehouse_resources
 
 defs = dg.Definitions(
-    assets=dg.load_assets_from_modules([vision, evaluation]),
-    asset_checks=dg.load_asset_checks_from_modules([vision, evaluation]),
+    assets=dg.load_assets_from_modules([vision, evaluation, glances]),
+    asset_checks=dg.load_asset_checks_from_modules([vision, evaluation, glances]),
     jobs=[process_driver, update_roster, evaluate_driver, evaluate, *celery_jobs()],
     sensors=[new_drives],
     schedules=[rerun_all_drivers, nightly_roster, nightly_evaluation],

@@ -10,7 +10,6 @@ from typing import Literal
 
 import cv2
 import dagster as dg
-import joblib
 import numpy as np
 import pandas as pd
 import pydantic
@@ -19,6 +18,7 @@ from pydantic import Field, model_validator
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
 from gaze_pipeline.features import EYELIDS
+from gaze_pipeline.forest_store import save_forest
 from gaze_pipeline.learning import (
     ENGINES,
     FEATURE_SETS,
@@ -46,7 +46,7 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "1", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "2", "gaze_model": "1", "gaze_decisions": "1",
+    "correlation_screen": "1", "gaze_report": "3", "gaze_model": "2", "gaze_decisions": "1",
 }  # fmt: skip
 
 #: A forest engine other than the preset's (``None``: the preset's own).
@@ -273,6 +273,18 @@ def correlation_screen(warehouse: Warehouse) -> dg.Output:
 FIGURE = re.compile(r"!\[([^\]]*)\]\(([^)]+\.png)\)")
 
 
+def _glances(warehouse: Warehouse, drivers: list[str], shown: int = 4) -> tuple:
+    """The glance summary and the first few drives' annotated, HMM and kept glances, for the report's
+    glance section."""
+    summary = warehouse.read_table("glance_summary")
+    glances = warehouse.read_partitions("predicted_glances", drivers[:shown])
+    timelines = {
+        d: {s: g[g.source == s] for s in ("annotated", "viterbi", "kept")}
+        for d, g in glances.groupby(glances.driver.astype(str), sort=True)
+    }
+    return summary, timelines
+
+
 def _report_metadata(path: Path) -> dict:
     """The report's text with each figure named (the figures stay files beside it), a thumbnail of
     the figures side by side, and the path of each file."""
@@ -288,7 +300,7 @@ def _report_metadata(path: Path) -> dict:
 
 
 @dg.asset(
-    deps=[loso_results, owl_lizard_groups, correlation_screen],
+    deps=[loso_results, owl_lizard_groups, correlation_screen, "glance_summary"],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Markdown report with figures: `gaze_report/report.md` and its PNGs in the warehouse.",
@@ -303,8 +315,9 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     _, summary = ev.owl_lizard_groups(warehouse.read_table("owlness"), accuracy, *thresholds)
     screen = warehouse.read_table("correlation_screen")
     inputs = ReportInputs(
-        results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict()
-    )
+        results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict(),
+        *_glances(warehouse, sorted(accuracy.driver)),
+    )  # fmt: skip
     path = write_report(warehouse.folder("gaze_report"), inputs)
     table = inputs.overall.set_index("features")
     return dg.MaterializeResult(
@@ -321,20 +334,27 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="The deployable forest (head + eye features) trained on every eligible driver: "
-    "`gaze_model/model.joblib` in the warehouse.",
+    "`gaze_model/model.forest` in the warehouse (`gaze_pipeline.forest_store.load_forest` reads it: "
+    "the same probabilities bit for bit).",
     code_version=CODE_VERSIONS["gaze_model"],
-    kinds={"scikit-learn", "joblib"},
+    kinds={"scikit-learn"},
 )
 def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.MaterializeResult:
     preset = evaluation.resolve()
+    if preset.engine != "sklearn":
+        raise ValueError(
+            f"gaze_model is scikit-learn's forest (the paper's statistic), not engine={preset.engine!r}: "
+            "unset the evaluation resource's engine for this asset"
+        )
     eligible = _eligible(warehouse)
     forest, frames = train_on_drivers(
         warehouse.read_partitions("features", eligible), eligible, preset, salt=1
     )
-    model = {"forest": forest, "features": HEAD_EYE, "preset": preset.as_dict()}
-    # xz-compressed: a 2000-tree forest's node arrays shrink about 8x (joblib.load reads it as is).
+    # Only what prediction needs, thresholds as float32 rounded down: 26.6 MB for a paper-size forest on
+    # 35 drivers against 1163 MB pickled and 136 MB joblib-xz (benchmarks/model_size.py).
+    about = {"preset": preset.as_dict(), "training_frames": frames}
     path = warehouse.write_file(
-        "gaze_model", "model.joblib", lambda tmp: joblib.dump(model, tmp, compress=("xz", 3))
+        "gaze_model", "model.forest", lambda tmp: save_forest(tmp, forest, HEAD_EYE, about)
     )
     return dg.MaterializeResult(
         metadata={

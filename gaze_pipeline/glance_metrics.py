@@ -802,3 +802,53 @@ def glance_timeline_figure(drives: dict[str, dict[str, pd.DataFrame]], seconds: 
     )
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     return fig
+
+
+# ---- over a population ---------------------------------------------------------------------------
+
+
+def population_summary(
+    scores: pd.DataFrame, metrics: pd.DataFrame, within_points: float = 5.0
+) -> pd.DataFrame:
+    """Per method, the glance figures of many drives (issue 15's targets among them).
+
+    Parameters
+    ----------
+    scores, metrics : DataFrame
+        :func:`drive_glance_tables`' two tables of every drive, each with a ``driver`` column.
+    within_points : float, default 5
+        A drive's predicted eyes-off-road share is "within" when it is this many percentage points
+        or fewer from the annotation's.
+
+    Returns
+    -------
+    DataFrame
+        One row per method of :data:`METHODS`: ``drivers``; ``recall_<region>`` and ``recall_all``,
+        pooled over drives (recalled true glances of at least 0.5 s over all such glances), and
+        ``precision_all`` likewise; ``onset_error_abs_s`` and ``duration_error_abs_s``, the median
+        over drives of each drive's median absolute error; ``share_error_points_median``, the
+        median over drives of |predicted - annotated| eyes-off-road share, points; and
+        ``share_within`` (the fraction of drives within ``within_points``).
+    """
+    rows = []
+    for method in METHODS:
+        s = scores[scores.method == method]
+        m = metrics[(metrics.method == method) & (metrics.metric == "eyes_off_road_share")]
+        row = {"method": method, "drivers": int(s.driver.nunique())}
+        for region in (*REGIONS, "all"):
+            r = s[s.region == region]
+            row[f"recall_{region}"] = (
+                r.recalled.sum() / r.true_glances.sum() if r.true_glances.sum() else np.nan
+            )
+        every = s[s.region == "all"]
+        row["precision_all"] = (
+            every.precise.sum() / every.predicted_glances.sum() if every.predicted_glances.sum() else np.nan
+        )
+        row["onset_error_abs_s"] = float(every.onset_error_abs_median_s.median())
+        row["duration_error_abs_s"] = float(every.duration_error_abs_median_s.median())
+        error = (m.predicted - m.annotated).abs().to_numpy(float) * 100
+        error = error[np.isfinite(error)]
+        row["share_error_points_median"] = float(np.median(error)) if len(error) else np.nan
+        row["share_within"] = float((error <= within_points + 1e-9).mean()) if len(error) else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)

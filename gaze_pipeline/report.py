@@ -18,6 +18,7 @@ from .evaluation import (  # noqa: E402
     overall,
     owlness_increase_correlation,
 )
+from .glance_metrics import glance_timeline_figure  # noqa: E402
 from .glances import REGIONS  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
@@ -219,6 +220,12 @@ class ReportInputs:
         The owlness below which a driver is a lizard and above which an owl.
     preset : dict
         The evaluation preset (:meth:`gaze_pipeline.learning.Preset.as_dict`).
+    glance_summary : DataFrame, optional
+        :func:`~gaze_pipeline.glance_metrics.population_summary`; with it the report gains a section on
+        glances.
+    timelines : dict, optional
+        A few drives' glance tables for the timeline figure
+        (:func:`~gaze_pipeline.glance_metrics.glance_timeline_figure`'s ``drives``).
     """
 
     results: pd.DataFrame
@@ -228,6 +235,8 @@ class ReportInputs:
     screen: pd.DataFrame
     thresholds: tuple[float, float]
     preset: dict
+    glance_summary: pd.DataFrame | None = None
+    timelines: dict | None = None
 
     @cached_property
     def overall(self) -> pd.DataFrame:
@@ -255,6 +264,8 @@ def _write_figures(inputs: ReportInputs, out: Path) -> None:
     _owlness_figure(inputs.groups, r, inputs.thresholds, inputs.threshold, out / "owlness_increase.png")
     _tradeoff_figure(inputs.tradeoff, inputs.threshold, out / "confidence_tradeoff.png")
     _group_figure(inputs.group_summary, out / "groups.png")
+    if inputs.timelines:
+        _save(glance_timeline_figure(inputs.timelines), out / "glance_timeline.png")
 
 
 def _accuracy_section(inputs: ReportInputs) -> list[str]:
@@ -353,12 +364,36 @@ def _screen_section(inputs: ReportInputs) -> list[str]:
     ]
 
 
+def _glance_section(inputs: ReportInputs) -> list[str]:
+    if inputs.glance_summary is None:
+        return []
+    shown = inputs.glance_summary[
+        ["method", "drivers", "recall_road", "recall_rearview_mirror", "recall_all", "precision_all",
+         "onset_error_abs_s", "duration_error_abs_s", "share_error_points_median", "share_within"]
+    ]  # fmt: skip
+    return [
+        "## Glances (beyond the paper)",
+        "",
+        "Per-frame decisions segmented into glances and scored against the annotated glances: a "
+        "predicted glance matches a true one of the same region when their common frames cover at "
+        "least half of each; recall and precision count glances of at least 0.5 s, pooled over "
+        "drives. `kept` is the paper's kept decisions alone, `all` every decision, `hold` the last "
+        "confident decision held, `viterbi` a hidden Markov model over the forest's probabilities "
+        "with the transitions of the other drivers' annotations. `share_within` is the share of "
+        "drives whose eyes-off-road share is within 5 points of the annotation's.",
+        "",
+        markdown_table(shown, ".2f"),
+        "",
+        *(["![glance timelines](glance_timeline.png)", ""] if inputs.timelines else []),
+    ]
+
+
 def write_report(out_dir: str | Path, inputs: ReportInputs) -> Path:
     """Write ``report.md`` and its figures into ``out_dir``; returns the Markdown's path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _write_figures(inputs, out)
-    sections = (_accuracy_section, _threshold_section, _owl_lizard_section, _screen_section)
+    sections = (_accuracy_section, _threshold_section, _owl_lizard_section, _screen_section, _glance_section)
     path = out / "report.md"
     path.write_text("\n".join(line for section in sections for line in section(inputs)))
     return path

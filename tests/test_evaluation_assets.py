@@ -17,8 +17,12 @@ from assets.evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
+from assets.glances import glance_summary, glance_tables, predicted_glances
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
+from gaze_pipeline.forest_store import load_forest, read_header
+from gaze_pipeline.glances import REGIONS
+from gaze_pipeline.learning import FEATURE_SETS
 
 from .conftest import render_drives
 
@@ -54,13 +58,17 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         assert eligible == DRIVERS
         for d in DRIVERS:
             assert dg.materialize(
-                [loso_folds, gaze_decisions], partition_key=d, instance=instance, resources=resources
+                [loso_folds, gaze_decisions, predicted_glances, glance_tables],
+                partition_key=d,
+                instance=instance,
+                resources=resources,
             ).success
         combined = [
             loso_results,
             owlness_asset,
             owl_lizard_groups,
             correlation_screen,
+            glance_summary,
             gaze_report,
             gaze_model,
         ]
@@ -88,6 +96,12 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     assert set(groups.group) <= {"owl", "mixed", "lizard"}
     report = (warehouse / "gaze_report" / "report.md").read_text()
     assert "89.2%" in report and "owlness" in report.lower() and "every decision" in report
+    assert "## Glances (beyond the paper)" in report and "![glance timelines](glance_timeline.png)" in report
+    summary = pd.read_parquet(warehouse / "glance_summary.parquet")
+    assert list(summary.method) == ["kept", "all", "hold", "viterbi"] and (summary.drivers == 3).all()
+    glances = pd.read_parquet(warehouse / "predicted_glances")  # hive read: the picture beside is skipped
+    frames = {d: len(pd.read_parquet(warehouse / "pruning_flags" / f"driver={d}")) for d in DRIVERS}
+    assert (glances.end_frame <= glances.driver.astype(str).map(frames)).all()
     for png in (
         "confusion.png",
         "region_increase.png",
@@ -95,9 +109,12 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         "owlness_increase.png",
         "confidence_tradeoff.png",
         "groups.png",
+        "glance_timeline.png",
     ):
         assert (warehouse / "gaze_report" / png).stat().st_size > 1000
-    assert (warehouse / "gaze_model" / "model.joblib").is_file()
+    model = warehouse / "gaze_model" / "model.forest"
+    assert read_header(model)["features"] == FEATURE_SETS["head_eye"]
+    assert set(load_forest(model).classes_) <= set(REGIONS)
     decisions = pd.read_parquet(warehouse / "gaze_decisions" / "driver=d001" / "data.parquet")
     assert {"frame", "region", "confidence", "kept"} <= set(decisions.columns)
     # Reproducible: the same preset gives the same fold results.

@@ -85,16 +85,22 @@ def test_whole_graph_in_a_configured_base_dir(population, tmp_path, monkeypatch)
     assert set(sizes) == {k.to_user_string() for k in defs.resolve_all_asset_keys()}
     assert max(sizes.values()) < METADATA_BYTES
     assert not (data / "warehouse").exists()  # nothing read or written under GAZE_DATA_DIR
-    for table in ("landmarks", "pupils", "pruning_flags", "features", "loso_folds", "gaze_decisions"):
+    per_driver = ("landmarks", "pupils", "pruning_flags", "features", "loso_folds", "gaze_decisions")
+    per_driver += ("predicted_glances", "glance_scores", "glance_metrics")
+    for table in per_driver:
         assert sorted(p.parent.name for p in elsewhere.glob(f"{table}/driver=*/data.parquet")) == [
             f"driver={d}" for d in DRIVERS
         ]
-    for table in ("driver_roster", "loso_results", "owlness", "owl_lizard_groups", "correlation_screen"):
+        # What an analyst types: pictures beside the data must not break a hive read of the folder.
+        assert sorted(pd.read_parquet(elsewhere / table).driver.astype(str).unique()) == DRIVERS, table
+    combined = ("driver_roster", "loso_results", "owlness", "owl_lizard_groups", "correlation_screen")
+    for table in (*combined, "glance_summary"):
         assert len(pd.read_parquet(elsewhere / f"{table}.parquet"))
     assert (elsewhere / "gaze_report" / "report.md").is_file() and (
-        elsewhere / "gaze_model" / "model.joblib"
+        elsewhere / "gaze_model" / "model.forest"
     ).is_file()
-    assert all((elsewhere / "pupils" / f"driver={d}" / "preview.png").is_file() for d in DRIVERS)
+    assert all((elsewhere / "pupils" / f"driver={d}" / "_preview.png").is_file() for d in DRIVERS)
+    assert all((elsewhere / "predicted_glances" / f"driver={d}" / "_timeline.png").is_file() for d in DRIVERS)
 
 
 # Refused by Dagster's config check when the run is launched: nothing runs.

@@ -1,0 +1,167 @@
+"""Beyond the paper: per-frame decisions become glances, scored against the annotated glances, with
+the metrics distraction studies report (``gaze_pipeline.glance_metrics``)."""
+
+import io as _io
+
+import cv2
+import dagster as dg
+import numpy as np
+import pandas as pd
+from pydantic import Field
+
+from gaze_pipeline import glance_metrics as gm
+from gaze_pipeline.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers
+from gaze_pipeline.learning import frame_rate
+
+from . import metadata
+from .evaluation import EvaluationSettings, gaze_decisions
+from .resources import Warehouse
+from .vision import driver_roster_asset, drivers_partitions
+
+#: Bump an asset's number when the same inputs would give different outputs (see evaluation.py).
+CODE_VERSIONS = {"predicted_glances": "1", "glance_tables": "1", "glance_summary": "1"}
+
+FLAG_COLUMNS = ["frame", "timestamp_s", "usable", "label"]
+
+
+class GlanceConfig(dg.Config):
+    """The temporal model that fills the frames without a confident decision, and how glances are
+    scored."""
+
+    emission_weight: float = Field(
+        default=1.0, gt=0, le=1, description="Power of the forest's probabilities in the glance HMM; "
+        "below 1 trusts the chain of glances more (1 chosen by leave-one-driver-out)."
+    )  # fmt: skip
+    max_gap_s: float = Field(
+        default=0.5, ge=0, description="Two glances with at most this much time without a region between "
+        "them count as a transition."
+    )  # fmt: skip
+
+
+def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
+    import matplotlib.pyplot as plt
+
+    fig = gm.glance_timeline_figure(tables)
+    buffer = _io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def _eligible(warehouse: Warehouse) -> list[str]:
+    return eligible_drivers(warehouse.read_table("driver_roster"), at_least=MIN_ELIGIBLE)
+
+
+@dg.asset(
+    io_manager_key="warehouse_io",
+    partitions_def=drivers_partitions,
+    deps=[gaze_decisions, dg.AssetKey("pruning_flags"), driver_roster_asset],
+    group_name="glances",
+    description="One drive's glances (region, start, end, duration): the annotated ones (`source` = "
+    "annotated) and the predicted ones of each temporal model (kept, all, hold, viterbi), from "
+    "gaze_decisions; the HMM's transitions come from the other eligible drivers' annotations.",
+    code_version=CODE_VERSIONS["predicted_glances"],
+    kinds={"numpy", "parquet"},
+)
+def predicted_glances(
+    context: dg.AssetExecutionContext,
+    config: GlanceConfig,
+    evaluation: EvaluationSettings,
+    warehouse: Warehouse,
+) -> dg.Output:
+    driver = check_driver_id(context.partition_key)
+    flags, _ = warehouse.read_partition("pruning_flags", driver, columns=FLAG_COLUMNS)
+    decisions, _ = warehouse.read_partition("gaze_decisions", driver)
+    others = [d for d in _eligible(warehouse) if d != driver]
+    prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", others, columns=FLAG_COLUMNS))
+    obs = gm.observations_from_decisions(decisions, len(flags), frame_rate(flags.frame, flags.timestamp_s))
+    flags = flags.sort_values("frame")
+    if not np.array_equal(flags.frame.to_numpy(), np.arange(len(flags))):
+        raise ValueError(
+            f"driver {driver}: pruning_flags lacks frames; rematerialize process_driver for {driver}"
+        )
+    reference = gm.label_codes(flags.label.to_numpy(dtype=object, na_value=None))
+    glances = gm.drive_glances(
+        obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
+    )
+    shown = {s: glances[glances.source == s] for s in ("annotated", "viterbi", "kept")}
+    png = _timeline_png({driver: shown})
+    path = warehouse.write_file(
+        "predicted_glances", "_timeline.png", lambda tmp: tmp.write_bytes(png), driver
+    )
+    picture = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    counts = glances.groupby("source").size()
+    return dg.Output(
+        glances,
+        metadata={
+            "dagster/row_count": len(glances),
+            "annotated_glances": int(counts.get("annotated", 0)),
+            "viterbi_glances": int(counts.get("viterbi", 0)),
+            "timeline": metadata.thumbnail(picture, f"{driver}: annotated, HMM and kept glances"),
+            "timeline_file": dg.MetadataValue.path(str(path)),
+        },
+    )
+
+
+@dg.multi_asset(
+    outs={
+        "glance_scores": dg.AssetOut(
+            io_manager_key="warehouse_io",
+            description="One drive's glance detection per method and region: precision and recall of "
+            "glances of >= 0.5 s (same region, overlap >= half of each), onset and duration errors.",
+            kinds={"parquet"},
+            code_version=CODE_VERSIONS["glance_tables"],
+        ),
+        "glance_metrics": dg.AssetOut(
+            io_manager_key="warehouse_io",
+            description="One drive's analysts' metrics per method, annotated and predicted side by side: "
+            "eyes-off-road time and share, glance durations per region, off-road glances > 2 s, the "
+            "longest, transitions.",
+            kinds={"parquet"},
+            code_version=CODE_VERSIONS["glance_tables"],
+        ),
+    },
+    partitions_def=drivers_partitions,
+    group_name="glances",
+)
+def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
+    scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s)
+    viterbi = scores[(scores.method == "viterbi") & (scores.region == "all")].iloc[0]
+    share = metrics[(metrics.method == "viterbi") & (metrics.metric == "eyes_off_road_share")].iloc[0]
+    yield dg.Output(
+        scores,
+        output_name="glance_scores",
+        metadata={"dagster/row_count": len(scores), "viterbi_recall": float(viterbi.recall)},
+    )
+    yield dg.Output(
+        metrics,
+        output_name="glance_metrics",
+        metadata={
+            "dagster/row_count": len(metrics),
+            "eyes_off_road_share_annotated": float(share.annotated),
+            "eyes_off_road_share_viterbi": float(share.predicted),
+        },
+    )
+
+
+@dg.asset(
+    io_manager_key="warehouse_io",
+    deps=["glance_scores", "glance_metrics", driver_roster_asset],
+    group_name="glances",
+    automation_condition=dg.AutomationCondition.on_cron("0 5 * * *"),
+    description="Per temporal model over every eligible drive: pooled glance recall per region and "
+    "precision, onset and duration errors, and how many drives' eyes-off-road share is within 5 "
+    "points of the annotation's.",
+    code_version=CODE_VERSIONS["glance_summary"],
+    kinds={"pandas", "parquet"},
+)
+def glance_summary(warehouse: Warehouse) -> dg.Output:
+    eligible = _eligible(warehouse)
+    summary = gm.population_summary(
+        warehouse.read_partitions("glance_scores", eligible),
+        warehouse.read_partitions("glance_metrics", eligible),
+    )
+    return dg.Output(
+        summary,
+        metadata={"dagster/row_count": len(summary), "summary": metadata.table(summary, floatfmt=".2f")},
+    )
