@@ -267,3 +267,29 @@ def test_decisions_of_a_held_out_driver_carry_the_probabilities_the_hmm_reads():
     np.testing.assert_array_equal(o.proba, proba)
     with pytest.raises(ValueError, match="lack proba_road.*rematerialize gaze_decisions"):
         gm.observations_from_decisions(dec.drop(columns="proba_road"), 130, 30.0)
+
+
+def test_population_summary_pools_glances_over_drives_and_counts_shares_within_five_points():
+    # Drive a: both true road glances found; eyes-off-road share 20/40 annotated, 21/40 predicted
+    # (within 5 points). Drive b: no road glance found (25-28 covers under half of 20-30), its second
+    # left glance missed; predicted share 25 of 28 coded frames (39 points off).
+    true_a = glances(("road", 0, 10), ("left", 10, 20), ("road", 20, 30), ("left", 30, 40))
+    true_b = true_a.copy()
+    pred_a = glances(("road", 0, 9), ("left", 9, 20), ("road", 20, 30), ("left", 30, 40))
+    pred_b = glances(("right", 0, 10), ("left", 10, 20), ("right", 20, 25), ("road", 25, 28))
+    rows_s, rows_m = [], []
+    for driver, true, pred in (("a", true_a, pred_a), ("b", true_b, pred_b)):
+        table = pd.concat(
+            [true.assign(source="annotated")] + [pred.assign(source=m) for m in gm.METHODS],
+            ignore_index=True,
+        )
+        scores, metrics = gm.drive_glance_tables(table)
+        rows_s.append(scores.assign(driver=driver))
+        rows_m.append(metrics.assign(driver=driver))
+    out = gm.population_summary(pd.concat(rows_s), pd.concat(rows_m)).set_index("method")
+    assert list(out.index) == list(gm.METHODS) and (out.drivers == 2).all()
+    assert out.loc["viterbi", "recall_road"] == pytest.approx(2 / 4)
+    assert out.loc["viterbi", "recall_left"] == pytest.approx(3 / 4)  # b's second left glance is gone
+    assert out.loc["viterbi", "share_within"] == pytest.approx(0.5)
+    assert out.loc["viterbi", "share_error_points_median"] == pytest.approx((2.5 + (25 / 28 - 0.5) * 100) / 2)
+    assert np.isnan(out.loc["viterbi", "recall_center_stack"])  # no true glance to find
