@@ -27,9 +27,12 @@ process_driver = dg.define_asset_job(
     description="Rematerialize one driver: the vision pass and its features.",
 )
 update_roster = dg.define_asset_job("update_roster", selection=dg.AssetSelection.assets(driver_roster_asset))
+#: One held-out driver's evaluation, the same on every executor.
+EVALUATE_DRIVER = (loso_folds, gaze_decisions, predicted_glances, glance_tables)
+
 evaluate_driver = dg.define_asset_job(
     "evaluate_driver",
-    selection=dg.AssetSelection.assets(loso_folds, gaze_decisions, predicted_glances, glance_tables),
+    selection=dg.AssetSelection.assets(*EVALUATE_DRIVER),
     description="One held-out driver: its leave-one-driver-out fold, its decisions and their glances.",
 )
 
@@ -44,7 +47,7 @@ def celery_jobs() -> list:
     return [
         dg.define_asset_job(
             "evaluate_driver_celery",
-            selection=dg.AssetSelection.assets(loso_folds, gaze_decisions),
+            selection=dg.AssetSelection.assets(*EVALUATE_DRIVER),
             executor_def=celery_executor,
             description="evaluate_driver with each step a Celery task (run config: execution: config: "
             "broker, backend).",

@@ -11,7 +11,6 @@ from typing import Literal
 import cv2
 import dagster as dg
 import numpy as np
-import pandas as pd
 import pydantic
 from pydantic import Field, model_validator
 
@@ -23,10 +22,10 @@ from gaze_pipeline.learning import (
     ENGINES,
     FEATURE_SETS,
     PRESETS,
-    RESULT_COLUMNS,
     Preset,
     combine_folds,
     decisions_for_driver,
+    empty_results,
     frame_rate,
     loso_fold,
     train_on_drivers,
@@ -140,7 +139,7 @@ def loso_folds(
     why = why_not_eligible(warehouse.read_table("driver_roster"), driver)
     if why is not None:
         return dg.Output(
-            pd.DataFrame(columns=list(RESULT_COLUMNS)),
+            empty_results(),
             metadata={"dagster/row_count": 0, "skipped": f"driver {driver} not eligible: {why}"},
         )
     start = time.perf_counter()
@@ -300,7 +299,7 @@ def _report_metadata(path: Path) -> dict:
 
 
 @dg.asset(
-    deps=[loso_results, owl_lizard_groups, correlation_screen, "glance_summary"],
+    deps=[loso_results, owl_lizard_groups, correlation_screen, "glance_summary", "predicted_glances"],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Markdown report with figures: `gaze_report/report.md` and its PNGs in the warehouse.",

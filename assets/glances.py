@@ -74,12 +74,12 @@ def predicted_glances(
     decisions, _ = warehouse.read_partition("gaze_decisions", driver)
     others = [d for d in _eligible(warehouse) if d != driver]
     prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", others, columns=FLAG_COLUMNS))
-    obs = gm.observations_from_decisions(decisions, len(flags), frame_rate(flags.frame, flags.timestamp_s))
     flags = flags.sort_values("frame")
     if not np.array_equal(flags.frame.to_numpy(), np.arange(len(flags))):
         raise ValueError(
             f"driver {driver}: pruning_flags lacks frames; rematerialize process_driver for {driver}"
         )
+    obs = gm.observations_from_decisions(decisions, len(flags), frame_rate(flags.frame, flags.timestamp_s))
     reference = gm.label_codes(flags.label.to_numpy(dtype=object, na_value=None))
     glances = gm.drive_glances(
         obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
@@ -157,10 +157,13 @@ def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
 )
 def glance_summary(warehouse: Warehouse) -> dg.Output:
     eligible = _eligible(warehouse)
-    summary = gm.population_summary(
-        warehouse.read_partitions("glance_scores", eligible),
-        warehouse.read_partitions("glance_metrics", eligible),
-    )
+    scores = warehouse.read_partitions("glance_scores", eligible)
+    missing = sorted(set(eligible) - set(scores.driver.astype(str)))
+    if missing:
+        raise FileNotFoundError(
+            f"glance_scores missing for eligible drivers {', '.join(missing)}: run evaluate_driver for them"
+        )
+    summary = gm.population_summary(scores, warehouse.read_partitions("glance_metrics", eligible))
     return dg.Output(
         summary,
         metadata={"dagster/row_count": len(summary), "summary": metadata.table(summary, floatfmt=".2f")},

@@ -423,6 +423,19 @@ def combine_folds(folds: pd.DataFrame, eligible: list[str]) -> pd.DataFrame:
     return results
 
 
+def empty_results() -> pd.DataFrame:
+    """:func:`loso_fold`'s table without a row (a driver that is not eligible), with its column types:
+    a column of nothing but nulls would not combine with the other drivers' in a hive read."""
+    ints = {"repeat", "decisions", "kept_decisions"}
+
+    def dtype(column: str) -> str:
+        if column in ("driver", "features"):
+            return "str"
+        return "int64" if column in ints or column.startswith("confusion_") else "float64"
+
+    return pd.DataFrame({c: pd.Series(dtype=dtype(c)) for c in RESULT_COLUMNS})
+
+
 def fold_data(
     features: pd.DataFrame, held_out: str, eligible: list[str]
 ) -> tuple[pd.DataFrame, pd.DataFrame]:

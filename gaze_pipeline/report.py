@@ -20,6 +20,7 @@ from .evaluation import (  # noqa: E402
 )
 from .glance_metrics import glance_timeline_figure  # noqa: E402
 from .glances import REGIONS  # noqa: E402
+from .io import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
 SHORT = {"road": "road", "center_stack": "center\nstack", "instrument_cluster": "instrument\ncluster",
@@ -50,8 +51,11 @@ def _percent(value: float, digits: int = 1) -> str:
 
 
 def _save(fig: plt.Figure, path: Path) -> None:
-    # "tight" crops to what was drawn, labels included, however many drivers the axes hold.
-    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)
+    # "tight" crops to what was drawn, labels included, however many drivers the axes hold. Through a
+    # temporary file: a killed run leaves the previous figure, never a truncated one.
+    write_atomic(
+        path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight", pad_inches=0.1)
+    )
     plt.close(fig)
 
 
@@ -389,11 +393,13 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
 
 
 def write_report(out_dir: str | Path, inputs: ReportInputs) -> Path:
-    """Write ``report.md`` and its figures into ``out_dir``; returns the Markdown's path."""
+    """Write ``report.md`` and its figures into ``out_dir``, each file through a temporary file and a
+    rename, the Markdown last; returns the Markdown's path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _write_figures(inputs, out)
     sections = (_accuracy_section, _threshold_section, _owl_lizard_section, _screen_section, _glance_section)
     path = out / "report.md"
-    path.write_text("\n".join(line for section in sections for line in section(inputs)))
+    text = "\n".join(line for section in sections for line in section(inputs))
+    write_atomic(path, lambda tmp: tmp.write_text(text))
     return path

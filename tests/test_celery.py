@@ -18,8 +18,9 @@ import dagster as dg
 import pandas as pd
 import pytest
 
+from assets.automation import EVALUATE_DRIVER
 from assets.definitions import defs
-from assets.evaluation import EvaluationSettings, gaze_decisions, loso_folds
+from assets.evaluation import EvaluationSettings
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 
@@ -171,10 +172,14 @@ def _failures(result) -> list[str]:
     ]
 
 
+#: What one evaluate_driver run writes per driver.
+PER_DRIVER = ("loso_folds", "gaze_decisions", "predicted_glances", "glance_scores", "glance_metrics")
+
+
 def _evaluation_tables(warehouse: Path) -> dict[str, pd.DataFrame]:
     return {
         f"{asset}/{d}": pd.read_parquet(warehouse / asset / f"driver={d}" / "data.parquet")
-        for asset in ("loso_folds", "gaze_decisions")
+        for asset in PER_DRIVER
         for d in DRIVERS
     }
 
@@ -200,10 +205,10 @@ def test_evaluation_on_two_celery_workers_equals_in_process(population, tmp_path
         ).success
         for d in DRIVERS:
             assert dg.materialize(
-                [loso_folds, gaze_decisions], partition_key=d, instance=instance, resources=_resources()
+                list(EVALUATE_DRIVER), partition_key=d, instance=instance, resources=_resources()
             ).success
         in_process = _evaluation_tables(warehouse)
-        for asset in ("loso_folds", "gaze_decisions"):
+        for asset in PER_DRIVER:
             shutil.rmtree(warehouse / asset)
 
         job = dg.reconstructable(celery_evaluation)
@@ -220,7 +225,8 @@ def test_evaluation_on_two_celery_workers_equals_in_process(population, tmp_path
     assert on_celery.keys() == in_process.keys()
     for key, table in in_process.items():
         pd.testing.assert_frame_equal(on_celery[key], table, obj=key)
-    # Both workers ran steps: six steps (two per driver) over two single-process workers.
+    # Both workers ran steps: four per driver (fold, decisions, glances, their tables) over two
+    # single-process workers.
     done = [log.read_text().count("succeeded in") for log in logs]
     print(f"celery: {len(DRIVERS)} runs, steps per worker {done}, {seconds:.1f} s")
-    assert sum(done) == 2 * len(DRIVERS) and min(done) >= 1
+    assert sum(done) == len(EVALUATE_DRIVER) * len(DRIVERS) and min(done) >= 1

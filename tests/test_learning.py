@@ -12,6 +12,7 @@ from gaze_pipeline.evaluation import (
 )
 from gaze_pipeline.features import HEAD_FEATURES, owlness
 from gaze_pipeline.glances import REGIONS
+from gaze_pipeline.io import write_parquet_atomic
 from gaze_pipeline.learning import (
     CONFIDENCE_SWEEP,
     Decisions,
@@ -21,6 +22,7 @@ from gaze_pipeline.learning import (
     compared_features,
     confidence_ratio,
     decide,
+    empty_results,
     loso_fold,
 )
 
@@ -220,3 +222,16 @@ def test_default_groups_are_owlness_thirds():
     per_driver, summary = owl_lizard_groups(owl, acc)
     assert summary.drivers.tolist() == [2, 2, 2]
     assert per_driver.lizard_below.iloc[0] == pytest.approx(0.2 + 0.1 * 2 / 3)
+
+
+def test_an_ineligible_drivers_empty_fold_reads_with_the_others_in_hive_layout(tmp_path):
+    features = _population(n_drivers=3, per_region=20)
+    preset = Preset(n_estimators=5, max_depth=4, repeats=1, confidence_threshold=1.5)
+    fold = loso_fold(features, "d1", ["d0", "d1", "d2"], preset, frames_total=500)
+    empty = empty_results()
+    assert list(empty.columns) == list(fold.columns) and empty.empty
+    # "d0" first, as an ineligible driver sorting first would be: its columns set the types read.
+    for driver, table in (("d0", empty), ("d1", fold)):
+        write_parquet_atomic(table.drop(columns="driver"), tmp_path / f"driver={driver}" / "data.parquet")
+    both = pd.read_parquet(tmp_path)
+    assert len(both) == len(fold) and set(both.driver.astype(str)) == {"d1"}
