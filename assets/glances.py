@@ -10,11 +10,11 @@ import pandas as pd
 from pydantic import Field
 
 from gaze_pipeline import glance_metrics as gm
-from gaze_pipeline.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers
+from gaze_pipeline.drives import check_driver_id
 from gaze_pipeline.learning import frame_rate
 
 from . import metadata
-from .evaluation import EvaluationSettings, gaze_decisions
+from .evaluation import NIGHTLY, EvaluationSettings, _eligible, gaze_decisions
 from .resources import Warehouse
 from .vision import driver_roster_asset, drivers_partitions
 
@@ -46,10 +46,6 @@ def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
     fig.savefig(buffer, format="png", dpi=100)
     plt.close(fig)
     return buffer.getvalue()
-
-
-def _eligible(warehouse: Warehouse) -> list[str]:
-    return eligible_drivers(warehouse.read_table("driver_roster"), at_least=MIN_ELIGIBLE)
 
 
 @dg.asset(
@@ -148,7 +144,7 @@ def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
     io_manager_key="warehouse_io",
     deps=["glance_scores", "glance_metrics", driver_roster_asset],
     group_name="glances",
-    automation_condition=dg.AutomationCondition.on_cron("0 5 * * *"),
+    automation_condition=NIGHTLY,
     description="Per temporal model over every eligible drive: pooled glance recall per region and "
     "precision, onset and duration errors, and how many drives' eyes-off-road share is within 5 "
     "points of the annotation's.",

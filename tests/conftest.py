@@ -1,3 +1,6 @@
+import os
+import signal
+import subprocess
 from pathlib import Path
 
 import cv2
@@ -84,3 +87,14 @@ def data(tmp_path, rendered, monkeypatch) -> Path:
     shutil.copytree(rendered, tmp_path / "drives")
     monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
     return tmp_path
+
+
+def stop_process_group(process: subprocess.Popen) -> None:
+    """Stop a server started in its own process group: SIGTERM, then SIGKILL after 20 s."""
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGTERM)
+        try:
+            process.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()

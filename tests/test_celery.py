@@ -7,7 +7,6 @@ the binary is absent.
 
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -24,7 +23,7 @@ from assets.evaluation import EvaluationSettings
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 
-from .conftest import render_drives
+from .conftest import render_drives, stop_process_group
 
 pytest.importorskip("dagster_celery")
 REDIS = shutil.which("redis-server")
@@ -51,16 +50,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        os.killpg(process.pid, signal.SIGTERM)
-        try:
-            process.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
 
 
 @pytest.fixture
@@ -100,7 +89,7 @@ def redis_url(tmp_path):
             time.sleep(0.1)
         yield f"redis://127.0.0.1:{port}"
     finally:
-        _stop(server)
+        stop_process_group(server)
 
 
 @pytest.fixture
@@ -158,7 +147,7 @@ def workers(tmp_path, redis_url):
         yield redis_url, logs
     finally:
         for p in procs:
-            _stop(p)
+            stop_process_group(p)
 
 
 @pytest.fixture(scope="module")

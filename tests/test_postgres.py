@@ -13,7 +13,6 @@ import json
 import os
 import pwd
 import shutil
-import signal
 import socket
 import subprocess
 import tempfile
@@ -23,6 +22,8 @@ from pathlib import Path
 import dagster as dg
 import pytest
 import yaml
+
+from .conftest import stop_process_group
 
 try:
     import dagster_postgres  # noqa: F401  (the instance's storage classes)
@@ -137,16 +138,6 @@ def _query(env: dict[str, str], sql: str, *args) -> list[tuple]:
         return cur.fetchall()
 
 
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        os.killpg(process.pid, signal.SIGTERM)
-        try:
-            process.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
-
-
 def _wait_for_run(env: dict[str, str], daemon: subprocess.Popen, log: Path, seconds: float) -> tuple:
     """The ``process_driver`` run once it has finished, as (run_id, status, tags)."""
     deadline = time.monotonic() + seconds
@@ -196,7 +187,7 @@ def test_sensor_and_partition_run_on_postgres(postgres, rendered, tmp_path, monk
     try:
         run_id, status, tags = _wait_for_run(postgres, daemon, log, 240)
     finally:
-        _stop(daemon)
+        stop_process_group(daemon)
     assert status == "SUCCESS", log.read_text()[-4000:]
     assert tags["dagster/partition"] == DRIVER and tags["dagster/sensor_name"] == "new_drives"
 
