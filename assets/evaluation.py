@@ -15,6 +15,7 @@ import pydantic
 from pydantic import Field, model_validator
 
 from gaze_pipeline import evaluation as ev
+from gaze_pipeline import glance_metrics as gm
 from gaze_pipeline.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
 from gaze_pipeline.features import EYELIDS
 from gaze_pipeline.forest_store import save_forest
@@ -45,7 +46,7 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "1", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "3", "gaze_model": "2", "gaze_decisions": "1",
+    "correlation_screen": "1", "gaze_report": "4", "gaze_model": "2", "gaze_decisions": "1",
 }  # fmt: skip
 
 #: A forest engine other than the preset's (``None``: the preset's own).
@@ -272,13 +273,17 @@ def correlation_screen(warehouse: Warehouse) -> dg.Output:
 FIGURE = re.compile(r"!\[([^\]]*)\]\(([^)]+\.png)\)")
 
 
+#: The rows of a glance timeline picture, top to bottom.
+TIMELINE_SOURCES = ("annotated", gm.DEFAULT_METHOD, "viterbi", "kept")
+
+
 def _glances(warehouse: Warehouse, drivers: list[str], shown: int = 4) -> tuple:
-    """The glance summary and the first few drives' annotated, HMM and kept glances, for the report's
-    glance section."""
+    """The glance summary and the first few drives' annotated glances, the HMM's (both decodings) and
+    the kept decisions', for the report's glance section."""
     summary = warehouse.read_table("glance_summary")
     glances = warehouse.read_partitions("predicted_glances", drivers[:shown])
     timelines = {
-        d: {s: g[g.source == s] for s in ("annotated", "viterbi", "kept")}
+        d: {s: g[g.source == s] for s in TIMELINE_SOURCES}
         for d, g in glances.groupby(glances.driver.astype(str), sort=True)
     }
     return summary, timelines

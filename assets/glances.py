@@ -14,12 +14,12 @@ from gaze_pipeline.drives import check_driver_id
 from gaze_pipeline.learning import frame_rate
 
 from . import metadata
-from .evaluation import NIGHTLY, EvaluationSettings, _eligible, gaze_decisions
+from .evaluation import NIGHTLY, TIMELINE_SOURCES, EvaluationSettings, _eligible, gaze_decisions
 from .resources import Warehouse
 from .vision import driver_roster_asset, drivers_partitions
 
 #: Bump an asset's number when the same inputs would give different outputs (see evaluation.py).
-CODE_VERSIONS = {"predicted_glances": "1", "glance_tables": "1", "glance_summary": "1"}
+CODE_VERSIONS = {"predicted_glances": "2", "glance_tables": "2", "glance_summary": "2"}
 
 FLAG_COLUMNS = ["frame", "timestamp_s", "usable", "label"]
 
@@ -29,8 +29,8 @@ class GlanceConfig(dg.Config):
     scored."""
 
     emission_weight: float = Field(
-        default=1.0, gt=0, le=1, description="Power of the forest's probabilities in the glance HMM; "
-        "below 1 trusts the chain of glances more (1 chosen by leave-one-driver-out)."
+        default=1.0, gt=0, le=1, description="Power of the forest's probabilities in the glance HMM "
+        "(both decodings); below 1 trusts the chain of glances more (1 chosen by leave-one-driver-out)."
     )  # fmt: skip
     max_gap_s: float = Field(
         default=0.5, ge=0, description="Two glances with at most this much time without a region between "
@@ -54,7 +54,7 @@ def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
     deps=[gaze_decisions, dg.AssetKey("pruning_flags"), driver_roster_asset],
     group_name="glances",
     description="One drive's glances (region, start, end, duration): the annotated ones (`source` = "
-    "annotated) and the predicted ones of each temporal model (kept, all, hold, viterbi), from "
+    "annotated) and the predicted ones of each temporal model (kept, all, hold, viterbi, posterior), from "
     "gaze_decisions; the HMM's transitions come from the other eligible drivers' annotations.",
     code_version=CODE_VERSIONS["predicted_glances"],
     kinds={"numpy", "parquet"},
@@ -80,7 +80,7 @@ def predicted_glances(
     glances = gm.drive_glances(
         obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
     )
-    shown = {s: glances[glances.source == s] for s in ("annotated", "viterbi", "kept")}
+    shown = {s: glances[glances.source == s] for s in TIMELINE_SOURCES}
     png = _timeline_png({driver: shown})
     path = warehouse.write_file(
         "predicted_glances", "_timeline.png", lambda tmp: tmp.write_bytes(png), driver
@@ -92,8 +92,8 @@ def predicted_glances(
         metadata={
             "dagster/row_count": len(glances),
             "annotated_glances": int(counts.get("annotated", 0)),
-            "viterbi_glances": int(counts.get("viterbi", 0)),
-            "timeline": metadata.thumbnail(picture, f"{driver}: annotated, HMM and kept glances"),
+            f"{gm.DEFAULT_METHOD}_glances": int(counts.get(gm.DEFAULT_METHOD, 0)),
+            "timeline": metadata.thumbnail(picture, f"{driver}: {', '.join(TIMELINE_SOURCES)} glances"),
             "timeline_file": dg.MetadataValue.path(str(path)),
         },
     )
@@ -122,12 +122,12 @@ def predicted_glances(
 )
 def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
     scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s)
-    viterbi = scores[(scores.method == "viterbi") & (scores.region == "all")].iloc[0]
-    share = metrics[(metrics.method == "viterbi") & (metrics.metric == "eyes_off_road_share")].iloc[0]
+    best = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
+    share = metrics[(metrics.method == gm.DEFAULT_METHOD) & (metrics.metric == "eyes_off_road_share")].iloc[0]
     yield dg.Output(
         scores,
         output_name="glance_scores",
-        metadata={"dagster/row_count": len(scores), "viterbi_recall": float(viterbi.recall)},
+        metadata={"dagster/row_count": len(scores), f"{gm.DEFAULT_METHOD}_recall": float(best.recall)},
     )
     yield dg.Output(
         metrics,
@@ -135,7 +135,7 @@ def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
         metadata={
             "dagster/row_count": len(metrics),
             "eyes_off_road_share_annotated": float(share.annotated),
-            "eyes_off_road_share_viterbi": float(share.predicted),
+            f"eyes_off_road_share_{gm.DEFAULT_METHOD}": float(share.predicted),
         },
     )
 

@@ -119,9 +119,10 @@ def glance_part(args, warehouse, eligible, features, flags) -> None:
 
     def scores(d, method, weight):
         obs, prior, ref = drives[d]
+        hmm = {"viterbi": gm.viterbi_codes, "posterior": gm.posterior_codes}
         codes = (
-            gm.viterbi_codes(obs, prior, weight)
-            if method == "viterbi"
+            hmm[method](obs, prior, weight)
+            if method in hmm
             else gm.method_codes(obs, prior, preset.confidence_threshold)[method]
         )
         pred = gm.segment(codes, obs.fps)
@@ -208,6 +209,15 @@ def glance_part(args, warehouse, eligible, features, flags) -> None:
             f"glance recall {recall:.1%} (all, pooled), eyes-off-road share within 5 points: {within:.0%}; "
             f"Pearson r of per-frame accuracy and glance recall {r:+.2f}"
         )
+    # The two decodings of one HMM, driver by driver.
+    by = table.set_index(["method", "driver"])
+    gain = by.loc["posterior", "recall_all"] - by.loc["viterbi", "recall_all"]
+    closer = by.loc["posterior", "share_error_points"].abs() < by.loc["viterbi", "share_error_points"].abs()
+    print(
+        f"\nposterior - viterbi, glance recall (all) per driver: {spread(gain, '{:+.0%}')}; posterior "
+        f"better for {(gain > 0).mean():.0%}, worse for {(gain < 0).mean():.0%}; eyes-off-road share "
+        f"closer to the annotation's for {closer.mean():.0%}"
+    )
     if args.save:
         table.to_csv(args.save, index=False)
         print(f"\nper-driver table: {args.save}")

@@ -8,7 +8,7 @@ the annotation's region of every frame, the same segmentation gives the referenc
 
 The paper keeps a decision only when its confidence ``p1 / p2`` exceeds 10: about one frame in
 fourteen, so its decisions alone make glances of one frame (``"kept"`` below). Frames without a
-confident decision, and frames without features (no face or no pupils), are filled by one of three
+confident decision, and frames without features (no face or no pupils), are filled by one of four
 temporal models (:data:`METHODS`):
 
 ``"all"``
@@ -17,7 +17,8 @@ temporal models (:data:`METHODS`):
     hysteresis: the last confident decision holds, through frames without features too, until a
     confident decision for another region; nothing before the first confident decision.
 ``"viterbi"``
-    a hidden Markov model over the six regions, decoded with the Viterbi algorithm. Transitions
+    a hidden Markov model over the six regions, decoded with the Viterbi algorithm (the single
+    likeliest sequence of regions). Transitions
     and how often each region's frames lack features come from the training drivers' annotated
     glances (:func:`estimate_prior`); a frame with features emits the forest's class
     probabilities, which are proportional to the likelihood because the forest trains on
@@ -27,6 +28,13 @@ temporal models (:data:`METHODS`):
     frame cannot make a glance. Emissions can be raised to an ``emission_weight`` below 1 to trust
     the chain more; leave-one-driver-out on a rendered 36-driver population chose 1 for every
     driver (``benchmarks/glance_metrics.py``).
+``"posterior"``
+    the same model decoded frame by frame (posterior decoding): each frame takes the region of
+    highest probability given the whole drive, from the forward-backward algorithm
+    (:func:`region_posteriors`). It maximises the expected number of frames right, where Viterbi
+    maximises the probability of the whole sequence; so it does not give up a short glance
+    between two others whenever one path through them is likelier than each of the rest. Same
+    model, no parameter of its own (:data:`DEFAULT_METHOD`).
 
 Analysts' metrics follow the NHTSA visual-manual guidelines' vocabulary: eyes-off-road time is
 the total duration of glances to any region but the road (:data:`OFF_ROAD`), and a long glance
@@ -45,8 +53,16 @@ from .learning import confidence_ratio, frame_rate
 #: mirrors included (NHTSA's eyes-off-road time counts every glance away from the forward road).
 OFF_ROAD = tuple(r for r in REGIONS if r != "road")
 
-#: Ways to give frames a region: the paper's kept decisions, every decision, hysteresis, the HMM.
-METHODS = ("kept", "all", "hold", "viterbi")
+#: Ways to give frames a region: the paper's kept decisions, every decision, hysteresis, the HMM
+#: decoded as a whole sequence (Viterbi) and frame by frame (posterior decoding).
+METHODS = ("kept", "all", "hold", "viterbi", "posterior")
+
+#: The method the report and the UI show first: posterior decoding. The same model as Viterbi, no
+#: parameter of its own; against Viterbi (quick preset, every eligible driver): on 38 rendered
+#: 60-s drives, glance recall road 81% vs 76%, mirror 84% vs 82%, precision 82% both, eyes-off-road
+#: share within 5 points for 92% of drives vs 76%; on 36 drives of 22 real faces, recall 43% vs
+#: 39%, better for 47% of drivers and worse for 11% (``benchmarks/glance_metrics.py``).
+DEFAULT_METHOD = "posterior"
 
 #: NHTSA's limit on a single off-road glance, seconds.
 LONG_GLANCE_S = 2.0
@@ -356,6 +372,28 @@ def _expanded_chain(prior: TemporalPrior) -> tuple[np.ndarray, np.ndarray, np.nd
         return region, np.log(prior.initial[region] / m[region]), np.log(a)
 
 
+def _check_hmm(obs: FrameObservations, prior: TemporalPrior, emission_weight: float) -> None:
+    if not 0 < emission_weight <= 1:
+        raise ValueError(f"emission_weight must be in (0, 1], not {emission_weight}")
+    if abs(prior.fps - obs.fps) > 0.5:
+        raise ValueError(
+            f"the prior counts transitions at {prior.fps:g} frames/s but this video runs at {obs.fps:g}; "
+            "estimate the prior from drives at the same frame rate"
+        )
+
+
+def _log_emissions(
+    obs: FrameObservations, prior: TemporalPrior, emission_weight: float, floor: float
+) -> np.ndarray:
+    """Per frame and region, the log likelihood of what the frame shows (shape (frames_total, 6)):
+    the forest's probabilities mixed with ``floor`` of the uniform, or "no features"."""
+    k = len(REGIONS)
+    log_emit = np.tile(np.log(prior.missing), (obs.frames_total, 1))
+    p = (1 - floor) * obs.proba + floor / k
+    log_emit[obs.frame] = np.log(p) + np.log1p(-prior.missing)
+    return log_emit * emission_weight
+
+
 def viterbi_codes(
     obs: FrameObservations, prior: TemporalPrior, emission_weight: float = 1.0, floor: float = 0.01
 ) -> np.ndarray:
@@ -380,20 +418,11 @@ def viterbi_codes(
     ndarray of shape (frames_total,), int
         A region for every frame (the chain has no "none" state).
     """
-    if not 0 < emission_weight <= 1:
-        raise ValueError(f"emission_weight must be in (0, 1], not {emission_weight}")
-    n, k = obs.frames_total, len(REGIONS)
+    _check_hmm(obs, prior, emission_weight)
+    n = obs.frames_total
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    if abs(prior.fps - obs.fps) > 0.5:
-        raise ValueError(
-            f"the prior counts transitions at {prior.fps:g} frames/s but this video runs at {obs.fps:g}; "
-            "estimate the prior from drives at the same frame rate"
-        )
-    log_emit = np.tile(np.log(prior.missing), (n, 1))
-    p = (1 - floor) * obs.proba + floor / k
-    log_emit[obs.frame] = np.log(p) + np.log1p(-prior.missing)
-    log_emit *= emission_weight
+    log_emit = _log_emissions(obs, prior, emission_weight, floor)
     region, log_init, log_a = _expanded_chain(prior)
     states = np.arange(len(region))
     back = np.empty((n, len(region)), dtype=np.int16)
@@ -407,6 +436,59 @@ def viterbi_codes(
     for t in range(n - 1, 0, -1):
         path[t - 1] = back[t, path[t]]
     return region[path]
+
+
+def region_posteriors(
+    obs: FrameObservations, prior: TemporalPrior, emission_weight: float = 1.0, floor: float = 0.01
+) -> np.ndarray:
+    """Each frame's region probabilities given the whole drive, under the HMM of
+    :func:`viterbi_codes` (the forward-backward algorithm, rescaled at every frame).
+
+    Parameters
+    ----------
+    obs, prior, emission_weight, floor
+        As for :func:`viterbi_codes`.
+
+    Returns
+    -------
+    ndarray of shape (frames_total, 6)
+        Rows sum to 1; columns in ``REGIONS`` order.
+    """
+    _check_hmm(obs, prior, emission_weight)
+    n, k = obs.frames_total, len(REGIONS)
+    if n == 0:
+        return np.zeros((0, k))
+    region, log_init, log_a = _expanded_chain(prior)
+    log_emit = _log_emissions(obs, prior, emission_weight, floor)[:, region]
+    # Each frame's emissions divided by their largest: the scale cancels in the marginals and the
+    # largest stays 1, so nothing underflows.
+    emit = np.exp(log_emit - log_emit.max(axis=1, keepdims=True))
+    a = np.exp(log_a)
+    forward = np.empty((n, len(region)))
+    f = np.exp(log_init - log_init.max()) * emit[0]
+    forward[0] = f / f.sum()
+    for t in range(1, n):  # sequential, as in Viterbi; each step is one small matrix product
+        f = (forward[t - 1] @ a) * emit[t]
+        forward[t] = f / f.sum()
+    backward = np.ones(len(region))
+    state = np.empty((n, len(region)))
+    state[-1] = forward[-1]
+    for t in range(n - 2, -1, -1):
+        backward = a @ (emit[t + 1] * backward)
+        backward /= backward.sum()
+        g = forward[t] * backward
+        state[t] = g / g.sum()
+    out = np.zeros((n, k))
+    np.add.at(out.T, region, state.T)  # a region's probability: the sum over its states
+    return out
+
+
+def posterior_codes(
+    obs: FrameObservations, prior: TemporalPrior, emission_weight: float = 1.0, floor: float = 0.01
+) -> np.ndarray:
+    """Posterior decoding: each frame's region of highest :func:`region_posteriors` (shape
+    ``(frames_total,)``, a region for every frame)."""
+    return np.argmax(region_posteriors(obs, prior, emission_weight, floor), axis=1).astype(np.int64)
 
 
 def timeline(
@@ -454,6 +536,7 @@ def method_codes(
         "all": every_decision_codes(obs),
         "hold": hold_codes(obs, threshold),
         "viterbi": viterbi_codes(obs, prior, emission_weight),
+        "posterior": posterior_codes(obs, prior, emission_weight),
     }
 
 

@@ -383,7 +383,8 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         "least half of each; recall and precision count glances of at least 0.5 s, pooled over "
         "drives. `kept` is the paper's kept decisions alone, `all` every decision, `hold` the last "
         "confident decision held, `viterbi` a hidden Markov model over the forest's probabilities "
-        "with the transitions of the other drivers' annotations. `share_within` is the share of "
+        "with the transitions of the other drivers' annotations, its likeliest sequence of regions; "
+        "`posterior` the same model's likeliest region frame by frame. `share_within` is the share of "
         "drives whose eyes-off-road share is within 5 points of the annotation's.",
         "",
         markdown_table(shown, ".2f"),

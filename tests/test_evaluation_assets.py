@@ -20,6 +20,7 @@ from assets.evaluation import (
 from assets.glances import glance_summary, glance_tables, predicted_glances
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
+from gaze_pipeline import glance_metrics as gm
 from gaze_pipeline.forest_store import load_forest, read_header
 from gaze_pipeline.glances import REGIONS
 from gaze_pipeline.learning import FEATURE_SETS
@@ -98,7 +99,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     assert "89.2%" in report and "owlness" in report.lower() and "every decision" in report
     assert "## Glances (beyond the paper)" in report and "![glance timelines](glance_timeline.png)" in report
     summary = pd.read_parquet(warehouse / "glance_summary.parquet")
-    assert list(summary.method) == ["kept", "all", "hold", "viterbi"] and (summary.drivers == 3).all()
+    assert list(summary.method) == list(gm.METHODS) and (summary.drivers == 3).all()
     glances = pd.read_parquet(warehouse / "predicted_glances")  # hive read: the picture beside is skipped
     frames = {d: len(pd.read_parquet(warehouse / "pruning_flags" / f"driver={d}")) for d in DRIVERS}
     assert (glances.end_frame <= glances.driver.astype(str).map(frames)).all()

@@ -95,6 +95,54 @@ def test_viterbi_turns_no_features_into_the_region_the_face_turns_away_for():
     assert (path[12:18] == RIGHT).all()
 
 
+def brute_force_posteriors(o, prior, floor=0.01):
+    """Region marginals by summing every state path of the expanded chain (tiny drives only)."""
+    import itertools
+
+    region, log_init, log_a = gm._expanded_chain(prior)
+    n, k = o.frames_total, len(REGIONS)
+    log_emit = np.tile(np.log(prior.missing), (n, 1))
+    log_emit[o.frame] = np.log((1 - floor) * o.proba + floor / k) + np.log1p(-prior.missing)
+    out = np.zeros((n, k))
+    for path in itertools.product(range(len(region)), repeat=n):
+        lp = log_init[path[0]] + sum(log_a[a, b] for a, b in zip(path, path[1:]))
+        lp += sum(log_emit[t, region[s]] for t, s in enumerate(path))
+        for t, s in enumerate(path):
+            out[t, region[s]] += np.exp(lp)
+    return out / out.sum(axis=1, keepdims=True)
+
+
+def test_region_posteriors_equal_the_sum_over_every_path():
+    # Four frames, one without features; uneven transitions and a 2-frame minimum for road.
+    rng = np.random.default_rng(5)
+    t = rng.dirichlet(np.ones(6) * 0.5, size=6) + np.eye(6) * 3
+    t /= t.sum(axis=1, keepdims=True)
+    min_frames = np.array([2, 1, 1, 1, 1, 1])
+    prior = gm.TemporalPrior(rng.dirichlet(np.ones(6)), t, rng.uniform(0.05, 0.6, 6), min_frames, FPS)
+    proba = rng.dirichlet(np.ones(6), size=3)
+    o = gm.FrameObservations.from_forest(4, FPS, np.array([0, 1, 3]), np.array(REGIONS), proba)
+    got = gm.region_posteriors(o, prior)
+    np.testing.assert_allclose(got.sum(axis=1), 1.0)
+    np.testing.assert_allclose(got, brute_force_posteriors(o, prior), rtol=1e-9, atol=1e-12)
+    assert (gm.posterior_codes(o, prior) == got.argmax(axis=1)).all()
+
+
+def test_posterior_decoding_finds_a_glance_fills_gaps_and_refuses_another_frame_rate():
+    # A left glance of 3 confident frames inside road, and 3 road frames without features.
+    top = [ROAD] * 10 + [LEFT] * 3 + [ROAD] * 7
+    frame = list(range(16)) + list(range(19, 23))
+    o = obs(23, frame, top, confidence=50.0)
+    prior = flat_prior(stay=0.9)
+    codes = gm.posterior_codes(o, prior)
+    assert spans(gm.segment(codes, FPS)) == [("road", 0, 10), ("left", 10, 13), ("road", 13, 23)]
+    # With a 5-frame minimum no left glance fits, as for Viterbi.
+    assert (gm.posterior_codes(o, flat_prior(stay=0.9, min_frames=5)) == ROAD).all()
+    assert gm.region_posteriors(obs(0, [], []), prior).shape == (0, 6)
+    other_rate = gm.TemporalPrior(prior.initial, prior.transition, prior.missing, prior.min_frames, 25.0)
+    with pytest.raises(ValueError, match="frames/s"):
+        gm.region_posteriors(o, other_rate)
+
+
 def test_a_predicted_glance_never_spans_frames_the_video_lacks():
     with pytest.raises(ValueError, match="frame 12 has a decision but the video has frames 0..9"):
         obs(10, [3, 12], [ROAD, ROAD])
