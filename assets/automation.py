@@ -29,6 +29,11 @@ process_driver = dg.define_asset_job(
 update_roster = dg.define_asset_job("update_roster", selection=dg.AssetSelection.assets(driver_roster_asset))
 #: One held-out driver's evaluation, the same on every executor.
 EVALUATE_DRIVER = (loso_folds, gaze_decisions, predicted_glances, glance_tables)
+#: The evaluation over every driver, after the folds.
+EVALUATE = (
+    loso_results, owlness_asset, owl_lizard_groups, correlation_screen, glance_summary, gaze_report,
+    gaze_model,
+)  # fmt: skip
 
 evaluate_driver = dg.define_asset_job(
     "evaluate_driver",
@@ -57,15 +62,7 @@ def celery_jobs() -> list:
 
 evaluate = dg.define_asset_job(
     "evaluate",
-    selection=dg.AssetSelection.assets(
-        loso_results,
-        owlness_asset,
-        owl_lizard_groups,
-        correlation_screen,
-        glance_summary,
-        gaze_report,
-        gaze_model,
-    ),
+    selection=dg.AssetSelection.assets(*EVALUATE),
     description="Combine the folds: results, owlness, groups, correlation screen, glance summary, report and "
     "the model.",
 )

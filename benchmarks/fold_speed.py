@@ -23,7 +23,6 @@ per feature set, averaged over the repeats, so a speed-up that changed the decis
 import argparse
 import json
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,20 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-
-def _eligible(warehouse: Path) -> list[str]:
-    roster = pd.read_parquet(warehouse / "driver_roster.parquet")
-    return sorted(roster.driver[roster.eligible].astype(str))
-
-
-def _features(warehouse: Path, drivers: list[str]) -> pd.DataFrame:
-    return pd.concat(
-        [pd.read_parquet(warehouse / "features" / f"driver={d}" / "data.parquet").assign(driver=d)
-         for d in drivers],
-        ignore_index=True,
-    )  # fmt: skip
-
+from protocol_cost import _eligible, _features, run_child  # benchmarks/ is on sys.path
 
 SCORED = ("accuracy", "kept_share", "accuracy_all")
 
@@ -65,7 +51,7 @@ def loop(spec: dict) -> dict:
     warehouse = Path(spec["warehouse"])
     eligible = _eligible(warehouse)
     preset = PRESETS["paper"]
-    train, test = fold_data(_features(warehouse, eligible), spec["driver"], eligible)
+    train, test = fold_data(_features(warehouse), spec["driver"], eligible)
     rows = []
     start = time.perf_counter()
     for repeat in range(spec["repeats"]):
@@ -121,15 +107,6 @@ def child(spec: dict) -> dict:
     return out | {"peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def run_child(spec: dict) -> dict:
-    out = subprocess.run(
-        [sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True
-    )
-    if out.returncode:
-        raise RuntimeError(out.stderr[-3000:])
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -154,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     measured = {}
     for path, engine in paths:
         name = "loop (RandomForestClassifier)" if path == "loop" else f"dagster loso_folds, {engine}"
-        out = run_child(base | {"path": path, "engine": engine})
+        out = run_child(base | {"path": path, "engine": engine}, __file__)
         measured[name] = out
         means = pd.DataFrame(out["rows"]).groupby("features")[list(SCORED)].mean()
         figures = "; ".join(

@@ -120,9 +120,10 @@ def child(spec: dict) -> dict:
     }
 
 
-def run_child(spec: dict) -> dict:
+def run_child(spec: dict, script: str = __file__) -> dict:
+    """Run ``script --child SPEC`` in a fresh process (its peak memory its own); its last line's JSON."""
     out = subprocess.run(
-        [sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True
+        [sys.executable, script, "--child", json.dumps(spec)], capture_output=True, text=True
     )
     if out.returncode:
         raise RuntimeError(out.stderr[-3000:])

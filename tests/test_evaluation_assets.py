@@ -6,18 +6,14 @@ import dagster as dg
 import pandas as pd
 import pytest
 
+from assets.automation import EVALUATE
 from assets.evaluation import (
     EvaluationSettings,
-    correlation_screen,
     gaze_decisions,
-    gaze_model,
-    gaze_report,
     loso_folds,
     loso_results,
-    owl_lizard_groups,
-    owlness_asset,
 )
-from assets.glances import glance_summary, glance_tables, predicted_glances
+from assets.glances import glance_tables, predicted_glances
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 from gaze_pipeline import glance_metrics as gm
@@ -64,16 +60,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
                 instance=instance,
                 resources=resources,
             ).success
-        combined = [
-            loso_results,
-            owlness_asset,
-            owl_lizard_groups,
-            correlation_screen,
-            glance_summary,
-            gaze_report,
-            gaze_model,
-        ]
-        assert dg.materialize(combined, instance=instance, resources=resources).success
+        assert dg.materialize(list(EVALUATE), instance=instance, resources=resources).success
 
     results = pd.read_parquet(warehouse / "loso_results.parquet")
     assert sorted(results.driver.unique()) == sorted(eligible)
