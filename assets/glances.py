@@ -122,12 +122,12 @@ def predicted_glances(
 )
 def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
     scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s)
-    best = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
+    default_row = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
     share = metrics[(metrics.method == gm.DEFAULT_METHOD) & (metrics.metric == "eyes_off_road_share")].iloc[0]
     yield dg.Output(
         scores,
         output_name="glance_scores",
-        metadata={"dagster/row_count": len(scores), f"{gm.DEFAULT_METHOD}_recall": float(best.recall)},
+        metadata={"dagster/row_count": len(scores), f"{gm.DEFAULT_METHOD}_recall": float(default_row.recall)},
     )
     yield dg.Output(
         metrics,

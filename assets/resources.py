@@ -130,6 +130,8 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
         if key is None or name not in io.SET_TABLES:
             self.warehouse.write_table(name, obj, key)
         elif name in io.VISION_TABLES:
+            for stale in [k for k in _PENDING if k[0] != context.run_id]:
+                del _PENDING[stale]  # left by a step of an earlier run in this process that failed
             pending = _PENDING.setdefault((context.run_id, context.step_key, key), {})
             pending[name] = io.to_arrow(obj, None, obj.attrs.get("gaze_stamp"))
             if set(pending) == set(io.VISION_TABLES):
