@@ -79,7 +79,11 @@ class EvaluationSettings(dg.ConfigurableResource):
         description="Which pose the eye-contour landmarks 36-47 count toward: head (the paper) or eye "
         "(head pose is then the 56 other landmarks).",
     )
-    engine: Engine | None = Field(default=None, description="The forest engine, if not the preset's.")
+    engine: Engine | None = Field(
+        default=None,
+        description="The forest engine, if not the preset's: sklearn (scikit-learn, the paper's statistic), "
+        "ydf or onedal (other implementations, other random draws; docs/protocol.md).",
+    )
     stop_se: float | None = Field(
         default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."
     )

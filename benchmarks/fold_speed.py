@@ -2,7 +2,7 @@
 ``RandomForestClassifier(n_jobs=...)`` looping over the same forests.
 
     python benchmarks/fold_speed.py --warehouse DIR [--driver d008] [--repeats 2] [--trees 2000]
-        [--jobs 2] [--engines sklearn,ydf]
+        [--jobs 2] [--engines sklearn,ydf,onedal]
 
 Paths, each in its own process (so its peak resident memory is its own), on the same fold, the same
 balanced draws and the same forest seeds:
@@ -13,8 +13,9 @@ balanced draws and the same forest seeds:
 - ``dagster``: ``dagster.materialize`` of the ``loso_folds`` asset for that driver with
   ``EvaluationSettings(preset="paper", repeats=..., n_jobs=jobs)``, written into a scratch warehouse
   whose inputs link to ``--warehouse`` (nothing is written there);
-- ``dagster, ydf``: the same asset with ``engine="ydf"`` (another statistic: see
-  ``benchmarks/protocol_cost.py --agreement``).
+- ``dagster, ydf`` and ``dagster, onedal``: the same asset with ``engine="ydf"`` or
+  ``engine="onedal"`` (other forests: their agreement with the exact protocol is
+  ``benchmarks/protocol_cost.py --agreement``'s).
 
 Each path prints its wall time, peak memory, and the accuracy over every decision and the kept share
 per feature set, averaged over the repeats, so a speed-up that changed the decisions shows.
@@ -83,8 +84,8 @@ def dagster_fold(spec: dict) -> dict:
             Path(tmp, name).symlink_to(source / name)
         settings = {"preset": "paper", "repeats": spec["repeats"], "n_estimators": spec["trees"],
                     "n_jobs": spec["jobs"]}  # fmt: skip
-        if spec["engine"] == "ydf":
-            settings["engine"] = "ydf"
+        if spec["engine"] != "sklearn":
+            settings["engine"] = spec["engine"]
         instance = dg.DagsterInstance.ephemeral()
         instance.add_dynamic_partitions("drivers", [spec["driver"]])
         start = time.perf_counter()
@@ -116,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--trees", type=int, default=2000)
     parser.add_argument("--jobs", type=int, default=2, help="cores per forest (default 2)")
-    parser.add_argument("--engines", default="sklearn", help="dagster paths: sklearn, ydf or both")
+    parser.add_argument(
+        "--engines", default="sklearn", help="dagster paths, comma-separated: sklearn, ydf, onedal"
+    )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:

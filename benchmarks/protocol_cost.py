@@ -1,7 +1,7 @@
 """What the paper's protocol costs at full size, and what each faster path costs and changes.
 
     python benchmarks/protocol_cost.py --warehouse DIR [--folds 2] [--repeats 1] [--trees 2000]
-        [--jobs 2] [--engines sklearn,ydf] [--pilot-trees 200 --pilot-repeats 8 --pilot-folds 4]
+        [--jobs 2] [--engines sklearn,ydf,onedal] [--pilot-trees 200 --pilot-repeats 8 --pilot-folds 4]
         [--population 40]
     python benchmarks/protocol_cost.py --warehouse DIR --agreement --folds 8 --repeats 5 [--trees 2000]
 
@@ -16,11 +16,13 @@ scaled by training frames, to a population of ``--population`` drivers. Paths, i
 - ``paper_stop``: the same forests, each fold repeating until the standard error of its mean
   accuracy is under 0.5 points (5 to 100 repeats; the repeats needed per driver come from the
   standard deviation over repeats measured in the sample, or in a pilot with ``--pilot-trees``);
-- ``ydf`` and ``ydf + stop``: Yggdrasil's random forest (changes the statistic: see --agreement).
+- ``ydf``, ``onedal`` and each ``+ stop``: Yggdrasil's random forest, and Intel oneDAL's (scikit-learn's
+  algorithm in another implementation); other forests, so see --agreement.
 
 Core-hours are wall time x cores given to the forest, on this (possibly shared) machine.
-``--agreement`` runs the exact protocol and ydf on the same folds and repeats and prints overall
-accuracy and kept share per feature set, and the correlation of the per-driver increase.
+``--agreement`` runs the exact protocol and each other engine of ``--engines`` on the same folds,
+repeats and draws, and prints overall accuracy and kept share per feature set, and the correlation of
+the per-driver increase, against the issue's criteria.
 """
 
 import argparse
@@ -244,9 +246,10 @@ def cost(args) -> int:
         line("paper (chunks of 200 trees, dropped)", "sklearn", "chunked", REPEATS, "exact, bit for bit"),
         line("paper_stop (chunks + stopping rule)", "sklearn", "chunked", mean_repeats,
              "exact forests; first repeats of paper"),
-        line("ydf (chunks)", "ydf", "chunked", REPEATS, "changed: see --agreement"),
-        line("ydf + stopping rule", "ydf", "chunked", mean_repeats, "changed: see --agreement"),
     ]  # fmt: skip
+    for engine in ("ydf", "onedal"):  # other implementations and draws: see --agreement
+        lines.append(line(f"{engine} (chunks)", engine, "chunked", REPEATS, "other forests"))
+        lines.append(line(f"{engine} + stopping rule", engine, "chunked", mean_repeats, "other forests"))
     table = pd.DataFrame([x for x in lines if x is not None])
     print()
     print(f"mean training frames per forest {frames:.0f}; load average now {os.getloadavg()[0]:.1f}")
@@ -262,7 +265,8 @@ def cost(args) -> int:
 
 
 def agreement(args) -> int:
-    """The exact protocol (scikit-learn) and ydf on the same folds, repeats and draws."""
+    """The exact protocol (scikit-learn) and each other engine of ``--engines`` on the same folds,
+    repeats and draws."""
     from gaze_pipeline.evaluation import overall
     from gaze_pipeline.learning import Preset, loso_fold
 
@@ -270,19 +274,27 @@ def agreement(args) -> int:
     eligible = _eligible(warehouse)
     features = _features(warehouse)
     folds = eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+    engines = ["sklearn"] + [e for e in args.engines.split(",") if e != "sklearn"]
     print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
-          f"{args.jobs} cores per forest", flush=True)  # fmt: skip
+          f"{args.jobs} cores per forest, engines {', '.join(engines)}", flush=True)  # fmt: skip
     results = {}
-    for engine in ("sklearn", "ydf"):
+    for engine in engines:
+        saved = args.save / f"agreement_{engine}.parquet" if args.save else None
+        if saved is not None and saved.exists():  # resumable: an engine's results are kept whole
+            results[engine] = pd.read_parquet(saved)
+            print(f"  {engine}: read from {saved}", flush=True)
+            continue
         preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine)
         start = time.perf_counter()
         results[engine] = pd.concat(
             [loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs) for d in folds], ignore_index=True
         )
-        print(f"  {engine}: {time.perf_counter() - start:.0f} s", flush=True)
-        if args.save:
+        seconds = time.perf_counter() - start
+        forests = len(results[engine])
+        print(f"  {engine}: {seconds:.0f} s, {seconds / forests:.1f} s per forest", flush=True)
+        if saved is not None:
             args.save.mkdir(parents=True, exist_ok=True)
-            results[engine].to_parquet(args.save / f"agreement_{engine}.parquet")
+            results[engine].to_parquet(saved)
     rows = []
     for engine, res in results.items():
         o = overall(res).set_index("features")
@@ -296,15 +308,15 @@ def agreement(args) -> int:
     table = pd.DataFrame(rows).set_index("engine")
     print(table.to_markdown(floatfmt=".3f"))
     per_driver = {e: r.groupby(["driver", "features"]).accuracy.mean().unstack() for e, r in results.items()}
-    inc = {e: p["head_eye"] - p["head"] for e, p in per_driver.items()}
-    both = pd.concat(inc, axis=1).dropna()
-    diff = (table.loc["ydf"] - table.loc["sklearn"]).abs()
-    r = float(np.corrcoef(both.sklearn, both.ydf)[0, 1]) if len(both) >= 3 else float("nan")
-    print(f"largest |difference| in overall accuracy: {diff.filter(like='accuracy').max():.3f}; "
-          f"in kept share: {diff.filter(like='kept').max():.3f}; per-driver increase r = {r:.3f} "
-          f"over {len(both)} drivers")  # fmt: skip
-    ok = diff.filter(like="accuracy").max() <= 0.01 and diff.filter(like="kept").max() <= 0.01 and r >= 0.9
-    print(f"agreement criteria (within 1 point, r >= 0.9): {'met' if ok else 'NOT met'}")
+    inc = pd.concat({e: p["head_eye"] - p["head"] for e, p in per_driver.items()}, axis=1).dropna()
+    for engine in engines[1:]:
+        diff = (table.loc[engine] - table.loc["sklearn"]).abs()
+        r = float(np.corrcoef(inc.sklearn, inc[engine])[0, 1]) if len(inc) >= 3 else float("nan")
+        accuracy, kept = diff.filter(like="accuracy").max(), diff.filter(like="kept").max()
+        ok = accuracy <= 0.01 and kept <= 0.01 and r >= 0.9
+        print(f"{engine}: largest |difference| in overall accuracy {accuracy:.3f}, in kept share {kept:.3f}; "
+              f"per-driver increase r = {r:.3f} over {len(inc)} drivers; agreement criteria (each within "
+              f"1 point, r >= 0.9): {'met' if ok else 'NOT met'}")  # fmt: skip
     return 0
 
 
@@ -324,8 +336,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pilot-repeats", type=int, default=8)
     parser.add_argument("--pilot-folds", type=int, default=4)
     parser.add_argument("--pilot-engine", default="sklearn")
-    parser.add_argument("--agreement", action="store_true", help="exact protocol vs ydf on the sample")
-    parser.add_argument("--save", type=Path, help="folder for the agreement's per-repeat results")
+    parser.add_argument(
+        "--agreement", action="store_true", help="the exact protocol against each other engine of --engines"
+    )
+    parser.add_argument(
+        "--save", type=Path, help="folder for the per-repeat results (an engine saved there is read back)"
+    )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:

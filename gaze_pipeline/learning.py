@@ -61,7 +61,7 @@ FEATURE_SETS = compared_features("head")
 
 
 #: Forest engines; ``sklearn`` gives the paper's statistic.
-ENGINES = ("sklearn", "ydf")
+ENGINES = ("sklearn", "ydf", "onedal")
 
 #: Trees grown, scored and dropped at a time (memory per worker is that of this many trees).
 TREE_CHUNK = 200
@@ -86,10 +86,12 @@ class Preset:
     eyelids : {"head", "eye"}
         Which pose the eye-contour landmarks count toward (paper: head); see
         :func:`compared_features`.
-    engine : {"sklearn", "ydf"}
-        The forest: scikit-learn's ``RandomForestClassifier`` (the paper's statistic), or Yggdrasil
+    engine : {"sklearn", "ydf", "onedal"}
+        The forest: scikit-learn's ``RandomForestClassifier`` (the paper's statistic); Yggdrasil
         Decision Forests' random forest with averaged probabilities (``winner_take_all=False``,
-        ``min_examples=1``; information gain rather than Gini, other random draws).
+        ``min_examples=1``; information gain rather than Gini, other random draws); or Intel
+        oneDAL's through scikit-learn-intelex (:func:`onedal_forest`: scikit-learn's algorithm,
+        other random draws).
     stop_se : float, optional
         The repeat-stopping rule: a fold stops repeating once the standard error of its mean
         accuracy is below ``stop_se`` (a fraction: 0.005 is half a point) for every feature set,
@@ -203,6 +205,8 @@ def train_forest(X: np.ndarray, y: np.ndarray, preset: Preset, random_state: int
     trees'."""
     if preset.engine == "ydf":
         return YdfForest.fit(X, y, preset.n_estimators, preset.max_depth, random_state, n_jobs)
+    if preset.engine == "onedal":
+        return onedal_forest(preset.n_estimators, preset.max_depth, random_state, n_jobs, len(X)).fit(X, y)
     forest = RandomForestClassifier(
         n_estimators=preset.n_estimators, max_depth=preset.max_depth, random_state=random_state, n_jobs=n_jobs
     )
@@ -225,7 +229,7 @@ def forest_votes(
 
     With scikit-learn the chunks continue one random stream and the votes are summed tree by tree
     in order: the result equals ``train_forest(...).predict_proba(X_test)`` with ``n_jobs=1``, bit
-    for bit. With ydf each chunk is a forest of its own seed (the same statistic, other draws).
+    for bit. With ydf and oneDAL each chunk is a forest of its own seed (other draws).
     ``on_chunk``, if given, is called with each chunk's forest before it is dropped.
     """
     n = preset.n_estimators
@@ -235,8 +239,12 @@ def forest_votes(
     grown = 0
     while grown < n:
         k = min(chunk, n - grown)
-        if preset.engine == "ydf":
-            part = YdfForest.fit(X, y, k, preset.max_depth, int(stream.randint(2**31 - 1)), n_jobs)
+        if preset.engine != "sklearn":
+            seed = int(stream.randint(2**31 - 1))
+            if preset.engine == "ydf":
+                part = YdfForest.fit(X, y, k, preset.max_depth, seed, n_jobs)
+            else:
+                part = onedal_forest(k, preset.max_depth, seed, n_jobs, len(X)).fit(X, y)
             votes = part.predict_proba(X_test) * k
         else:
             part = RandomForestClassifier(
@@ -254,6 +262,26 @@ def forest_votes(
         grown += k
         del part
     return classes, total / n
+
+
+def onedal_forest(n_estimators: int, max_depth: int, random_state: int, n_jobs: int = 1, n_samples: int = 0):
+    """Intel oneDAL's random forest (scikit-learn-intelex), set up as scikit-learn's: Gini,
+    bootstrap samples of the training size, ``sqrt`` of the features tried per split, leaves down to
+    one frame, the same depth counting, class probabilities averaged over the trees.
+
+    oneDAL searches splits over histogram bins (256 by default, which moves split points); with at
+    least ``n_samples`` bins every distinct value of a feature is a bin of its own, so the search is
+    over the same candidate splits as scikit-learn's. Unfitted; ``fit(X, y)`` as scikit-learn's.
+    """
+    from sklearnex.ensemble import RandomForestClassifier as OneDalForest
+
+    return OneDalForest(
+        n_estimators=n_estimators,
+        max_depth=max_depth,
+        random_state=int(random_state),
+        n_jobs=n_jobs,
+        max_bins=max(256, int(n_samples)),
+    )
 
 
 class YdfForest:

@@ -1,4 +1,5 @@
-"""The faster paths to the paper's protocol: chunked forests, the ydf engine, the stopping rule."""
+"""The faster paths to the paper's protocol: chunked forests, the ydf and oneDAL engines, the stopping
+rule."""
 
 import numpy as np
 import pandas as pd
@@ -12,6 +13,7 @@ from gaze_pipeline.learning import (
     forest_votes,
     frame_rate,
     loso_fold,
+    onedal_forest,
     settled,
     standard_errors,
     train_on_drivers,
@@ -52,6 +54,30 @@ def test_ydf_forest_averages_probabilities_over_its_trees():
     assert list(classes) == ["a", "b", "c"] and np.allclose(chunked.sum(axis=1), 1)
     agree = (classes[chunked.argmax(axis=1)] == forest.classes_[proba.argmax(axis=1)]).mean()
     assert agree > 0.8
+
+
+def test_onedal_forest_splits_on_every_distinct_value():
+    # A class boundary between two neighbouring values of 5000: oneDAL's default 256 bins cannot
+    # split there, one bin per value can, as scikit-learn's exact search does.
+    rng = np.random.default_rng(0)
+    X = rng.uniform(size=(5000, 1))
+    y = np.where(X[:, 0] > 0.5003, "b", "a")
+    stump = dict(n_estimators=5, max_depth=1, random_state=0)
+    assert (onedal_forest(**stump).fit(X, y).predict(X) == y).mean() < 1
+    assert (onedal_forest(**stump, n_samples=len(X)).fit(X, y).predict(X) == y).all()
+    assert (RandomForestClassifier(**stump).fit(X, y).predict(X) == y).all()
+
+
+def test_onedal_forest_votes_are_averaged_and_reproducible():
+    X, y, X_test = _data()
+    preset = Preset(30, engine="onedal")
+    classes, proba = forest_votes(X, y, X_test, preset, 1, chunk=10)
+    assert list(classes) == ["a", "b", "c"] and np.allclose(proba.sum(axis=1), 1)
+    assert np.array_equal(forest_votes(X, y, X_test, preset, 1, n_jobs=2, chunk=10)[1], proba)
+    assert not np.array_equal(forest_votes(X, y, X_test, preset, 2, chunk=10)[1], proba)
+    whole = onedal_forest(30, 25, 1, n_samples=len(X)).fit(X, y)
+    assert (whole.predict(X) == y).mean() > 0.95
+    assert (classes[proba.argmax(axis=1)] == whole.predict(X_test)).mean() > 0.8
 
 
 def test_unknown_engine_and_bad_stopping_rule_are_refused():
