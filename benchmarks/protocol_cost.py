@@ -277,24 +277,31 @@ def agreement(args) -> int:
     engines = ["sklearn"] + [e for e in args.engines.split(",") if e != "sklearn"]
     print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
           f"{args.jobs} cores per forest, engines {', '.join(engines)}", flush=True)  # fmt: skip
-    results = {}
+    parts = {e: [] for e in engines}
+    seconds, grown = dict.fromkeys(engines, 0.0), dict.fromkeys(engines, 0)
+    for d in folds:  # fold by fold, every engine: a run stopped early leaves paired folds
+        for engine in engines:
+            # Resumable: a fold saved under --save is read back, not grown again.
+            saved = args.save / engine / f"{d}.parquet" if args.save else None
+            if saved is not None and saved.exists():
+                parts[engine].append(pd.read_parquet(saved))
+                continue
+            preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine)
+            start = time.perf_counter()
+            parts[engine].append(loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs))
+            seconds[engine] += time.perf_counter() - start
+            grown[engine] += len(parts[engine][-1])
+            if saved is not None:
+                saved.parent.mkdir(parents=True, exist_ok=True)
+                parts[engine][-1].to_parquet(saved.with_suffix(".tmp"))
+                saved.with_suffix(".tmp").rename(saved)
+            print(f"  fold {d}, {engine}: {seconds[engine] / max(grown[engine], 1):.1f} s per forest so far",
+                  flush=True)  # fmt: skip
+    results = {e: pd.concat(p, ignore_index=True) for e, p in parts.items()}
     for engine in engines:
-        saved = args.save / f"agreement_{engine}.parquet" if args.save else None
-        if saved is not None and saved.exists():  # resumable: an engine's results are kept whole
-            results[engine] = pd.read_parquet(saved)
-            print(f"  {engine}: read from {saved}", flush=True)
-            continue
-        preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine)
-        start = time.perf_counter()
-        results[engine] = pd.concat(
-            [loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs) for d in folds], ignore_index=True
-        )
-        seconds = time.perf_counter() - start
-        forests = len(results[engine])
-        print(f"  {engine}: {seconds:.0f} s, {seconds / forests:.1f} s per forest", flush=True)
-        if saved is not None:
-            args.save.mkdir(parents=True, exist_ok=True)
-            results[engine].to_parquet(saved)
+        if grown[engine]:
+            print(f"  {engine}: {seconds[engine]:.0f} s for {grown[engine]} forests, "
+                  f"{seconds[engine] / grown[engine]:.1f} s per forest", flush=True)  # fmt: skip
     rows = []
     for engine, res in results.items():
         o = overall(res).set_index("features")
@@ -303,6 +310,9 @@ def agreement(args) -> int:
             {"engine": engine}
             | {f"accuracy {fs}": o.loc[fs, "accuracy"] for fs in ("head", "head_eye")}
             | {f"kept share {fs}": res[res.features == fs].kept_share.mean() for fs in ("head", "head_eye")}
+            # Over every decision, none dropped: defined for every driver, however few decisions
+            # it keeps.
+            | {f"every decision {fs}": o.loc[fs, "accuracy_all"] for fs in ("head", "head_eye")}
             | {"increase": (per["head_eye"] - per["head"]).mean()}
         )
     table = pd.DataFrame(rows).set_index("engine")
@@ -340,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
         "--agreement", action="store_true", help="the exact protocol against each other engine of --engines"
     )
     parser.add_argument(
-        "--save", type=Path, help="folder for the per-repeat results (an engine saved there is read back)"
+        "--save", type=Path, help="folder for the per-repeat results, a file per engine and fold (read back)"
     )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
