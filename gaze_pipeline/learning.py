@@ -271,7 +271,23 @@ def onedal_forest(n_estimators: int, max_depth: int, random_state: int, n_jobs: 
 
     oneDAL searches splits over histogram bins (256 by default, which moves split points); with at
     least ``n_samples`` bins every distinct value of a feature is a bin of its own, so the search is
-    over the same candidate splits as scikit-learn's. Unfitted; ``fit(X, y)`` as scikit-learn's.
+    over the same candidate splits as scikit-learn's.
+
+    Parameters
+    ----------
+    n_estimators, max_depth : int
+        Trees, and their depth in scikit-learn's counting (the root is depth 0).
+    random_state : int
+        The forest's seed (oneDAL's own stream: not the trees scikit-learn grows from it).
+    n_jobs : int, default 1
+        Threads.
+    n_samples : int, default 0
+        Training frames the forest will be fitted on: the bins asked for (at least 256).
+
+    Returns
+    -------
+    sklearnex.ensemble.RandomForestClassifier
+        Unfitted; ``fit(X, y)``, ``classes_`` and ``predict_proba`` as scikit-learn's.
     """
     from sklearnex.ensemble import RandomForestClassifier as OneDalForest
 
