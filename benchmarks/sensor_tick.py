@@ -45,6 +45,8 @@ def main() -> int:
     parser.add_argument("--ticks", type=int, default=5)
     parser.add_argument("--dense", action="store_true", help="write every byte (not sparse files)")
     args = parser.parse_args()
+    if args.drives < 1 or args.ticks < 1:
+        parser.error("--drives and --ticks must be at least 1")
     with tempfile.TemporaryDirectory(prefix="sensor-tick-") as tmp:
         os.environ["GAZE_DATA_DIR"] = tmp
         import dagster as dg
@@ -78,7 +80,7 @@ def main() -> int:
                 f"max {max(times):.3f} s over {args.ticks} ticks (target <= 1 s): "
                 + ("PASS" if max(times) <= 1.0 else "FAIL")
             )
-            video = Path(tmp, "drives", "bench007", "video.mp4")
+            video = Path(tmp, "drives", f"bench{args.drives - 1:03d}", "video.mp4")  # the last drive
             with open(video, "r+b") as f:
                 f.write(b"changed")
             seconds, changed = tick(cursor)
