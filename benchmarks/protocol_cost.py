@@ -268,6 +268,7 @@ def agreement(args) -> int:
     """The exact protocol (scikit-learn) and each other engine of ``--engines`` on the same folds,
     repeats and draws."""
     from gaze_pipeline.evaluation import overall
+    from gaze_pipeline.io import write_atomic
     from gaze_pipeline.learning import Preset, loso_fold
 
     warehouse = args.warehouse
@@ -292,9 +293,7 @@ def agreement(args) -> int:
             seconds[engine] += time.perf_counter() - start
             grown[engine] += len(parts[engine][-1])
             if saved is not None:
-                saved.parent.mkdir(parents=True, exist_ok=True)
-                parts[engine][-1].to_parquet(saved.with_suffix(".tmp"))
-                saved.with_suffix(".tmp").rename(saved)
+                write_atomic(saved, parts[engine][-1].to_parquet)
             print(f"  fold {d}, {engine}: {seconds[engine] / max(grown[engine], 1):.1f} s per forest so far",
                   flush=True)  # fmt: skip
     results = {e: pd.concat(p, ignore_index=True) for e, p in parts.items()}

@@ -17,7 +17,7 @@ scikit-learn the votes are bit for bit those of one forest grown at once.
 
 import itertools
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -240,11 +240,7 @@ def forest_votes(
     while grown < n:
         k = min(chunk, n - grown)
         if preset.engine != "sklearn":
-            seed = int(stream.randint(2**31 - 1))
-            if preset.engine == "ydf":
-                part = YdfForest.fit(X, y, k, preset.max_depth, seed, n_jobs)
-            else:
-                part = onedal_forest(k, preset.max_depth, seed, n_jobs, len(X)).fit(X, y)
+            part = train_forest(X, y, replace(preset, n_estimators=k), int(stream.randint(2**31 - 1)), n_jobs)
             votes = part.predict_proba(X_test) * k
         else:
             part = RandomForestClassifier(
