@@ -4,6 +4,8 @@
         [--jobs 2] [--engines sklearn,ydf,onedal] [--pilot-trees 200 --pilot-repeats 8 --pilot-folds 4]
         [--population 40]
     python benchmarks/protocol_cost.py --warehouse DIR --agreement --folds 8 --repeats 5 [--trees 2000]
+    python benchmarks/protocol_cost.py --warehouse DIR --stop-sample --drivers d012,d025 --repeats 5
+        --engines onedal [--save DIR] [--forest-seconds S]
 
 Cost: times a sample of folds x repeats x both feature sets at the paper's forest size (2000 trees,
 depth 25), each forest in its own process so its peak resident memory is its own, and extrapolates
@@ -22,7 +24,12 @@ scaled by training frames, to a population of ``--population`` drivers. Paths, i
 Core-hours are wall time x cores given to the forest, on this (possibly shared) machine.
 ``--agreement`` runs the exact protocol and each other engine of ``--engines`` on the same folds,
 repeats and draws, and prints overall accuracy and kept share per feature set, and the correlation of
-the per-driver increase, against the issue's criteria.
+the per-driver increase, against the issue's criteria. ``--stop-sample`` grows the sampled folds
+(``--drivers``, or ``--folds`` evenly spaced) at full size and prints, per driver and feature set, the
+spread of accuracy over repeats and the repeats the stopping rule needs with it, then the whole
+``paper_stop`` protocol's hours: the sampled drivers at their measured need, the others at the need
+their stored ``loso_folds`` results imply, and at the minimum of 5 (a lower bound). ``--save``
+makes both resumable: each fold is saved per engine and read back.
 """
 
 import argparse
@@ -161,7 +168,7 @@ def pilot(warehouse: Path, eligible: list[str], args) -> pd.DataFrame:
 def cost(args) -> int:
     warehouse = args.warehouse
     eligible = _eligible(warehouse)
-    folds = eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+    folds = _sampled_folds(warehouse, args)
     engines = args.engines.split(",")
     print(
         f"warehouse {warehouse}: {len(eligible)} eligible drivers; sample: folds {', '.join(folds)} x "
@@ -264,25 +271,25 @@ def cost(args) -> int:
     return 0
 
 
-def agreement(args) -> int:
-    """The exact protocol (scikit-learn) and each other engine of ``--engines`` on the same folds,
-    repeats and draws."""
-    from gaze_pipeline.evaluation import overall
+def grow_folds(
+    warehouse: Path, folds: list[str], engines: list[str], args
+) -> tuple[dict[str, pd.DataFrame], dict[str, float]]:
+    """``loso_fold`` at ``--trees`` x ``--repeats`` for each fold and engine, fold by fold (a run
+    stopped early leaves paired folds); each fold saved under ``--save/<engine>/<driver>.parquet``
+    and read back instead of grown again. The results per engine, and the seconds per forest of
+    each engine that grew any in this run."""
     from gaze_pipeline.io import write_atomic
     from gaze_pipeline.learning import Preset, loso_fold
 
-    warehouse = args.warehouse
     eligible = _eligible(warehouse)
+    missing = sorted(set(folds) - set(eligible))
+    if missing:
+        raise SystemExit(f"{warehouse}: not eligible drivers: {', '.join(missing)}")
     features = _features(warehouse)
-    folds = eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
-    engines = ["sklearn"] + [e for e in args.engines.split(",") if e != "sklearn"]
-    print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
-          f"{args.jobs} cores per forest, engines {', '.join(engines)}", flush=True)  # fmt: skip
     parts = {e: [] for e in engines}
     seconds, grown = dict.fromkeys(engines, 0.0), dict.fromkeys(engines, 0)
-    for d in folds:  # fold by fold, every engine: a run stopped early leaves paired folds
+    for d in folds:
         for engine in engines:
-            # Resumable: a fold saved under --save is read back, not grown again.
             saved = args.save / engine / f"{d}.parquet" if args.save else None
             if saved is not None and saved.exists():
                 parts[engine].append(pd.read_parquet(saved))
@@ -296,11 +303,31 @@ def agreement(args) -> int:
                 write_atomic(saved, parts[engine][-1].to_parquet)
             print(f"  fold {d}, {engine}: {seconds[engine] / max(grown[engine], 1):.1f} s per forest so far",
                   flush=True)  # fmt: skip
-    results = {e: pd.concat(p, ignore_index=True) for e, p in parts.items()}
     for engine in engines:
         if grown[engine]:
             print(f"  {engine}: {seconds[engine]:.0f} s for {grown[engine]} forests, "
                   f"{seconds[engine] / grown[engine]:.1f} s per forest", flush=True)  # fmt: skip
+    results = {e: pd.concat(p, ignore_index=True) for e, p in parts.items()}
+    return results, {e: seconds[e] / grown[e] for e in engines if grown[e]}
+
+
+def _sampled_folds(warehouse: Path, args) -> list[str]:
+    if args.drivers:
+        return args.drivers.split(",")
+    eligible = _eligible(warehouse)
+    return eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+
+
+def agreement(args) -> int:
+    """The exact protocol (scikit-learn) and each other engine of ``--engines`` on the same folds,
+    repeats and draws."""
+    from gaze_pipeline.evaluation import overall
+
+    folds = _sampled_folds(args.warehouse, args)
+    engines = ["sklearn"] + [e for e in args.engines.split(",") if e != "sklearn"]
+    print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
+          f"{args.jobs} cores per forest, engines {', '.join(engines)}", flush=True)  # fmt: skip
+    results, _ = grow_folds(args.warehouse, folds, engines, args)
     rows = []
     for engine, res in results.items():
         o = overall(res).set_index("features")
@@ -329,6 +356,51 @@ def agreement(args) -> int:
     return 0
 
 
+def stop_sample(args) -> int:
+    """The stopping rule's repeats at full forest size: the sampled folds grown with each engine of
+    ``--engines``, the repeats each driver needs from the spread over its repeats, and what the
+    whole ``paper_stop`` protocol on this warehouse costs with them."""
+    warehouse = args.warehouse
+    eligible = _eligible(warehouse)
+    folds = _sampled_folds(warehouse, args)
+    engines = args.engines.split(",")
+    print(f"stopping rule at {args.trees} trees: {len(folds)} fold(s) ({', '.join(folds)}) x {args.repeats} "
+          f"repeats x 2 feature sets, engines {', '.join(engines)}", flush=True)  # fmt: skip
+    results, measured = grow_folds(warehouse, folds, engines, args)
+    # The other drivers: the repeats their stored results imply (whatever preset wrote them; a
+    # small forest spreads more over repeats, so this is an overestimate), else the minimum.
+    stored = warehouse / "loso_folds"
+    others = stop_repeats(pd.read_parquet(stored)) if stored.exists() else pd.Series(dtype=int)
+    for engine, res in results.items():
+        g = res.groupby(["driver", "features"])
+        table = pd.DataFrame({
+            "repeats": g.size(),
+            "kept decisions / repeat": g.kept_decisions.mean(),
+            "repeats with a kept decision": g.accuracy.count(),
+            "accuracy": g.accuracy.mean(),
+            "sd over repeats": g.accuracy.std(ddof=1),
+            "repeats needed": g.accuracy.apply(repeats_needed),
+        })  # fmt: skip
+        print(f"\n{engine}:")
+        print(table.round(4).to_markdown(floatfmt="g"))
+        need = table["repeats needed"].groupby("driver").max()
+        seconds = args.forest_seconds or measured.get(engine)
+        if seconds is None:
+            print("(no forest grown in this run and no --forest-seconds: no hours)")
+            continue
+        rest = [d for d in eligible if d not in need.index]
+        stored_rest = others.reindex(rest).fillna(MIN_REPEATS)
+        h = 2 * seconds / 3600  # both feature sets, per fold-repeat
+        print(
+            f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores): "
+            f"the {len(need)} sampled folds need {need.sum()} repeats ({need.sum() * h:.1f} h); the other "
+            f"{len(rest)} need {stored_rest.sum():.0f} by their stored results "
+            f"(total {(need.sum() + stored_rest.sum()) * h:.1f} h), at least {MIN_REPEATS * len(rest)} "
+            f"(total at least {(need.sum() + MIN_REPEATS * len(rest)) * h:.1f} h)"
+        )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -349,6 +421,17 @@ def main(argv: list[str] | None = None) -> int:
         "--agreement", action="store_true", help="the exact protocol against each other engine of --engines"
     )
     parser.add_argument(
+        "--stop-sample", action="store_true",
+        help="the stopping rule's repeats per driver at --trees, on the sampled folds, and the whole "
+        "paper_stop protocol's hours from them",
+    )  # fmt: skip
+    parser.add_argument("--drivers", help="comma-separated folds to sample instead of --folds evenly spaced")
+    parser.add_argument(
+        "--forest-seconds",
+        type=float,
+        help="seconds per forest for --stop-sample's hours (default: measured)",
+    )
+    parser.add_argument(
         "--save", type=Path, help="folder for the per-repeat results, a file per engine and fold (read back)"
     )
     parser.add_argument("--child", help=argparse.SUPPRESS)
@@ -356,7 +439,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         print(json.dumps(child(json.loads(args.child))))
         return 0
-    return agreement(args) if args.agreement else cost(args)
+    if args.agreement:
+        return agreement(args)
+    return stop_sample(args) if args.stop_sample else cost(args)
 
 
 if __name__ == "__main__":
