@@ -391,13 +391,15 @@ def stop_sample(args) -> int:
         rest = [d for d in eligible if d not in need.index]
         stored_rest = others.reindex(rest).fillna(MIN_REPEATS)
         h = 2 * seconds / 3600  # both feature sets, per fold-repeat
-        print(
-            f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores): "
-            f"the {len(need)} sampled folds need {need.sum()} repeats ({need.sum() * h:.1f} h); the other "
-            f"{len(rest)} need {stored_rest.sum():.0f} by their stored results "
-            f"(total {(need.sum() + stored_rest.sum()) * h:.1f} h), at least {MIN_REPEATS * len(rest)} "
-            f"(total at least {(need.sum() + MIN_REPEATS * len(rest)) * h:.1f} h)"
-        )
+        low = need.sum() + MIN_REPEATS * len(rest)
+        print(f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores):")
+        print(f"  the {len(need)} sampled folds: {need.sum()} repeats, {need.sum() * h:.1f} h")
+        if len(others):
+            total = need.sum() + stored_rest.sum()
+            print(f"  the other {len(rest)} by their stored results: {stored_rest.sum():.0f} repeats; "
+                  f"in all {total:.0f} repeats, {total * h:.1f} h")  # fmt: skip
+        print(f"  the other {len(rest)} at the minimum of {MIN_REPEATS}: in all at least {low:.0f} repeats, "
+              f"{low * h:.1f} h")  # fmt: skip
     return 0
 
 
