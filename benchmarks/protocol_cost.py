@@ -168,7 +168,7 @@ def pilot(warehouse: Path, eligible: list[str], args) -> pd.DataFrame:
 def cost(args) -> int:
     warehouse = args.warehouse
     eligible = _eligible(warehouse)
-    folds = _sampled_folds(warehouse, args)
+    folds = _sampled_folds(eligible, args)
     engines = args.engines.split(",")
     print(
         f"warehouse {warehouse}: {len(eligible)} eligible drivers; sample: folds {', '.join(folds)} x "
@@ -272,7 +272,7 @@ def cost(args) -> int:
 
 
 def grow_folds(
-    warehouse: Path, folds: list[str], engines: list[str], args
+    eligible: list[str], folds: list[str], engines: list[str], args
 ) -> tuple[dict[str, pd.DataFrame], dict[str, float]]:
     """``loso_fold`` at ``--trees`` x ``--repeats`` for each fold and engine, fold by fold (a run
     stopped early leaves paired folds); each fold saved under ``--save/<engine>/<driver>.parquet``
@@ -281,11 +281,7 @@ def grow_folds(
     from gaze_pipeline.io import write_atomic
     from gaze_pipeline.learning import Preset, loso_fold
 
-    eligible = _eligible(warehouse)
-    missing = sorted(set(folds) - set(eligible))
-    if missing:
-        raise SystemExit(f"{warehouse}: not eligible drivers: {', '.join(missing)}")
-    features = _features(warehouse)
+    features = _features(args.warehouse)
     parts = {e: [] for e in engines}
     seconds, grown = dict.fromkeys(engines, 0.0), dict.fromkeys(engines, 0)
     for d in folds:
@@ -311,11 +307,15 @@ def grow_folds(
     return results, {e: seconds[e] / grown[e] for e in engines if grown[e]}
 
 
-def _sampled_folds(warehouse: Path, args) -> list[str]:
-    if args.drivers:
-        return args.drivers.split(",")
-    eligible = _eligible(warehouse)
-    return eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+def _sampled_folds(eligible: list[str], args) -> list[str]:
+    """The folds a run samples: ``--drivers`` (each must be eligible), or ``--folds`` evenly spaced."""
+    if not args.drivers:
+        return eligible[:: max(1, len(eligible) // args.folds)][: args.folds]
+    folds = args.drivers.split(",")
+    missing = sorted(set(folds) - set(eligible))
+    if missing:
+        raise SystemExit(f"{args.warehouse}: not eligible drivers: {', '.join(missing)}")
+    return folds
 
 
 def agreement(args) -> int:
@@ -323,11 +323,12 @@ def agreement(args) -> int:
     repeats and draws."""
     from gaze_pipeline.evaluation import overall
 
-    folds = _sampled_folds(args.warehouse, args)
+    eligible = _eligible(args.warehouse)
+    folds = _sampled_folds(eligible, args)
     engines = ["sklearn"] + [e for e in args.engines.split(",") if e != "sklearn"]
     print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
           f"{args.jobs} cores per forest, engines {', '.join(engines)}", flush=True)  # fmt: skip
-    results, _ = grow_folds(args.warehouse, folds, engines, args)
+    results, _ = grow_folds(eligible, folds, engines, args)
     rows = []
     for engine, res in results.items():
         o = overall(res).set_index("features")
@@ -362,11 +363,11 @@ def stop_sample(args) -> int:
     whole ``paper_stop`` protocol on this warehouse costs with them."""
     warehouse = args.warehouse
     eligible = _eligible(warehouse)
-    folds = _sampled_folds(warehouse, args)
+    folds = _sampled_folds(eligible, args)
     engines = args.engines.split(",")
     print(f"stopping rule at {args.trees} trees: {len(folds)} fold(s) ({', '.join(folds)}) x {args.repeats} "
           f"repeats x 2 feature sets, engines {', '.join(engines)}", flush=True)  # fmt: skip
-    results, measured = grow_folds(warehouse, folds, engines, args)
+    results, measured = grow_folds(eligible, folds, engines, args)
     # The other drivers: the repeats their stored results imply (whatever preset wrote them; a
     # small forest spreads more over repeats, so this is an overestimate), else the minimum.
     stored = warehouse / "loso_folds"
