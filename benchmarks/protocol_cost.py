@@ -28,8 +28,11 @@ the per-driver increase, against the issue's criteria. ``--stop-sample`` grows t
 (``--drivers``, or ``--folds`` evenly spaced) at full size and prints, per driver and feature set, the
 spread of accuracy over repeats and the repeats the stopping rule needs with it, then the whole
 ``paper_stop`` protocol's hours: the sampled drivers at their measured need, the others at the need
-their stored ``loso_folds`` results imply, and at the minimum of 5 (a lower bound). ``--save``
-makes both resumable: each fold is saved per engine and read back.
+their stored ``loso_folds`` results imply, and at the minimum of 5 (a lower bound). With
+``--repeats`` of 5 or more the sample runs ``paper_stop``'s rule itself (the same draws): a fold the
+rule stops needs the repeats it ran, measured; a fold still unsettled at ``--repeats`` is estimated
+from its spread. ``--save`` makes both modes resumable: each fold is saved per engine and read
+back, or grown on from its last repeat when ``--repeats`` asks for more.
 """
 
 import argparse
@@ -147,6 +150,14 @@ def repeats_needed(acc: pd.Series) -> int:
         return REPEATS
     sd = acc.std(ddof=1)
     return int(min(REPEATS, max(MIN_REPEATS, math.ceil((sd / STOP_SE) ** 2))))
+
+
+def rule_stopped(fold: pd.DataFrame) -> bool:
+    """Whether ``paper_stop``'s rule ends this fold's repeats where they end: at least 5, and every
+    feature set's mean accuracy with a standard error under half a point."""
+    from gaze_pipeline.learning import settled
+
+    return bool(fold.repeat.nunique() >= MIN_REPEATS and settled(fold.to_dict("records"), STOP_SE))
 
 
 def stop_repeats(results: pd.DataFrame) -> pd.Series:
@@ -272,33 +283,41 @@ def cost(args) -> int:
 
 
 def grow_folds(
-    eligible: list[str], folds: list[str], engines: list[str], args
+    eligible: list[str], folds: list[str], engines: list[str], args, rule: bool = False
 ) -> tuple[dict[str, pd.DataFrame], dict[str, float]]:
     """``loso_fold`` at ``--trees`` x ``--repeats`` for each fold and engine, fold by fold (a run
     stopped early leaves paired folds); each fold saved under ``--save/<engine>/<driver>.parquet``
-    and read back instead of grown again. The results per engine, and the seconds per forest of
-    each engine that grew any in this run."""
+    and read back instead of grown again, or grown on from its last repeat when ``--repeats`` asks
+    for more. With ``rule`` (and ``--repeats`` at least 5) ``paper_stop``'s stopping rule ends a
+    fold where that preset would end it. The results per engine, and the seconds per forest of each
+    engine that grew any in this run."""
     from gaze_pipeline.io import write_atomic
     from gaze_pipeline.learning import Preset, loso_fold
 
     features = _features(args.warehouse)
+    stop = dict(stop_se=STOP_SE, min_repeats=MIN_REPEATS) if rule and args.repeats >= MIN_REPEATS else {}
     parts = {e: [] for e in engines}
     seconds, grown = dict.fromkeys(engines, 0.0), dict.fromkeys(engines, 0)
     for d in folds:
         for engine in engines:
             saved = args.save / engine / f"{d}.parquet" if args.save else None
-            if saved is not None and saved.exists():
-                parts[engine].append(pd.read_parquet(saved))
+            done = pd.read_parquet(saved) if saved is not None and saved.exists() else None
+            if done is not None and done.repeat.nunique() >= args.repeats:
+                parts[engine].append(done)
                 continue
-            preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine)
+            preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine, **stop)
             start = time.perf_counter()
-            parts[engine].append(loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs))
+            result = loso_fold(features, d, eligible, preset, 1, n_jobs=args.jobs, done=done)
+            parts[engine].append(result)
+            new = len(result) - (0 if done is None else len(done))
+            if not new:  # the rule had already stopped this fold
+                continue
             seconds[engine] += time.perf_counter() - start
-            grown[engine] += len(parts[engine][-1])
+            grown[engine] += new
             if saved is not None:
-                write_atomic(saved, parts[engine][-1].to_parquet)
-            print(f"  fold {d}, {engine}: {seconds[engine] / max(grown[engine], 1):.1f} s per forest so far",
-                  flush=True)  # fmt: skip
+                write_atomic(saved, result.to_parquet)
+            print(f"  fold {d}, {engine}: {result.repeat.nunique()} repeats; "
+                  f"{seconds[engine] / grown[engine]:.1f} s per forest so far", flush=True)  # fmt: skip
     for engine in engines:
         if grown[engine]:
             print(f"  {engine}: {seconds[engine]:.0f} s for {grown[engine]} forests, "
@@ -367,7 +386,7 @@ def stop_sample(args) -> int:
     engines = args.engines.split(",")
     print(f"stopping rule at {args.trees} trees: {len(folds)} fold(s) ({', '.join(folds)}) x {args.repeats} "
           f"repeats x 2 feature sets, engines {', '.join(engines)}", flush=True)  # fmt: skip
-    results, measured = grow_folds(eligible, folds, engines, args)
+    results, measured = grow_folds(eligible, folds, engines, args, rule=True)
     # The other drivers: the repeats their stored results imply (whatever preset wrote them; a
     # small forest spreads more over repeats, so this is an overestimate), else the minimum.
     stored = warehouse / "loso_folds"
@@ -382,9 +401,13 @@ def stop_sample(args) -> int:
             "sd over repeats": g.accuracy.std(ddof=1),
             "repeats needed": g.accuracy.apply(repeats_needed),
         })  # fmt: skip
+        # A fold the rule has stopped needs the repeats it ran: measured, not estimated.
+        stopped = pd.Series({d: rule_stopped(fold) for d, fold in res.groupby("driver")})
+        table["rule stopped"] = stopped.reindex(table.index, level="driver")
         print(f"\n{engine}:")
         print(table.round(4).to_markdown(floatfmt="g"))
         need = table["repeats needed"].groupby("driver").max()
+        need[stopped] = res.groupby("driver").repeat.nunique()[stopped]
         seconds = args.forest_seconds or measured.get(engine)
         if seconds is None:
             print("(no forest grown in this run and no --forest-seconds: no hours)")
@@ -394,7 +417,8 @@ def stop_sample(args) -> int:
         h = 2 * seconds / 3600  # both feature sets, per fold-repeat
         low = need.sum() + MIN_REPEATS * len(rest)
         print(f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores):")
-        print(f"  the {len(need)} sampled folds: {need.sum()} repeats, {need.sum() * h:.1f} h")
+        print(f"  the {len(need)} sampled folds: {need.sum()} repeats, {need.sum() * h:.1f} h "
+              f"({stopped.sum()} stopped by the rule, the others estimated from their spread)")  # fmt: skip
         if len(others):
             total = need.sum() + stored_rest.sum()
             print(f"  the other {len(rest)} by their stored results: {stored_rest.sum():.0f} repeats; "
@@ -410,7 +434,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--warehouse", type=Path, default=Path("data/warehouse"))
     parser.add_argument("--folds", type=int, default=2, help="held-out drivers sampled (default 2)")
-    parser.add_argument("--repeats", type=int, default=1, help="repeats per sampled fold (default 1)")
+    parser.add_argument(
+        "--repeats", type=int, default=1,
+        help="repeats per sampled fold (default 1); with --stop-sample, 5 or more let the stopping rule end "
+        "a fold",
+    )  # fmt: skip
     parser.add_argument("--trees", type=int, default=2000)
     parser.add_argument("--jobs", type=int, default=2, help="cores per forest (default 2)")
     parser.add_argument("--engines", default="sklearn,ydf")

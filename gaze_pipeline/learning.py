@@ -511,6 +511,7 @@ def loso_fold(
     fps: float = 30.0,
     n_jobs: int = 1,
     feature_sets: dict[str, list[str]] | None = None,
+    done: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """Every repeat and feature set of one held-out driver.
 
@@ -533,6 +534,10 @@ def loso_fold(
         ``head_eye``).
     n_jobs : int, default 1
         Cores per forest (the results do not depend on it).
+    done : DataFrame, optional
+        This fold's results for its first repeats (``0 .. k-1``, as this function returned them, e.g.
+        saved by a run that stopped): the fold goes on from repeat ``k`` with the same draws, the
+        stopping rule counts them, and the result includes them.
 
     Returns
     -------
@@ -547,8 +552,10 @@ def loso_fold(
     """
     train, test = fold_data(features, held_out, eligible)
     sets = feature_sets or compared_features(preset.eyelids)
-    rows = []
-    for repeat in range(preset.repeats):
+    rows = _done_rows(done, held_out, sets)
+    for repeat in range(len(rows) // len(sets), preset.repeats):
+        if preset.stop_se is not None and repeat >= preset.min_repeats and settled(rows, preset.stop_se):
+            break
         train_idx, test_idx, forest_seed = repeat_draws(preset, held_out, repeat, train, test)
         for name, columns in sets.items():
             classes, proba = forest_votes(
@@ -565,9 +572,26 @@ def loso_fold(
             )
             truth = test.region.to_numpy()[test_idx]
             rows.append(_score(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps))
-        if preset.stop_se is not None and repeat + 1 >= preset.min_repeats and settled(rows, preset.stop_se):
-            break
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+
+
+def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dict]:
+    """``loso_fold``'s earlier results as rows, refused unless they are whole repeats 0 .. k-1 of
+    this driver and these feature sets."""
+    if done is None or done.empty:
+        return []
+    k = done.repeat.nunique()
+    whole = (
+        set(done.driver.astype(str)) == {held_out}
+        and set(done.repeat) == set(range(k))
+        and len(done) == k * len(sets)
+        and all(set(g) == set(sets) for _, g in done.groupby("repeat").features)
+    )
+    if not whole:
+        raise ValueError(
+            f"done: not whole repeats 0..{k - 1} of driver {held_out} with feature sets {sorted(sets)}"
+        )
+    return done.sort_values(["repeat"], kind="stable").to_dict("records")
 
 
 def standard_errors(rows) -> dict[str, float]:

@@ -112,6 +112,28 @@ def test_stopping_rule_runs_a_prefix_of_the_full_protocol():
     assert not settled(full[full.repeat < n - 1].to_dict("records"), 0.01)
 
 
+def test_a_fold_goes_on_from_its_saved_repeats():
+    features = _population(per_region=20)
+    eligible = sorted(features.driver.unique())
+    sets = {"x30": ["x30"], "pupil": ["right_pupil_x", "left_pupil_x"]}
+    base = dict(n_estimators=10, max_depth=8, repeats=15, confidence_threshold=1.5)
+    full = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets)
+    first = full[full.repeat < 2]
+    resumed = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets, done=first)
+    pd.testing.assert_frame_equal(resumed, full)
+    # The stopping rule counts the saved repeats: resuming stops where the whole run stops.
+    stop = Preset(**base, stop_se=0.01, min_repeats=3)
+    early = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets)
+    again = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=first)
+    pd.testing.assert_frame_equal(again, early)
+    settled_run = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=early)
+    pd.testing.assert_frame_equal(settled_run, early)  # already settled: nothing grown
+    with pytest.raises(ValueError, match="not whole repeats"):
+        loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=full.iloc[:3])
+    with pytest.raises(ValueError, match="not whole repeats"):
+        loso_fold(features, eligible[1], eligible, stop, 1000, feature_sets=sets, done=first)
+
+
 def test_decision_rates_use_the_videos_frame_rate():
     frames = np.arange(0, 500)
     assert frame_rate(frames, frames / 25.0) == pytest.approx(25.0)
