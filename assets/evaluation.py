@@ -45,7 +45,7 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: different outputs (an algorithm, a default or a column changes), so the UI marks what it wrote
 #: stale; not for a refactor.
 CODE_VERSIONS = {
-    "loso_folds": "1", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
+    "loso_folds": "2", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
     "correlation_screen": "1", "gaze_report": "4", "gaze_model": "2", "gaze_decisions": "1",
 }  # fmt: skip
 
@@ -162,7 +162,8 @@ def loso_folds(
             "accuracy_head": float(means.get("head", np.nan)),
             "accuracy_head_eye": float(means.get("head_eye", np.nan)),
             "seconds": time.perf_counter() - start,
-            "repeats": int(results.repeat.nunique()),
+            # Per feature set: the stopping rule ends each on its own.
+            **{f"repeats_{fs}": int(n) for fs, n in results.groupby("features").repeat.nunique().items()},
             "fps": fps,
             "preset": dg.MetadataValue.json(preset.as_dict()),
         },

@@ -15,9 +15,10 @@ scaled by training frames, to a population of ``--population`` drivers. Paths, i
 - ``paper, as today``: one scikit-learn forest held whole (the fold asset before chunking);
 - ``paper``: scikit-learn grown 200 trees at a time, each chunk voting and dropped (the same
   decisions, bit for bit);
-- ``paper_stop``: the same forests, each fold repeating until the standard error of its mean
-  accuracy is under 0.5 points (5 to 100 repeats; the repeats needed per driver come from the
-  standard deviation over repeats measured in the sample, or in a pilot with ``--pilot-trees``);
+- ``paper_stop``: the same forests, each feature set of each fold repeating until the standard
+  error of its mean accuracy is under 0.5 points (5 to 100 repeats; the repeats needed per driver
+  and set come from the standard deviation over repeats measured in the sample, or in a pilot with
+  ``--pilot-trees``);
 - ``ydf``, ``onedal`` and each ``+ stop``: Yggdrasil's random forest, and Intel oneDAL's (scikit-learn's
   algorithm in another implementation); other forests, so see --agreement.
 
@@ -27,12 +28,14 @@ repeats and draws, and prints overall accuracy and kept share per feature set, a
 the per-driver increase, against the issue's criteria. ``--stop-sample`` grows the sampled folds
 (``--drivers``, or ``--folds`` evenly spaced) at full size and prints, per driver and feature set, the
 spread of accuracy over repeats and the repeats the stopping rule needs with it, then the whole
-``paper_stop`` protocol's hours: the sampled drivers at their measured need, the others at the need
-their stored ``loso_folds`` results imply, and at the minimum of 5 (a lower bound). With
-``--repeats`` of 5 or more the sample runs ``paper_stop``'s rule itself (the same draws): a fold the
-rule stops needs the repeats it ran, measured; a fold still unsettled at ``--repeats`` is estimated
-from its spread. ``--save`` makes both modes resumable: each fold is saved per engine and read
-back, or grown on from its last repeat when ``--repeats`` asks for more.
+``paper_stop`` protocol's forests and hours: the sampled drivers at their measured need, the others
+at the need their stored ``loso_folds`` results imply, and at the minimum of 5 (a lower bound), and
+what the sample would cost had both sets repeated until both settle (the rule before each set
+stopped on its own). With ``--repeats`` of 5 or more the sample runs ``paper_stop``'s rule itself
+(the same draws): a set the rule stops needs the repeats it ran, measured; a set still unsettled
+at ``--repeats`` is estimated from its spread. ``--save`` makes both modes resumable: each fold
+is saved per engine and read back, or grown on from its last repeat when ``--repeats`` asks for
+more.
 """
 
 import argparse
@@ -143,8 +146,8 @@ def run_child(spec: dict, script: str = __file__) -> dict:
 
 
 def repeats_needed(acc: pd.Series) -> int:
-    """Repeats the stopping rule would run for a fold whose per-repeat accuracy spread is that of
-    ``acc`` (the standard deviation over repeats; undefined spread: the cap)."""
+    """Repeats the stopping rule would run for a feature set of a fold whose per-repeat accuracy
+    spread is that of ``acc`` (the standard deviation over repeats; undefined spread: the cap)."""
     acc = acc.dropna()
     if len(acc) < 2:
         return REPEATS
@@ -152,17 +155,22 @@ def repeats_needed(acc: pd.Series) -> int:
     return int(min(REPEATS, max(MIN_REPEATS, math.ceil((sd / STOP_SE) ** 2))))
 
 
-def rule_stopped(fold: pd.DataFrame) -> bool:
-    """Whether ``paper_stop``'s rule ends this fold's repeats where they end: at least 5, and every
-    feature set's mean accuracy with a standard error under half a point."""
+def stop_needs(results: pd.DataFrame) -> pd.DataFrame:
+    """Per driver and feature set (the index), the repeats the stopping rule needs (each set stops on
+    its own), ``repeats needed``: where the rule stops the set within the repeats grown (``rule
+    stopped``), the repeat it stops at; else the estimate from their spread."""
     from gaze_pipeline.learning import settled
 
-    return bool(fold.repeat.nunique() >= MIN_REPEATS and settled(fold.to_dict("records"), STOP_SE))
-
-
-def stop_repeats(results: pd.DataFrame) -> pd.Series:
-    """Per driver, the repeats the stopping rule needs: the larger over the feature sets."""
-    return results.groupby(["driver", "features"]).accuracy.apply(repeats_needed).groupby("driver").max()
+    g = results.sort_values("repeat", kind="stable").groupby(["driver", "features"])
+    out = pd.DataFrame({"repeats needed": g.accuracy.apply(repeats_needed), "rule stopped": False})
+    for (driver, fs), rows in g:
+        rows = rows.to_dict("records")
+        stop = next(
+            (k for k in range(MIN_REPEATS, len(rows) + 1) if settled(rows[:k], STOP_SE, MIN_REPEATS)), None
+        )
+        if stop is not None:
+            out.loc[(driver, fs)] = stop, True  # measured, not estimated
+    return out
 
 
 def pilot(warehouse: Path, eligible: list[str], args) -> pd.DataFrame:
@@ -216,18 +224,19 @@ def cost(args) -> int:
     need, source = None, ""
     if args.pilot_trees:
         p = pilot(warehouse, eligible, args)
-        need = stop_repeats(p)
+        need = stop_needs(p)["repeats needed"]
         source = (
             f"pilot: {args.pilot_engine} {args.pilot_trees} trees x {args.pilot_repeats} repeats on "
             f"{p.driver.nunique()} folds"
         )
     elif args.repeats >= 3:
-        need = stop_repeats(chunked[chunked.engine == "sklearn"])
+        need = stop_needs(chunked[chunked.engine == "sklearn"])["repeats needed"]
         source = f"sample: sklearn {args.trees} trees x {args.repeats} repeats"
     if need is not None:
-        print(f"stopping rule (SE < {STOP_SE:.1%} for both feature sets, {MIN_REPEATS}-{REPEATS} repeats), "
-              f"repeats needed per driver ({source}):")  # fmt: skip
-        print("  " + ", ".join(f"{d}: {n}" for d, n in need.items()))
+        print(f"stopping rule (SE < {STOP_SE:.1%} for each feature set, {MIN_REPEATS}-{REPEATS} repeats), "
+              f"repeats needed per driver, head / head + eye ({source}):")  # fmt: skip
+        print("  " + ", ".join(f"{d}: {n['head']}/{n['head_eye']}" for d, n in need.unstack().iterrows()))
+    # Per fold-repeat of both sets: the mean over feature sets of the repeats each needs.
     mean_repeats = float(need.mean()) if need is not None else float("nan")
 
     frames = float(chunked.training_frames.mean())
@@ -302,7 +311,7 @@ def grow_folds(
         for engine in engines:
             saved = args.save / engine / f"{d}.parquet" if args.save else None
             done = pd.read_parquet(saved) if saved is not None and saved.exists() else None
-            if done is not None and done.repeat.nunique() >= args.repeats:
+            if done is not None and done.groupby("features").size().min() >= args.repeats:
                 parts[engine].append(done)
                 continue
             preset = Preset(n_estimators=args.trees, repeats=args.repeats, engine=engine, **stop)
@@ -390,7 +399,11 @@ def stop_sample(args) -> int:
     # The other drivers: the repeats their stored results imply (whatever preset wrote them; a
     # small forest spreads more over repeats, so this is an overestimate), else the minimum.
     stored = warehouse / "loso_folds"
-    others = stop_repeats(pd.read_parquet(stored)) if stored.exists() else pd.Series(dtype=int)
+    others = (
+        stop_needs(pd.read_parquet(stored))["repeats needed"].groupby("driver").sum()
+        if stored.exists()
+        else pd.Series()
+    )
     for engine, res in results.items():
         g = res.groupby(["driver", "features"])
         table = pd.DataFrame({
@@ -399,32 +412,32 @@ def stop_sample(args) -> int:
             "repeats with a kept decision": g.accuracy.count(),
             "accuracy": g.accuracy.mean(),
             "sd over repeats": g.accuracy.std(ddof=1),
-            "repeats needed": g.accuracy.apply(repeats_needed),
-        })  # fmt: skip
-        # A fold the rule has stopped needs the repeats it ran: measured, not estimated.
-        stopped = pd.Series({d: rule_stopped(fold) for d, fold in res.groupby("driver")})
-        table["rule stopped"] = stopped.reindex(table.index, level="driver")
+        }).join(stop_needs(res))  # fmt: skip
+        need = table["repeats needed"]
         print(f"\n{engine}:")
         print(table.round(4).to_markdown(floatfmt="g"))
-        need = table["repeats needed"].groupby("driver").max()
-        need[stopped] = res.groupby("driver").repeat.nunique()[stopped]
         seconds = args.forest_seconds or measured.get(engine)
         if seconds is None:
             print("(no forest grown in this run and no --forest-seconds: no hours)")
             continue
-        rest = [d for d in eligible if d not in need.index]
-        stored_rest = others.reindex(rest).fillna(MIN_REPEATS)
-        h = 2 * seconds / 3600  # both feature sets, per fold-repeat
-        low = need.sum() + MIN_REPEATS * len(rest)
-        print(f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores):")
-        print(f"  the {len(need)} sampled folds: {need.sum()} repeats, {need.sum() * h:.1f} h "
-              f"({stopped.sum()} stopped by the rule, the others estimated from their spread)")  # fmt: skip
+        sampled = need.groupby("driver").sum()  # forests: each set repeats on its own
+        rest = [d for d in eligible if d not in sampled.index]
+        stored_rest = others.reindex(rest).fillna(2 * MIN_REPEATS)
+        h = seconds / 3600
+        low = sampled.sum() + 2 * MIN_REPEATS * len(rest)
+        together = 2 * need.groupby("driver").max().sum()  # had both sets repeated until both settle
+        print(f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores), "
+              f"each feature set repeating until its own mean settles:")  # fmt: skip
+        print(f"  the {len(sampled)} sampled folds: {sampled.sum()} forests, {sampled.sum() * h:.1f} h "
+              f"({int(table['rule stopped'].sum())} of {len(need)} feature sets stopped by the rule, the "
+              f"others estimated from their spread; {together} forests, {together * h:.1f} h, had both sets "
+              f"repeated until both settle)")  # fmt: skip
         if len(others):
-            total = need.sum() + stored_rest.sum()
-            print(f"  the other {len(rest)} by their stored results: {stored_rest.sum():.0f} repeats; "
-                  f"in all {total:.0f} repeats, {total * h:.1f} h")  # fmt: skip
-        print(f"  the other {len(rest)} at the minimum of {MIN_REPEATS}: in all at least {low:.0f} repeats, "
-              f"{low * h:.1f} h")  # fmt: skip
+            total = sampled.sum() + stored_rest.sum()
+            print(f"  the other {len(rest)} by their stored results: {stored_rest.sum():.0f} forests; "
+                  f"in all {total:.0f} forests, {total * h:.1f} h")  # fmt: skip
+        print(f"  the other {len(rest)} at the minimum of {MIN_REPEATS} repeats: in all at least {low:.0f} "
+              f"forests, {low * h:.1f} h")  # fmt: skip
     return 0
 
 

@@ -17,6 +17,7 @@ scikit-learn the votes are bit for bit those of one forest grown at once.
 
 import itertools
 import zlib
+from collections import Counter
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -93,10 +94,11 @@ class Preset:
         oneDAL's through scikit-learn-intelex (:func:`onedal_forest`: scikit-learn's algorithm,
         other random draws).
     stop_se : float, optional
-        The repeat-stopping rule: a fold stops repeating once the standard error of its mean
-        accuracy is below ``stop_se`` (a fraction: 0.005 is half a point) for every feature set,
-        after at least ``min_repeats`` repeats and at most ``repeats``. ``None``: always ``repeats``.
-        The repeats it runs are the first ones of the full protocol, draw for draw.
+        The repeat-stopping rule: each feature set of a fold stops repeating once the standard
+        error of its mean accuracy is below ``stop_se`` (a fraction: 0.005 is half a point), after
+        at least ``min_repeats`` repeats and at most ``repeats``; the fold ends when every set has
+        stopped. ``None``: always ``repeats``. Each set's repeats are the first ones of the full
+        protocol's, draw for draw.
     min_repeats : int
         Repeats before the stopping rule is first checked.
     """
@@ -126,9 +128,9 @@ PRESETS = {
     "paper": Preset(n_estimators=2000, max_depth=25, repeats=100, confidence_threshold=10.0),
     # Minutes on 2 cores for the demo's population; the same protocol, smaller forests, fewer repeats.
     "quick": Preset(n_estimators=60, max_depth=25, repeats=3, confidence_threshold=10.0),
-    # The paper's forests and threshold; each fold repeats until the standard error of each feature
-    # set's mean accuracy is under half a point (at least 5, at most 100 repeats): the first repeats
-    # of `paper`, draw for draw, and the repeats used are in the results.
+    # The paper's forests and threshold; each feature set of each fold repeats until the standard
+    # error of its mean accuracy is under half a point (at least 5, at most 100 repeats): the first
+    # repeats of `paper`, draw for draw, and the repeats used are in the results.
     "paper_stop": Preset(
         n_estimators=2000, max_depth=25, repeats=100, confidence_threshold=10.0, stop_se=0.005, min_repeats=5
     ),
@@ -535,9 +537,9 @@ def loso_fold(
     n_jobs : int, default 1
         Cores per forest (the results do not depend on it).
     done : DataFrame, optional
-        This fold's results for its first repeats (``0 .. k-1``, as this function returned them, e.g.
-        saved by a run that stopped): the fold goes on from repeat ``k`` with the same draws, the
-        stopping rule counts them, and the result includes them.
+        This fold's results for its first repeats (each feature set's ``0 .. k-1``, as this function
+        returned them, e.g. saved by a run that stopped): each set goes on from its repeat ``k``
+        with the same draws, the stopping rule counts them, and the result includes them.
 
     Returns
     -------
@@ -548,16 +550,24 @@ def loso_fold(
         of the video; ``accuracy_all`` over every decision, none dropped; ``accuracy_above_<t>``
         and ``kept_share_above_<t>`` at each threshold of :data:`CONFIDENCE_SWEEP`; confusion
         counts ``confusion_<true>__<predicted>`` of kept decisions. With the preset's stopping rule,
-        the repeats until it is met.
+        each feature set's repeats until it is met for that set (so the sets may differ in repeats).
     """
     train, test = fold_data(features, held_out, eligible)
     sets = feature_sets or compared_features(preset.eyelids)
     rows = _done_rows(done, held_out, sets)
-    for repeat in range(len(rows) // len(sets), preset.repeats):
-        if preset.stop_se is not None and repeat >= preset.min_repeats and settled(rows, preset.stop_se):
-            break
+    grown = {name: sum(r["features"] == name for r in rows) for name in sets}
+    for repeat in range(preset.repeats):
+        # Each feature set repeats until its own mean is settled: a settled set gains nothing from
+        # more forests, and a fold's cost is its unsettled sets'.
+        stopped = settled(rows, preset.stop_se, preset.min_repeats) if preset.stop_se is not None else set()
+        todo = [name for name in sets if grown[name] == repeat and name not in stopped]
+        if not todo:
+            if all(n <= repeat for n in grown.values()):
+                break
+            continue  # repeats the saved rows already hold
         train_idx, test_idx, forest_seed = repeat_draws(preset, held_out, repeat, train, test)
-        for name, columns in sets.items():
+        for name in todo:
+            columns = sets[name]
             classes, proba = forest_votes(
                 train[columns].to_numpy()[train_idx],
                 train.region.to_numpy()[train_idx],
@@ -572,24 +582,21 @@ def loso_fold(
             )
             truth = test.region.to_numpy()[test_idx]
             rows.append(_score(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps))
+            grown[name] += 1
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
 def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dict]:
-    """``loso_fold``'s earlier results as rows, refused unless they are whole repeats 0 .. k-1 of
-    this driver and these feature sets."""
+    """``loso_fold``'s earlier results as rows (by repeat), refused unless they are this driver's
+    and each feature set's are its repeats 0 .. k-1."""
     if done is None or done.empty:
         return []
-    k = done.repeat.nunique()
-    whole = (
-        set(done.driver.astype(str)) == {held_out}
-        and set(done.repeat) == set(range(k))
-        and len(done) == k * len(sets)
-        and all(set(g) == set(sets) for _, g in done.groupby("repeat").features)
-    )
+    whole = set(done.driver.astype(str)) == {held_out} and set(done.features) <= set(sets)
+    for _, repeats in done.groupby("features").repeat:
+        whole = whole and sorted(repeats) == list(range(len(repeats)))
     if not whole:
         raise ValueError(
-            f"done: not whole repeats 0..{k - 1} of driver {held_out} with feature sets {sorted(sets)}"
+            f"done: not repeats 0..k-1 of driver {held_out} for each of the feature sets {sorted(sets)}"
         )
     return done.sort_values(["repeat"], kind="stable").to_dict("records")
 
@@ -597,7 +604,7 @@ def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dic
 def standard_errors(rows) -> dict[str, float]:
     """Per feature set, the standard error of the mean accuracy over the repeats so far (over the
     repeats with a kept decision; infinite with fewer than two)."""
-    df = pd.DataFrame(rows)
+    df = pd.DataFrame(rows, columns=["features", "accuracy"])
     out = {}
     for name, acc in df.groupby("features").accuracy:
         acc = acc.dropna()
@@ -605,10 +612,13 @@ def standard_errors(rows) -> dict[str, float]:
     return out
 
 
-def settled(rows, stop_se: float) -> bool:
-    """The repeat-stopping rule: every feature set's mean accuracy has a standard error below
-    ``stop_se``."""
-    return all(se < stop_se for se in standard_errors(rows).values())
+def settled(rows, stop_se: float, min_repeats: int) -> set[str]:
+    """The repeat-stopping rule: the feature sets with at least ``min_repeats`` repeats whose mean
+    accuracy has a standard error below ``stop_se``; they repeat no more."""
+    repeats = Counter(r["features"] for r in rows)
+    return {
+        name for name, se in standard_errors(rows).items() if repeats[name] >= min_repeats and se < stop_se
+    }
 
 
 def _score(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total, fps) -> dict:

@@ -284,11 +284,19 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
     def rate(fs: str, column: str) -> str:
         return BLANK if pd.isna(t.loc[fs, column]) else f"{t.loc[fs, column]:.2f} Hz"
 
+    repeats = f"{preset['repeats']} repeats"
+    if preset.get("stop_se") is not None:
+        n = inputs.results.groupby(["driver", "features"]).repeat.nunique()
+        repeats = (
+            f"{n.min()}-{n.max()} repeats per driver and feature set (median {n.median():g}; each repeats "
+            f"until the standard error of its mean accuracy is under {100 * preset['stop_se']:g} points, "
+            f"from {preset['min_repeats']} to {preset['repeats']})"
+        )
     return [
         "# Gaze classification report",
         "",
         f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
-        f"{preset['repeats']} repeats, random forests of {preset['n_estimators']} trees (depth "
+        f"{repeats}, random forests of {preset['n_estimators']} trees (depth "
         f"{preset['max_depth']}), confidence threshold {preset['confidence_threshold']:g}. "
         f"{head_pose} "
         "Accuracies are means over drivers and repeats of the accuracy of the kept decisions on the "

@@ -93,11 +93,12 @@ def test_standard_errors_and_stopping_rule():
     se = standard_errors(rows)
     assert se["head"] == pytest.approx(0.1 / np.sqrt(3))
     assert se["head_eye"] == 0.0  # two defined repeats, equal
-    assert not settled(rows, 0.05) and settled(rows, 0.06)
+    assert settled(rows, 0.05, 2) == {"head_eye"} and settled(rows, 0.06, 2) == {"head", "head_eye"}
+    assert settled(rows, 0.06, 4) == set()  # three repeats each: too few
     assert standard_errors([{"features": "head", "accuracy": float("nan")}])["head"] == np.inf
 
 
-def test_stopping_rule_runs_a_prefix_of_the_full_protocol():
+def test_stopping_rule_runs_a_prefix_of_the_full_protocol_per_feature_set():
     features = _population(per_region=20)
     eligible = sorted(features.driver.unique())
     sets = {"x30": ["x30"], "pupil": ["right_pupil_x", "left_pupil_x"]}
@@ -105,11 +106,16 @@ def test_stopping_rule_runs_a_prefix_of_the_full_protocol():
     full = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets)
     stop = Preset(**base, stop_se=0.01, min_repeats=3)
     early = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets)
-    n = early.repeat.nunique()
-    assert 3 < n < 15  # stopped neither at the first check nor at the cap
-    pd.testing.assert_frame_equal(early, full[full.repeat < n].reset_index(drop=True))
-    assert settled(early.to_dict("records"), 0.01)
-    assert not settled(full[full.repeat < n - 1].to_dict("records"), 0.01)
+    n = early.groupby("features").repeat.nunique()
+    assert n["x30"] < n["pupil"] < 15  # each set stops on its own, before the cap
+    for name, k in n.items():
+        mine = early[early.features == name].reset_index(drop=True)
+        pd.testing.assert_frame_equal(
+            mine, full[(full.features == name) & (full.repeat < k)].reset_index(drop=True)
+        )
+        rows = mine.to_dict("records")
+        assert name in settled(rows, 0.01, 3)
+        assert k == 3 or name not in settled(rows[:-1], 0.01, 3)
 
 
 def test_a_fold_goes_on_from_its_saved_repeats():
@@ -128,9 +134,9 @@ def test_a_fold_goes_on_from_its_saved_repeats():
     pd.testing.assert_frame_equal(again, early)
     settled_run = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=early)
     pd.testing.assert_frame_equal(settled_run, early)  # already settled: nothing grown
-    with pytest.raises(ValueError, match="not whole repeats"):
-        loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=full.iloc[:3])
-    with pytest.raises(ValueError, match="not whole repeats"):
+    with pytest.raises(ValueError, match="not repeats 0..k-1"):
+        loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=full[full.repeat == 1])
+    with pytest.raises(ValueError, match="not repeats 0..k-1"):
         loso_fold(features, eligible[1], eligible, stop, 1000, feature_sets=sets, done=first)
 
 

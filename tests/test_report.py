@@ -66,3 +66,19 @@ def test_markdown_table_right_aligns_numbers_and_blanks_missing_values():
     assert lines[1] == "|:--------|----------:|-----------:|"
     assert lines[2] == "| owl     |         2 |       0.12 |"
     assert lines[3] == f"| {BLANK}       |         0 |          {BLANK} |"
+
+
+def test_the_report_says_how_many_repeats_the_stopping_rule_ran(tmp_path):
+    rng = np.random.default_rng(1)
+    results = _results(rng)
+    results = results[~((results.driver == "d002") & (results.repeat == 1) & (results.features == "head"))]
+    accuracy = ev.per_driver_accuracy(results)
+    owl = pd.DataFrame({"driver": DRIVERS, "owlness": rng.uniform(0.1, 0.6, len(DRIVERS))})
+    groups, summary = ev.owl_lizard_groups(owl, accuracy, 0.3, 0.4)
+    screen = ev.correlation_screen(groups[["driver", "owlness", "increase"]])
+    preset = PRESETS["paper_stop"].as_dict()
+    inputs = ReportInputs(results, accuracy, groups, summary, screen, (0.3, 0.4), preset)
+    text = write_report(tmp_path, inputs).read_text()
+    assert "1-2 repeats per driver and feature set (median 2;" in text
+    assert "under 0.5 points, from 5 to 100)" in text
+    assert "100 repeats" not in text
