@@ -46,7 +46,7 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "2", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "4", "gaze_model": "2", "gaze_decisions": "1",
+    "correlation_screen": "1", "gaze_report": "5", "gaze_model": "2", "gaze_decisions": "1",
 }  # fmt: skip
 
 #: A forest engine other than the preset's (``None``: the preset's own).

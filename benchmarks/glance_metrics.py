@@ -290,8 +290,9 @@ def pose_part(args, warehouse, eligible, features, data: Path) -> None:
     if args.save_pose:
         results.to_csv(args.save_pose, index=False)
     print(
-        f"\nleave-one-driver-out, {len(eligible)} drivers, {preset.n_estimators} trees, {preset.repeats} "
-        "repeats; per-driver mean accuracy, spread min / 10th / median / 90th / max"
+        f"\nleave-one-driver-out, {len(eligible)} drivers, {preset.n_estimators} trees, "
+        f"{'up to ' if preset.stop_se is not None else ''}{preset.repeats} repeats; per-driver mean "
+        "accuracy, spread min / 10th / median / 90th / max"
     )
     per = results.groupby(["features", "driver"])[["accuracy", "accuracy_all", "kept_share"]].mean()
 

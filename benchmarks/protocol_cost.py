@@ -170,6 +170,9 @@ def stop_needs(results: pd.DataFrame) -> pd.DataFrame:
         )
         if stop is not None:
             out.loc[(driver, fs)] = stop, True  # measured, not estimated
+        elif len(rows) >= MIN_REPEATS:  # unsettled after these: more, whatever the spread says
+            need = max(out.loc[(driver, fs), "repeats needed"], min(REPEATS, len(rows) + 1))
+            out.loc[(driver, fs), "repeats needed"] = need
     return out
 
 
@@ -325,7 +328,7 @@ def grow_folds(
             grown[engine] += new
             if saved is not None:
                 write_atomic(saved, result.to_parquet)
-            print(f"  fold {d}, {engine}: {result.repeat.nunique()} repeats; "
+            print(f"  fold {d}, {engine}: repeats {result.groupby('features').size().to_dict()}; "
                   f"{seconds[engine] / grown[engine]:.1f} s per forest so far", flush=True)  # fmt: skip
     for engine in engines:
         if grown[engine]:
@@ -387,7 +390,7 @@ def agreement(args) -> int:
 
 def stop_sample(args) -> int:
     """The stopping rule's repeats at full forest size: the sampled folds grown with each engine of
-    ``--engines``, the repeats each driver needs from the spread over its repeats, and what the
+    ``--engines``, the repeats each driver and feature set needs (:func:`stop_needs`), and what the
     whole ``paper_stop`` protocol on this warehouse costs with them."""
     warehouse = args.warehouse
     eligible = _eligible(warehouse)
@@ -396,8 +399,9 @@ def stop_sample(args) -> int:
     print(f"stopping rule at {args.trees} trees: {len(folds)} fold(s) ({', '.join(folds)}) x {args.repeats} "
           f"repeats x 2 feature sets, engines {', '.join(engines)}", flush=True)  # fmt: skip
     results, measured = grow_folds(eligible, folds, engines, args, rule=True)
-    # The other drivers: the repeats their stored results imply (whatever preset wrote them; a
-    # small forest spreads more over repeats, so this is an overestimate), else the minimum.
+    # The other drivers: the forests their stored results imply, summed over the sets (whatever
+    # preset wrote them; a small forest spreads more over repeats, so mostly an overestimate),
+    # else the minimum.
     stored = warehouse / "loso_folds"
     others = (
         stop_needs(pd.read_parquet(stored))["repeats needed"].groupby("driver").sum()
@@ -425,13 +429,14 @@ def stop_sample(args) -> int:
         stored_rest = others.reindex(rest).fillna(2 * MIN_REPEATS)
         h = seconds / 3600
         low = sampled.sum() + 2 * MIN_REPEATS * len(rest)
-        together = 2 * need.groupby("driver").max().sum()  # had both sets repeated until both settle
+        # Had both sets repeated until both settle: at least the later set's stop, for both.
+        together = 2 * need.groupby("driver").max().sum()
         print(f"paper_stop on {len(eligible)} drivers at {seconds:.1f} s per forest ({args.jobs} cores), "
               f"each feature set repeating until its own mean settles:")  # fmt: skip
         print(f"  the {len(sampled)} sampled folds: {sampled.sum()} forests, {sampled.sum() * h:.1f} h "
               f"({int(table['rule stopped'].sum())} of {len(need)} feature sets stopped by the rule, the "
-              f"others estimated from their spread; {together} forests, {together * h:.1f} h, had both sets "
-              f"repeated until both settle)")  # fmt: skip
+              f"others estimated from their spread; at least {together} forests, {together * h:.1f} h, had "
+              f"both sets repeated until both settle)")  # fmt: skip
         if len(others):
             total = sampled.sum() + stored_rest.sum()
             print(f"  the other {len(rest)} by their stored results: {stored_rest.sum():.0f} forests; "

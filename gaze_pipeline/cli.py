@@ -374,8 +374,8 @@ def _preset_help() -> str:
             repeats = f"{preset.repeats} repeats"
         else:
             repeats = (
-                f"{preset.min_repeats}-{preset.repeats} repeats, until each mean accuracy's standard "
-                f"error is below {100 * preset.stop_se:g} points"
+                f"{preset.min_repeats}-{preset.repeats} repeats per feature set, until its mean accuracy's "
+                f"standard error is below {100 * preset.stop_se:g} points"
             )
         return f"{preset.n_estimators} trees of depth {preset.max_depth}, {repeats}"
 

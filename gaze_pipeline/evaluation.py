@@ -226,9 +226,12 @@ def overall(results: pd.DataFrame) -> pd.DataFrame:
 
 
 def confusion(results: pd.DataFrame, feature_set: str) -> pd.DataFrame:
-    """Summed confusion counts of the kept decisions: rows true region, columns predicted."""
+    """Confusion counts of the kept decisions, rows true region, columns predicted: each driver's
+    mean counts per repeat, summed over drivers, so a driver weighs the same whatever the repeats
+    the stopping rule ran for it and this feature set."""
     sub = results[results.features == feature_set]
-    m = np.array([[sub[f"confusion_{t}__{p}"].sum() for p in REGIONS] for t in REGIONS])
+    cols = [f"confusion_{t}__{p}" for t in REGIONS for p in REGIONS]
+    m = sub.groupby("driver")[cols].mean().sum().to_numpy(float).reshape(len(REGIONS), len(REGIONS))
     return pd.DataFrame(m, index=list(REGIONS), columns=list(REGIONS))
 
 

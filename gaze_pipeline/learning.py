@@ -583,12 +583,14 @@ def loso_fold(
             truth = test.region.to_numpy()[test_idx]
             rows.append(_score(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps))
             grown[name] += 1
+    order = list(sets)
+    rows.sort(key=lambda r: (r["repeat"], order.index(r["features"])))  # as a run from repeat 0
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
 def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dict]:
-    """``loso_fold``'s earlier results as rows (by repeat), refused unless they are this driver's
-    and each feature set's are its repeats 0 .. k-1."""
+    """``loso_fold``'s earlier results as rows, refused unless they are this driver's and each
+    feature set's are its repeats 0 .. k-1."""
     if done is None or done.empty:
         return []
     whole = set(done.driver.astype(str)) == {held_out} and set(done.features) <= set(sets)
@@ -598,7 +600,7 @@ def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dic
         raise ValueError(
             f"done: not repeats 0..k-1 of driver {held_out} for each of the feature sets {sorted(sets)}"
         )
-    return done.sort_values(["repeat"], kind="stable").to_dict("records")
+    return done.to_dict("records")
 
 
 def standard_errors(rows) -> dict[str, float]:

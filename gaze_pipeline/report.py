@@ -77,7 +77,7 @@ def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
                     color="white" if share[i, j] > 0.6 else "black",
                 )
         acc = np.trace(m) / max(m.sum(), 1)
-        ax.set_title(f"{LABEL[fs]}: {acc:.1%} of all kept decisions (pooled)", fontsize=10)
+        ax.set_title(f"{LABEL[fs]}: {acc:.1%} of kept decisions (pooled, a repeat per driver)", fontsize=10)
         ax.set_xticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
         ax.set_yticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
         ax.set_xlabel("predicted")

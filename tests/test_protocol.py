@@ -132,6 +132,11 @@ def test_a_fold_goes_on_from_its_saved_repeats():
     early = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets)
     again = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=first)
     pd.testing.assert_frame_equal(again, early)
+    # One set settled, the other part-way: the rest grows, in the rows' order of a whole run.
+    part = early[(early.features == "pupil") | (early.repeat < 1)]
+    assert part.groupby("features").size().to_dict() == {"x30": 1, "pupil": 4}
+    uneven = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=part)
+    pd.testing.assert_frame_equal(uneven, early)
     settled_run = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=early)
     pd.testing.assert_frame_equal(settled_run, early)  # already settled: nothing grown
     with pytest.raises(ValueError, match="not repeats 0..k-1"):

@@ -82,3 +82,19 @@ def test_the_report_says_how_many_repeats_the_stopping_rule_ran(tmp_path):
     assert "1-2 repeats per driver and feature set (median 2;" in text
     assert "under 0.5 points, from 5 to 100)" in text
     assert "100 repeats" not in text
+
+
+def test_confusion_weighs_each_driver_by_a_repeat_whatever_its_repeats():
+    rng = np.random.default_rng(2)
+    results = _results(rng)
+    cols = [c for c in RESULT_COLUMNS if c.startswith("confusion_")]
+    head = results[results.features == "head"]
+    # d002 runs one more repeat, with other counts: its mean over three repeats is what counts.
+    extra = head[head.driver == "d002"].iloc[[0]].assign(repeat=2)
+    extra[cols] = 7
+    more = pd.concat([results, extra], ignore_index=True)
+    expected = head.groupby("driver")[cols].mean()
+    expected.loc["d002"] = pd.concat([head[head.driver == "d002"][cols], extra[cols]]).mean()
+    got = ev.confusion(more, "head")
+    assert got.to_numpy().ravel().tolist() == pytest.approx(expected.sum().to_numpy().tolist())
+    assert got.to_numpy().sum() != pytest.approx(more[more.features == "head"][cols].to_numpy().sum())
