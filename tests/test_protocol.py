@@ -98,14 +98,24 @@ def test_standard_errors_and_stopping_rule():
     assert standard_errors([{"features": "head", "accuracy": float("nan")}])["head"] == np.inf
 
 
-def test_stopping_rule_runs_a_prefix_of_the_full_protocol_per_feature_set():
+@pytest.fixture(scope="module")
+def fold_runs():
+    """One fold of a small population without and with the stopping rule: (fold, plain, full, stop,
+    early, eligible), ``fold(preset, **kw)`` running ``loso_fold`` on it."""
     features = _population(per_region=20)
     eligible = sorted(features.driver.unique())
     sets = {"x30": ["x30"], "pupil": ["right_pupil_x", "left_pupil_x"]}
+
+    def fold(preset, driver=eligible[0], **kw):
+        return loso_fold(features, driver, eligible, preset, 1000, feature_sets=sets, **kw)
+
     base = dict(n_estimators=10, max_depth=8, repeats=15, confidence_threshold=1.5)
-    full = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets)
-    stop = Preset(**base, stop_se=0.01, min_repeats=3)
-    early = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets)
+    plain, stop = Preset(**base), Preset(**base, stop_se=0.01, min_repeats=3)
+    return fold, plain, fold(plain), stop, fold(stop), eligible
+
+
+def test_stopping_rule_runs_a_prefix_of_the_full_protocol_per_feature_set(fold_runs):
+    _, _, full, _, early, _ = fold_runs
     n = early.groupby("features").repeat.nunique()
     assert n["x30"] < n["pupil"] < 15  # each set stops on its own, before the cap
     for name, k in n.items():
@@ -118,31 +128,21 @@ def test_stopping_rule_runs_a_prefix_of_the_full_protocol_per_feature_set():
         assert k == 3 or name not in settled(rows[:-1], 0.01, 3)
 
 
-def test_a_fold_goes_on_from_its_saved_repeats():
-    features = _population(per_region=20)
-    eligible = sorted(features.driver.unique())
-    sets = {"x30": ["x30"], "pupil": ["right_pupil_x", "left_pupil_x"]}
-    base = dict(n_estimators=10, max_depth=8, repeats=15, confidence_threshold=1.5)
-    full = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets)
+def test_a_fold_goes_on_from_its_saved_repeats(fold_runs):
+    fold, plain, full, stop, early, eligible = fold_runs
     first = full[full.repeat < 2]
-    resumed = loso_fold(features, eligible[0], eligible, Preset(**base), 1000, feature_sets=sets, done=first)
-    pd.testing.assert_frame_equal(resumed, full)
+    pd.testing.assert_frame_equal(fold(plain, done=first), full)
     # The stopping rule counts the saved repeats: resuming stops where the whole run stops.
-    stop = Preset(**base, stop_se=0.01, min_repeats=3)
-    early = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets)
-    again = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=first)
-    pd.testing.assert_frame_equal(again, early)
+    pd.testing.assert_frame_equal(fold(stop, done=first), early)
     # One set settled, the other part-way: the rest grows, in the rows' order of a whole run.
     part = early[(early.features == "pupil") | (early.repeat < 1)]
     assert part.groupby("features").size().to_dict() == {"x30": 1, "pupil": 4}
-    uneven = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=part)
-    pd.testing.assert_frame_equal(uneven, early)
-    settled_run = loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=early)
-    pd.testing.assert_frame_equal(settled_run, early)  # already settled: nothing grown
+    pd.testing.assert_frame_equal(fold(stop, done=part), early)
+    pd.testing.assert_frame_equal(fold(stop, done=early), early)  # already settled: nothing grown
     with pytest.raises(ValueError, match="not repeats 0..k-1"):
-        loso_fold(features, eligible[0], eligible, stop, 1000, feature_sets=sets, done=full[full.repeat == 1])
+        fold(stop, done=full[full.repeat == 1])
     with pytest.raises(ValueError, match="not repeats 0..k-1"):
-        loso_fold(features, eligible[1], eligible, stop, 1000, feature_sets=sets, done=first)
+        fold(stop, driver=eligible[1], done=first)
 
 
 def test_decision_rates_use_the_videos_frame_rate():
