@@ -82,7 +82,7 @@ class EvaluationSettings(dg.ConfigurableResource):
     engine: Engine | None = Field(
         default=None,
         description="The forest engine, if not the preset's: sklearn (scikit-learn, the paper's statistic), "
-        "ydf or onedal (other implementations, other random draws; docs/protocol.md).",
+        "ydf, onedal or onedal_hist (other implementations, other random draws; docs/protocol.md).",
     )
     stop_se: float | None = Field(
         default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."

@@ -2,7 +2,7 @@
 ``RandomForestClassifier(n_jobs=...)`` looping over the same forests.
 
     python benchmarks/fold_speed.py --warehouse DIR [--driver d008] [--repeats 2] [--trees 2000]
-        [--jobs 2] [--engines sklearn,ydf,onedal]
+        [--jobs 2] [--engines sklearn,ydf,onedal,onedal_hist]
 
 Paths, each in its own process (so its peak resident memory is its own), on the same fold, the same
 balanced draws and the same forest seeds:
@@ -13,8 +13,8 @@ balanced draws and the same forest seeds:
 - ``dagster``: ``dagster.materialize`` of the ``loso_folds`` asset for that driver with
   ``EvaluationSettings(preset="paper", repeats=..., n_jobs=jobs)``, written into a scratch warehouse
   whose inputs link to ``--warehouse`` (nothing is written there);
-- ``dagster, ydf`` and ``dagster, onedal``: the same asset with ``engine="ydf"`` or
-  ``engine="onedal"`` (other forests: their agreement with the exact protocol is
+- ``dagster, ydf``, ``dagster, onedal`` and ``dagster, onedal_hist``: the same asset with that
+  ``engine`` (other forests: their agreement with the exact protocol is
   ``benchmarks/protocol_cost.py --agreement``'s).
 
 Each path prints its wall time, peak memory, and the accuracy over every decision and the kept share
@@ -118,7 +118,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trees", type=int, default=2000)
     parser.add_argument("--jobs", type=int, default=2, help="cores per forest (default 2)")
     parser.add_argument(
-        "--engines", default="sklearn", help="dagster paths, comma-separated: sklearn, ydf, onedal"
+        "--engines",
+        default="sklearn",
+        help="dagster paths, comma-separated: sklearn, ydf, onedal, onedal_hist",
     )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

@@ -1,8 +1,8 @@
 """What the paper's protocol costs at full size, and what each faster path costs and changes.
 
     python benchmarks/protocol_cost.py --warehouse DIR [--folds 2] [--repeats 1] [--trees 2000]
-        [--jobs 2] [--engines sklearn,ydf,onedal] [--pilot-trees 200 --pilot-repeats 8 --pilot-folds 4]
-        [--population 40]
+        [--jobs 2] [--engines sklearn,ydf,onedal,onedal_hist]
+        [--pilot-trees 200 --pilot-repeats 8 --pilot-folds 4] [--population 40]
     python benchmarks/protocol_cost.py --warehouse DIR --agreement --folds 8 --repeats 5 [--trees 2000]
     python benchmarks/protocol_cost.py --warehouse DIR --stop-sample --drivers d012,d025 --repeats 5
         --engines onedal [--save DIR] [--forest-seconds S]
@@ -19,8 +19,9 @@ scaled by training frames, to a population of ``--population`` drivers. Paths, i
   error of its mean accuracy is under 0.5 points (5 to 100 repeats; the repeats needed per driver
   and set come from the standard deviation over repeats measured in the sample, or in a pilot with
   ``--pilot-trees``);
-- ``ydf``, ``onedal`` and each ``+ stop``: Yggdrasil's random forest, and Intel oneDAL's (scikit-learn's
-  algorithm in another implementation); other forests, so see --agreement.
+- ``ydf``, ``onedal``, ``onedal_hist`` and each ``+ stop``: Yggdrasil's random forest, Intel oneDAL's
+  (scikit-learn's algorithm in another implementation), and oneDAL's over 256 histogram bins per
+  feature; other forests, so see --agreement.
 
 Core-hours are wall time x cores given to the forest, on this (possibly shared) machine.
 ``--agreement`` runs the exact protocol and each other engine of ``--engines`` on the same folds,
@@ -277,7 +278,7 @@ def cost(args) -> int:
         line("paper_stop (chunks + stopping rule)", "sklearn", "chunked", mean_repeats,
              "exact forests; first repeats of paper"),
     ]  # fmt: skip
-    for engine in ("ydf", "onedal"):  # other implementations and draws: see --agreement
+    for engine in ("ydf", "onedal", "onedal_hist"):  # other implementations and draws: see --agreement
         lines.append(line(f"{engine} (chunks)", engine, "chunked", REPEATS, "other forests"))
         lines.append(line(f"{engine} + stopping rule", engine, "chunked", mean_repeats, "other forests"))
     table = pd.DataFrame([x for x in lines if x is not None])

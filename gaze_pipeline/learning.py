@@ -62,7 +62,7 @@ FEATURE_SETS = compared_features("head")
 
 
 #: Forest engines; ``sklearn`` gives the paper's statistic.
-ENGINES = ("sklearn", "ydf", "onedal")
+ENGINES = ("sklearn", "ydf", "onedal", "onedal_hist")
 
 #: Trees grown, scored and dropped at a time (memory per worker is that of this many trees).
 TREE_CHUNK = 200
@@ -87,12 +87,13 @@ class Preset:
     eyelids : {"head", "eye"}
         Which pose the eye-contour landmarks count toward (paper: head); see
         :func:`compared_features`.
-    engine : {"sklearn", "ydf", "onedal"}
+    engine : {"sklearn", "ydf", "onedal", "onedal_hist"}
         The forest: scikit-learn's ``RandomForestClassifier`` (the paper's statistic); Yggdrasil
         Decision Forests' random forest with averaged probabilities (``winner_take_all=False``,
-        ``min_examples=1``; information gain rather than Gini, other random draws); or Intel
+        ``min_examples=1``; information gain rather than Gini, other random draws); Intel
         oneDAL's through scikit-learn-intelex (:func:`onedal_forest`: scikit-learn's algorithm,
-        other random draws).
+        other random draws); or oneDAL's with its default 256 histogram bins per feature, which
+        searches fewer split points (about twice as fast at the paper's size).
     stop_se : float, optional
         The repeat-stopping rule: each feature set of a fold stops repeating once the standard
         error of its mean accuracy is below ``stop_se`` (a fraction: 0.005 is half a point), after
@@ -207,8 +208,9 @@ def train_forest(X: np.ndarray, y: np.ndarray, preset: Preset, random_state: int
     trees'."""
     if preset.engine == "ydf":
         return YdfForest.fit(X, y, preset.n_estimators, preset.max_depth, random_state, n_jobs)
-    if preset.engine == "onedal":
-        return onedal_forest(preset.n_estimators, preset.max_depth, random_state, n_jobs, len(X)).fit(X, y)
+    if preset.engine in ("onedal", "onedal_hist"):
+        bins = len(X) if preset.engine == "onedal" else 0  # 0: oneDAL's default 256
+        return onedal_forest(preset.n_estimators, preset.max_depth, random_state, n_jobs, bins).fit(X, y)
     forest = RandomForestClassifier(
         n_estimators=preset.n_estimators, max_depth=preset.max_depth, random_state=random_state, n_jobs=n_jobs
     )

@@ -16,6 +16,7 @@ from gaze_pipeline.learning import (
     onedal_forest,
     settled,
     standard_errors,
+    train_forest,
     train_on_drivers,
     votes_on_drivers,
 )
@@ -56,16 +57,20 @@ def test_ydf_forest_averages_probabilities_over_its_trees():
     assert agree > 0.8
 
 
-def test_onedal_forest_splits_on_every_distinct_value():
-    # A class boundary between two neighbouring values of 5000: oneDAL's default 256 bins cannot
-    # split there, one bin per value can, as scikit-learn's exact search does.
+def test_onedal_splits_on_every_distinct_value_and_onedal_hist_on_bins():
+    # A class boundary between two neighbouring values of 5000: oneDAL's default 256 bins
+    # (onedal_hist) cannot split there, one bin per value (onedal) can, as scikit-learn's exact
+    # search does.
     rng = np.random.default_rng(0)
     X = rng.uniform(size=(5000, 1))
     y = np.where(X[:, 0] > 0.5003, "b", "a")
-    stump = dict(n_estimators=5, max_depth=1, random_state=0)
-    assert (onedal_forest(**stump).fit(X, y).predict(X) == y).mean() < 1
-    assert (onedal_forest(**stump, n_samples=len(X)).fit(X, y).predict(X) == y).all()
-    assert (RandomForestClassifier(**stump).fit(X, y).predict(X) == y).all()
+
+    def stumps(engine):
+        return train_forest(X, y, Preset(5, max_depth=1, engine=engine), random_state=0)
+
+    assert (stumps("onedal_hist").predict(X) == y).mean() < 1
+    assert (stumps("onedal").predict(X) == y).all()
+    assert (stumps("sklearn").predict(X) == y).all()
 
 
 def test_onedal_forest_votes_are_averaged_and_reproducible():
