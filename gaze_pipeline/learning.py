@@ -93,7 +93,7 @@ class Preset:
         ``min_examples=1``; information gain rather than Gini, other random draws); Intel
         oneDAL's through scikit-learn-intelex (:func:`onedal_forest`: scikit-learn's algorithm,
         other random draws); or oneDAL's with its default 256 histogram bins per feature, which
-        searches fewer split points (about twice as fast at the paper's size).
+        searches fewer split points (about twice as fast as ``onedal`` at the paper's size).
     stop_se : float, optional
         The repeat-stopping rule: each feature set of a fold stops repeating once the standard
         error of its mean accuracy is below ``stop_se`` (a fraction: 0.005 is half a point), after
