@@ -117,10 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--trees", type=int, default=2000)
     parser.add_argument("--jobs", type=int, default=2, help="cores per forest (default 2)")
+    from gaze_pipeline.learning import ENGINES
+
     parser.add_argument(
-        "--engines",
-        default="sklearn",
-        help="dagster paths, comma-separated: sklearn, ydf, onedal, onedal_hist",
+        "--engines", default="sklearn", help=f"dagster paths, comma-separated: {', '.join(ENGINES)}"
     )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

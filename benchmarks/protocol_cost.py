@@ -189,6 +189,8 @@ def pilot(warehouse: Path, eligible: list[str], args) -> pd.DataFrame:
 
 
 def cost(args) -> int:
+    from gaze_pipeline.learning import ENGINES
+
     warehouse = args.warehouse
     eligible = _eligible(warehouse)
     folds = _sampled_folds(eligible, args)
@@ -278,7 +280,7 @@ def cost(args) -> int:
         line("paper_stop (chunks + stopping rule)", "sklearn", "chunked", mean_repeats,
              "exact forests; first repeats of paper"),
     ]  # fmt: skip
-    for engine in ("ydf", "onedal", "onedal_hist"):  # other implementations and draws: see --agreement
+    for engine in [e for e in ENGINES if e != "sklearn"]:  # other implementations and draws: --agreement
         lines.append(line(f"{engine} (chunks)", engine, "chunked", REPEATS, "other forests"))
         lines.append(line(f"{engine} + stopping rule", engine, "chunked", mean_repeats, "other forests"))
     table = pd.DataFrame([x for x in lines if x is not None])
