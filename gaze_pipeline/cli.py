@@ -17,7 +17,7 @@ from .glances import GlanceError, read_glances
 from .learning import PRESETS
 from .pupil import DEFAULT_METHOD, METHODS
 from .synth.face_model import SourcePhotoError
-from .video import VideoError
+from .video import ImageError, VideoError, read_image
 
 EPILOG = """\
 The landmark model comes from the face-recognition-models package; nothing is downloaded.
@@ -118,9 +118,12 @@ def cmd_locate(args: argparse.Namespace) -> int:
         args.draw.mkdir(parents=True, exist_ok=True)
     status = 0
     for path in args.images:
-        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        if image is None:
-            print(f"gaze-pipeline locate: {path}: not an image OpenCV can read", file=sys.stderr)
+        try:
+            image = read_image(path)
+        except ImageError as err:
+            # Still one line per image, so a script reading them keeps its place.
+            print(json.dumps({"image": str(path), "faces": [], "error": str(err)}), flush=True)
+            print(f"gaze-pipeline locate: {err}", file=sys.stderr)
             status = 1
             continue
         result = vision(image)
@@ -296,7 +299,9 @@ def _add_locate(sub) -> None:
         "locate",
         help="find faces, 68 landmarks and both pupils in still images; one JSON line per image",
         description="Print one JSON object per image: {image, faces: [{box, score, landmarks, pupils}]}. "
-        "'right' is the person's right eye (image left, landmarks 36-41). Pixel coordinates, x = column.",
+        "'right' is the person's right eye (image left, landmarks 36-41). Pixel coordinates, x = column. "
+        "An image that cannot be read, or is truncated, gets {image, faces: [], error} and the exit "
+        "status is 1.",
     )
     p.add_argument("images", nargs="+", type=Path, metavar="IMAGE")
     p.add_argument(

@@ -1,4 +1,5 @@
-"""Step 0 of the pipeline: stream grayscale frames from a driver-facing camera video.
+"""Step 0 of the pipeline: stream grayscale frames from a driver-facing camera video, or read a
+still image.
 
 Frames are decoded one at a time with OpenCV, so a video of any length is never held in memory.
 """
@@ -9,12 +10,50 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
 
 
 class VideoError(RuntimeError):
     """A video that cannot be opened, or that stops decoding before its last frame."""
+
+
+class ImageError(ValueError):
+    """A still image that cannot be read, or whose data ends early (a truncated file)."""
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Read a still image as grayscale, refusing one that decodes only in part.
+
+    OpenCV decodes a truncated JPEG or PNG without a word, filling what is missing with grey; a
+    face search on it finds nothing, or a face cut in half. Pillow reads the file to its end and
+    says where the data stops.
+
+    Returns
+    -------
+    ndarray of shape (height, width), uint8
+
+    Raises
+    ------
+    ImageError
+        If OpenCV cannot read the file, or its data is truncated or corrupt; names the file.
+    """
+    path = Path(path)
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise ImageError(f"{path}: not an image OpenCV can read")
+    try:
+        with Image.open(path) as still:
+            still.load()
+    except UnidentifiedImageError:
+        pass  # a format Pillow does not know: OpenCV read it, and its word stands
+    except (OSError, SyntaxError, ValueError) as err:
+        raise ImageError(
+            f"{path}: the image is truncated or corrupt ({err}): only part of it decodes; "
+            "copy or export it again"
+        ) from err
+    return image
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 ends with a clear message naming the file or argument and no traceback; good outputs stay
 byte-identical and other drivers go on."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -10,6 +11,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
+import cv2
 import dagster as dg
 import pandas as pd
 import pyarrow.parquet as pq
@@ -226,6 +228,22 @@ def test_locate_unreadable_image(tmp_path, capsys):
     status, err = _cli(["locate", str(text), str(tmp_path / "missing.png")], capsys)
     assert status == 1
     assert f"{text}: not an image" in err and f"{tmp_path / 'missing.png'}: not an image" in err
+
+
+def test_locate_says_a_jpeg_is_truncated(tmp_path, astronaut, capsys):
+    whole = tmp_path / "whole.jpg"
+    assert cv2.imwrite(str(whole), astronaut)
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    assert cv2.imread(str(cut), cv2.IMREAD_GRAYSCALE) is not None  # OpenCV alone would go on
+    status = main(["locate", str(whole), str(cut)])
+    out, err = capsys.readouterr()
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert status == 1 and "Traceback" not in err
+    assert f"{cut}: the image is truncated" in err
+    assert [line["image"] for line in lines] == [str(whole), str(cut)]
+    assert len(lines[0]["faces"]) == 1 and "error" not in lines[0]
+    assert lines[1]["faces"] == [] and "truncated" in lines[1]["error"]
 
 
 @pytest.mark.parametrize("kind", ["data folder is a file", "drives folder is a file"])
