@@ -18,6 +18,7 @@ from .face import (
     LEFT_EYE,
     N_LANDMARKS,
     RIGHT_EYE,
+    CnnFaceDetector,
     FaceBox,
     FaceDetector,
     FaceTracker,
@@ -58,7 +59,7 @@ class VisionPath:
     Parameters
     ----------
     detector : FaceDetector or StillFaceDetector, optional
-        Defaults to :class:`FaceDetector` (HOG, threshold 0.2).
+        Defaults to :class:`FaceDetector` (HOG, threshold 0).
     predictor : LandmarkPredictor, optional
     method : str, default :data:`gaze_pipeline.pupil.DEFAULT_METHOD`
         Pupil detection method, one of :data:`gaze_pipeline.pupil.METHODS`.
@@ -66,6 +67,10 @@ class VisionPath:
         Treat the images as a video: a :class:`FaceTracker` follows the face from frame to frame
         with ``detector`` and ``predictor``. ``False`` runs the detector on every whole image
         (stills, and the naive path the benchmarks compare against).
+    profile_every : int, default 0
+        With ``follow``, beyond the paper: where HOG finds no face, dlib's CNN detector looks for a
+        face turned past HOG's reach on every ``profile_every``-th such frame
+        (:class:`~gaze_pipeline.face.FaceTracker`'s ``profile``); 0 leaves it off.
     """
 
     def __init__(
@@ -74,11 +79,15 @@ class VisionPath:
         predictor: LandmarkPredictor | None = None,
         method: str = DEFAULT_METHOD,
         follow: bool = True,
+        profile_every: int = 0,
     ) -> None:
         self.detector = detector or FaceDetector()
         self.predictor = predictor or LandmarkPredictor()
         self.method = method
-        self.tracker = FaceTracker(self.detector, self.predictor) if follow else None
+        self.tracker = None
+        if follow:
+            profile = {"profile": CnnFaceDetector(), "profile_every": profile_every} if profile_every else {}
+            self.tracker = FaceTracker(self.detector, self.predictor, **profile)
 
     def reset(self) -> None:
         """Forget the followed face (call between videos)."""

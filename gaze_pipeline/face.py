@@ -9,9 +9,10 @@ Face alignment is dlib's cascade-of-regressors 68-point predictor (Kazemi & Sull
 full-resolution frame. Landmark indices follow the iBUG 300-W markup (0-based):
 jaw 0-16, brows 17-26, nose 27-35, person's right eye 36-41, left eye 42-47, mouth 48-67.
 
-On video, :class:`FaceTracker` spends detection where it is needed (see its docstring): it follows
-the face by its landmarks and confirms it with the detector on a small window scaled from the face
-it follows, and searches the whole frame, coarse to fine, only when the face is lost.
+On video, :class:`FaceTracker` spends detection where it is needed (see its docstring): it confirms
+the face it follows with the detector on a small window scaled from it, falls back to the naive
+whole-frame search on the frame it loses it, and while it is lost watches where the driver's head
+was, with whole-frame searches on a budget.
 """
 
 from dataclasses import dataclass
@@ -132,9 +133,11 @@ class FaceDetector:
 
     Parameters
     ----------
-    threshold : float, default 0.2
-        Minimum HOG-SVM score. dlib accepts at 0; a margin above it lowers the false-accept rate,
-        which the paper prefers to a low false-reject rate.
+    threshold : float, default 0.0
+        Minimum HOG-SVM score; dlib's own acceptance. A margin of 0.2 above it lost 7 % of the frames
+        where full-frame dlib finds the driver on real night video (``benchmarks/real_video.py``,
+        P1042791: scores of turned and dim faces hover at 0-0.4) and accepted nothing dlib at 0 does
+        not find on the driver.
     downscale : float, default 1.0
         Scale at which a call on a whole image searches (0.5 is ~4x faster but misses faces
         below ``2 * HOG_WINDOW_PX``).
@@ -142,7 +145,7 @@ class FaceDetector:
         dlib's pyramid upsampling for whole-image calls; 1 finds faces half as large at ~3x the cost.
     """
 
-    def __init__(self, *, threshold: float = 0.2, downscale: float = 1.0, upsample: int = 0) -> None:
+    def __init__(self, *, threshold: float = 0.0, downscale: float = 1.0, upsample: int = 0) -> None:
         if not 0 < downscale <= 1:
             raise ValueError(f"downscale must be in (0, 1], got {downscale}")
         self.threshold = threshold
@@ -228,6 +231,54 @@ class StillFaceDetector:
         return FaceBox(r.left(), r.top(), r.right() + 1, r.bottom() + 1, float(best.confidence))
 
 
+class CnnFaceDetector:
+    """dlib's CNN (MMOD) face detector, from face-recognition-models: faces turned past the ~30-40
+    degrees of yaw where HOG gives up, at 15-50 times HOG's cost.
+
+    Measured on the shared real driver clips (``benchmarks/real_video.py --profile-every``): on a
+    640 x 480 frame at half size, ~450 ms on 2 cores, against ~30 ms for full-frame HOG.
+
+    Parameters
+    ----------
+    threshold : float, default 0.0
+        Minimum MMOD confidence (dlib accepts at 0).
+    downscale : float, default 0.5
+        Scale of a whole-image search: the detector finds faces from about 80 px, so 0.5 keeps
+        faces from ~160 px, a driver's at a dashboard or mirror camera.
+    """
+
+    def __init__(self, *, threshold: float = 0.0, downscale: float = 0.5) -> None:
+        if not 0 < downscale <= 1:
+            raise ValueError(f"downscale must be in (0, 1], got {downscale}")
+        self.threshold = threshold
+        self.downscale = downscale
+        self._cnn = _cnn_detector()
+
+    def search(
+        self, image: np.ndarray, region: tuple[int, int, int, int] | None = None, scale: float | None = None
+    ) -> FaceBox | None:
+        """The largest face in ``image[y0:y1, x0:x1]`` resized by ``scale`` (default ``downscale``),
+        in frame pixels, as :meth:`FaceDetector.search`."""
+        scale = self.downscale if scale is None else scale
+        x0, y0, x1, y1 = region or (0, 0, image.shape[1], image.shape[0])
+        if x1 - x0 < 1 or y1 - y0 < 1:
+            return None
+        found = [
+            d for d in self._cnn(_resized(image[y0:y1, x0:x1], scale), 0) if d.confidence >= self.threshold
+        ]
+        if not found:
+            return None
+        best = max(found, key=lambda d: d.rect.area())
+        r = best.rect
+        return FaceBox(
+            left=x0 + r.left() / scale,
+            top=y0 + r.top() / scale,
+            right=x0 + (r.right() + 1) / scale,
+            bottom=y0 + (r.bottom() + 1) / scale,
+            score=float(best.confidence),
+        )
+
+
 class LandmarkPredictor:
     """dlib's 68-point face alignment, loaded once.
 
@@ -274,42 +325,45 @@ def _thumbnail(image: np.ndarray) -> np.ndarray:
 
 
 class FaceTracker:
-    """Steps 1 and 2 on video: find the face, fit its 68 landmarks, and follow it.
+    """Steps 1 and 2 on video: find the driver's face, fit its 68 landmarks, and follow it.
 
-    The naive path runs the detector over the whole frame on every frame (~35 ms at 800 x 600).
-    The tracker spends detection where the face can be:
+    The naive path runs the detector over the whole frame on every frame (~35 ms at 640 x 480). The
+    tracker spends detection where the face can be, and every face it reports is one the detector
+    accepted on that frame (the paper's low false-accept rate):
 
     1. **Following.** The detector confirms the face on the previous frame's box grown by
        ``margin``, resized so the face is ``face_px`` wide whatever its size in the frame (~0.5 ms),
-       and gives the box the landmarks are fitted in, as on a fresh detection. Every frame is
-       confirmed: fitting the frames between confirmations in a box carried by the landmarks alone
-       (OpenFace's way) saved under 0.6 ms a frame on a rendered drive and kept faces through
-       frames the detector rejects (glare), against the paper's preference for a low false-accept
-       rate.
-    2. **A miss.** The detector looks again in a wider window around the face (``search_margin``)
-       at a scale where faces down to two thirds of its width are still above the detector's
-       window.
-    3. **The whole frame, on a budget.** On every ``full_search_every``-th frame without a face (and
-       on the first frame of a video), the detector searches the whole frame as the naive path does
-       (at ``detector.downscale``, full resolution by default); only then is there "no face". The
-       searches go coarse to fine: the followed face at ``face_px``, then ``search_px``, then the
-       whole frame at full resolution.
-    4. **Where the picture changed, in between.** On the other frames without a face, the frame is
+       and gives the box the landmarks are fitted in, as on a fresh detection. Where that misses,
+       it looks in a wider window (``search_margin``) with the face ``search_px`` wide: room for a
+       fast head turn.
+    2. **A miss while following.** The detector searches the whole frame, as the naive path does.
+       HOG's score for one face swings by +-0.3 with the scale and the position of its cell grid
+       (measured on real night video, ``benchmarks/real_video.py``), so a face the windows reject
+       can pass on the naive path's pyramid: this search makes every frame the naive path finds
+       one the tracker finds, at the naive cost on the first frame of each loss only.
+    3. **Lost, on every frame.** The driver's head stays where the seat puts it: the detector
+       searches the wide window around the last face seen at ``face_px`` and at ``search_px`` (two
+       scales, for the same reason as in 2), so a head turning back toward the camera is found on
+       the frame it becomes detectable (~2 ms).
+    4. **The whole frame, on a budget.** On every ``full_search_every``-th frame without a face (and
+       on the first frame of a video) the detector searches the whole frame (at
+       ``detector.downscale``, full resolution by default); only then is there "no face".
+    5. **Where the picture changed, in between.** On the other frames without a face, the frame is
        compared, cell by cell (16-px cells, mean grey level), with the frame where the face was lost
        or the last whole-frame search. Where cells changed by more than ``change_level``, a face may
        be coming in: the detector searches their bounding box, grown by half a face. A change over
-       more than half the frame is the light (a bridge, glare ending): a face it hid is where it
-       was, so the detector searches the wider window around the last face seen. A still scene
-       costs nothing until the budget comes round.
+       more than half the frame is the light (a bridge, glare ending), which 3 already covers.
 
-    A face missing for a frame or two costs two window searches and a thumbnail; a long stretch
-    without a face about ``1 / full_search_every`` of the naive path, plus the changed regions.
+    **The driver, never a passenger.** Each search keeps its largest face. Once the tracker has
+    followed a face, a face found away from it (by 4 or 5) that is narrower than ``passenger_ratio``
+    times the last face seen is someone else, a passenger behind the driver, and is not reported;
+    the driver's own face, back in view, is found by 3.
 
     Parameters
     ----------
     detector : FaceDetector, optional
-        Its threshold applies to every search (default 0.2), its ``downscale`` and ``upsample`` to
-        the whole-frame search.
+        Its threshold applies to every search (default 0, dlib's), its ``downscale`` and ``upsample``
+        to the whole-frame searches.
     predictor : LandmarkPredictor, optional
     face_px : float, default 90
         Width of the followed face at the scale it is confirmed at: above the 80-px HOG window
@@ -325,13 +379,23 @@ class FaceTracker:
         tracker keeps a face a little below the detector's window once it has found it.
     full_search_every : int, default 10
         Whole-frame searches while there is no face: one frame in this many (3 a second at 30 fps).
-        A face that appears away from the last one without changing the picture around it (the
-        light coming back) is found within this many frames. Measured against 3 with 1 s at 10: as
-        many faces found on a rendered drive and a face leaving the frame twice, with 4 whole-frame
-        searches instead of 15 and 13 instead of 27.
+        A face that appears away from the last one without changing the picture around it is found
+        within this many frames.
     change_level : float, default 8.0
         Grey levels (0-255) by which a cell's mean must change to count as changed: well above the
         noise of a 16 x 16 mean, well below a face against a background.
+    passenger_ratio : float, default 0.67
+        A face found away from the followed one and narrower than this fraction of it is not the
+        driver. A driver's face changes width by a few percent as the head moves in the seat; a
+        passenger in the back row sits half as far again from the camera or more.
+    profile : CnnFaceDetector, optional
+        Beyond the paper: where HOG finds no face, dlib's CNN detector looks on every
+        ``profile_every``-th such frame, in the wide window around the last face seen with that
+        face ``profile_px`` wide (or over the whole frame at its ``downscale`` when there is none),
+        for a face turned past HOG's reach. Off by default: it finds the three-quarter profile HOG
+        never finds, at a cost measured in ``benchmarks/real_video.py --profile-every``.
+    profile_every : int, default 10
+    profile_px : float, default 100
     """
 
     def __init__(
@@ -346,9 +410,17 @@ class FaceTracker:
         max_upscale: float = 2.0,
         full_search_every: int = 10,
         change_level: float = 8.0,
+        passenger_ratio: float = 0.67,
+        profile: CnnFaceDetector | None = None,
+        profile_every: int = 10,
+        profile_px: float = 100.0,
     ) -> None:
+        if profile_every < 1:
+            raise ValueError(f"profile_every must be >= 1, got {profile_every}")
         if full_search_every < 1:
             raise ValueError(f"full_search_every must be >= 1, got {full_search_every}")
+        if not 0 <= passenger_ratio < 1:
+            raise ValueError(f"passenger_ratio must be in [0, 1), got {passenger_ratio}")
         self.detector = detector or FaceDetector()
         self.predictor = predictor or LandmarkPredictor()
         self.face_px = face_px
@@ -358,6 +430,10 @@ class FaceTracker:
         self.max_upscale = max_upscale
         self.full_search_every = full_search_every
         self.change_level = change_level
+        self.passenger_ratio = passenger_ratio
+        self.profile = profile
+        self.profile_every = profile_every
+        self.profile_px = profile_px
         self.reset()
 
     def reset(self) -> None:
@@ -369,6 +445,25 @@ class FaceTracker:
     def _window(self, image: np.ndarray, box: FaceBox, margin: float, px: float) -> FaceBox | None:
         scale = float(min(self.max_upscale, px / box.width))
         return self.detector.search(image, box.grown(margin, image.shape), scale)
+
+    def _near_last(self, image: np.ndarray) -> FaceBox | None:
+        """The wide window around the last face seen, at both window scales."""
+        last = self._last_seen
+        return self._window(image, last, self.search_margin, self.face_px) or self._window(
+            image, last, self.search_margin, self.search_px
+        )
+
+    def _driver(self, face: FaceBox | None) -> FaceBox | None:
+        """``face`` unless it is a passenger: narrower than ``passenger_ratio`` times the last face
+        seen and away from it."""
+        last = self._last_seen
+        if face is None or last is None or face.width >= self.passenger_ratio * last.width:
+            return face
+        # Away from it: the centre outside the wide window around it.
+        dx = abs((face.left + face.right) - (last.left + last.right)) / 2
+        dy = abs((face.top + face.bottom) - (last.top + last.bottom)) / 2
+        reach = 0.5 + self.search_margin
+        return face if dx <= reach * last.width and dy <= reach * last.height else None
 
     def _changed_region(self, changed: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
         rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
@@ -389,25 +484,40 @@ class FaceTracker:
             )
             if face is not None:
                 return face
+            self._reference = _thumbnail(image)
+            return self._driver(self.detector(image))  # the naive search, once per loss
+        if last is not None:
+            face = self._near_last(image)
+            if face is not None:
+                return face
         missing = self._misses + 1
         thumb = _thumbnail(image)
         if missing % self.full_search_every == 0 or (last is None and missing == 1):
             self._reference = thumb
-            return self.detector(image)
+            return self._driver(self.detector(image))
         if self._reference is None or self._reference.shape != thumb.shape:  # just lost
             self._reference = thumb
             return None
         changed = np.abs(thumb - self._reference) > self.change_level
-        if not changed.any():
-            return None  # a still scene: nothing new until the budget comes round
-        if changed.mean() > 0.5:
-            # The light changed (a bridge, glare): a face it hid is where it was.
-            return None if last is None else self._window(image, last, self.search_margin, self.search_px)
+        if not changed.any() or changed.mean() > 0.5:
+            # A still scene has nothing new until the budget comes round; a change over most of the
+            # frame is the light, and a face it hid is where it was, which the window covers.
+            return None
         scale = 1.0 if last is None else float(min(1.0, self.search_px / last.width))
-        return self.detector.search(image, self._changed_region(changed, image.shape), scale)
+        return self._driver(self.detector.search(image, self._changed_region(changed, image.shape), scale))
+
+    def _profile_search(self, image: np.ndarray) -> FaceBox | None:
+        """The CNN's face on every ``profile_every``-th frame without a HOG face."""
+        if (self._misses + 1) % self.profile_every:
+            return None
+        last = self._last_seen
+        if last is None:
+            return self.profile.search(image)
+        region = last.grown(self.search_margin, image.shape)
+        return self.profile.search(image, region, float(min(1.0, self.profile_px / last.width)))
 
     def __call__(self, image: np.ndarray) -> tuple[FaceBox | None, np.ndarray | None]:
-        """Find and align the face in the next frame of a video.
+        """Find and align the driver's face in the next frame of a video.
 
         Parameters
         ----------
@@ -419,6 +529,8 @@ class FaceTracker:
         landmarks : ndarray of shape (68, 2) or None, pixels
         """
         face = self._detect(image)
+        if face is None and self.profile is not None:
+            face = self._profile_search(image)
         if face is None:
             self._misses += 1
             return None, None

@@ -85,3 +85,66 @@ def test_a_followed_face_costs_one_small_window_per_frame(tmp_path, astronaut_fr
 def test_tracker_refuses_a_nonsense_budget(every):
     with pytest.raises(ValueError, match="full_search_every"):
         FaceTracker(FaceDetector(), full_search_every=every)
+
+
+def test_a_face_the_windows_lose_is_found_on_that_frame_by_the_naive_search(astronaut):
+    """The head (face ~150 px) jumps 450 px between two frames, out of both windows: the whole-frame
+    search the tracker falls back to on a miss finds it on that very frame, once."""
+    head = astronaut[0:280, 80:380]
+    frames = []
+    for i in range(8):
+        canvas = np.full((600, 800), 90, np.uint8)
+        x = 20 + 2 * i + (450 if i >= 4 else 0)
+        canvas[100 : 100 + head.shape[0], x : x + head.shape[1]] = head
+        frames.append(canvas)
+    detector = CountingDetector()
+    tracker = FaceTracker(detector)
+    found = [tracker(f)[0] for f in frames]
+    assert all(face is not None for face in found)
+    assert found[4].left > found[3].left + 400
+    assert detector.whole_frame_calls == 2  # the first frame and the jump
+
+
+def test_the_driver_is_kept_never_the_passenger(tmp_path):
+    """A still, smaller second face behind the driver (a back-seat passenger): the naive path reports
+    it whenever the driver is out of view; the tracker reports the driver only, and finds her again."""
+    clip = render_photo_clip(
+        tmp_path / "video.mp4", 150, frames=180, leave=[(40, 140)], passenger_px=100, seed=5
+    )
+
+    def on(box, lm):
+        cx = ((lm.face_left + lm.face_right) / 2).to_numpy()
+        cy = ((lm.face_top + lm.face_bottom) / 2).to_numpy()
+        return (cx > box[..., 0]) & (cx < box[..., 2]) & (cy > box[..., 1]) & (cy < box[..., 3])
+
+    naive = extract_video(clip.path, vision=VisionPath(follow=False, method="cdf"), progress=False).landmarks
+    assert (naive.face_found & on(clip.passenger_box, naive)).sum() >= 0.8 * clip.face_absent.sum()
+    tracked = extract_video(clip.path, vision=VisionPath(method="cdf"), progress=False).landmarks
+    found = tracked.face_found.to_numpy()
+    assert not (found & on(clip.passenger_box, tracked)).any(), "the tracker reported the passenger"
+    assert (found == (found & on(clip.face_box, tracked))).all(), "a face reported off the driver"
+    assert found[clip.face_visible].mean() >= 0.98
+
+
+def test_a_real_driver_clip_keeps_what_the_naive_path_finds():
+    """Real rearview-mirror video with head turns (shared YawDD clip): of the frames where full-frame
+    dlib HOG (threshold 0) finds the driver, the tracker finds >= 99 % on the same face."""
+    from gaze_pipeline.video import read_frames
+
+    from .conftest import requires_realdata
+
+    video = requires_realdata("driver_video") / "mirror_32-MaleGlasses-Talking_Yawning.avi"
+    naive, tracker = FaceDetector(threshold=0.0), FaceTracker()
+    same = found = 0
+    for frame in read_frames(video):
+        reference, (face, _) = naive(frame.image), tracker(frame.image)
+        if reference is None:
+            continue
+        found += 1
+        if face is not None:
+            a, b = np.array(reference.as_list()), np.array(face.as_list())
+            inter = np.prod(np.clip(np.minimum(a[2:], b[2:]) - np.maximum(a[:2], b[:2]), 0, None))
+            union = np.prod(a[2:] - a[:2]) + np.prod(b[2:] - b[:2]) - inter
+            same += inter / union >= 0.3
+    assert found >= 500
+    assert same >= 0.99 * found, f"{same} of {found} naive faces"

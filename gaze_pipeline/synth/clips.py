@@ -70,6 +70,8 @@ class PhotoClip:
         No part of the face box is inside the frame.
     face_box : ndarray of shape (n, 4), float
         ``left, top, right, bottom`` of the face box in frame pixels (it may extend past the frame).
+    passenger_box : ndarray of shape (4,), float, or None
+        The still second face's box (``passenger_px``), pixels.
     """
 
     path: Path
@@ -78,6 +80,7 @@ class PhotoClip:
     face_visible: np.ndarray
     face_absent: np.ndarray
     face_box: np.ndarray
+    passenger_box: np.ndarray | None = None
 
 
 def default_photo() -> np.ndarray:
@@ -222,6 +225,7 @@ def render_photo_clip(
     leave: Sequence[tuple[int, int]] = (),
     seed: int = 0,
     photo: np.ndarray | None = None,
+    passenger_px: float | None = None,
 ) -> PhotoClip:
     """Render a grayscale mp4 of a photo's face drifting over a textured background.
 
@@ -244,6 +248,10 @@ def render_photo_clip(
         frames.
     photo : ndarray of shape (height, width), uint8, optional
         A grayscale photo with one frontal face; defaults to :func:`default_photo`.
+    passenger_px : float, optional
+        Adds a second face, the same photo with its face this wide (dlib-HOG-box pixels), still in the
+        frame's top-right corner and behind the driver's: a passenger in the back row. It must be
+        narrower than the driver's face, which drifts clear of it.
 
     Returns
     -------
@@ -297,6 +305,32 @@ def render_photo_clip(
     centre[:, 0] = (1 - slid_out) * centre[:, 0] + slid_out * out_x
 
     face_box = np.concatenate([centre - half[:, None], centre + half[:, None]], axis=1)
+    passenger_box, passenger = None, None
+    if passenger_px is not None:
+        if not 0 < passenger_px < widths.min():
+            raise ValueError(
+                f"passenger_px must be in (0, {widths.min():.0f}) (the driver's width), got {passenger_px}"
+            )
+        # Its face box's top-right corner a margin from the frame's: the head and shoulders around it
+        # run off the frame as a seat's occupant would.
+        p_scale = passenger_px / calibration.width
+        p_centre = np.array(
+            [frame_w - _EDGE_MARGIN_PX - passenger_px / 2, _EDGE_MARGIN_PX + passenger_px / 2]
+        )
+        passenger_box = np.concatenate([p_centre - passenger_px / 2, p_centre + passenger_px / 2])
+        overlap = (face_box[:, :2] < passenger_box[2:]).all(axis=1) & (
+            face_box[:, 2:] > passenger_box[:2]
+        ).all(axis=1)
+        if overlap.any():
+            raise ValueError(
+                f"the passenger's face would overlap the driver's on frame {np.flatnonzero(overlap)[0]}: "
+                "use a larger frame or a smaller face"
+            )
+        shift = p_centre - p_scale * face_centre
+        warp = np.array([[p_scale, 0, shift[0]], [0, p_scale, shift[1]]])
+        p_head = cv2.warpAffine(crop, warp, (frame_w, frame_h), flags=cv2.INTER_LINEAR).astype(np.float32)
+        p_weight = cv2.warpAffine(alpha, warp, (frame_w, frame_h), flags=cv2.INTER_LINEAR)
+        passenger = (p_head, p_weight)
     face_visible = (
         (face_box[:, 0] >= 0)
         & (face_box[:, 1] >= 0)
@@ -316,6 +350,8 @@ def render_photo_clip(
     if not writer.isOpened():
         raise OSError(f"{path}: cannot write an mp4v video")
     background_f = background.astype(np.float32)
+    if passenger is not None:
+        background_f = background_f + passenger[1] * (passenger[0] - background_f)
     try:
         for i in range(frames):
             # Crop pixels -> frame pixels: scale about the crop's origin, then put the face centre in place.
@@ -336,4 +372,5 @@ def render_photo_clip(
         face_visible=face_visible,
         face_absent=face_absent,
         face_box=face_box,
+        passenger_box=passenger_box,
     )
