@@ -94,3 +94,41 @@ def draw_pupil_figure(
             strip = _step_strip(image, result.landmarks[eye], pupil, tile_w, method)
             rows += [header, cv2.copyMakeBorder(strip, 0, 0, 0, width - strip.shape[1], cv2.BORDER_CONSTANT)]
     return np.vstack(rows)
+
+
+def contact_sheet(tiles: list[np.ndarray], columns: int = 6, tile_width: int = 200) -> np.ndarray:
+    """Pictures side by side in rows, each resized to ``tile_width`` and padded to the tallest.
+
+    Parameters
+    ----------
+    tiles : list of ndarray, each (h, w) grayscale or (h, w, 3) BGR, uint8
+    columns : int, default 6
+    tile_width : int, default 200, pixels
+
+    Returns
+    -------
+    ndarray of shape (rows * tile_height, columns * tile_width, 3), uint8 BGR
+        A dark 1 x ``tile_width`` strip when ``tiles`` is empty.
+    """
+    if not tiles:
+        return np.full((20, tile_width, 3), 30, np.uint8)
+    resized = []
+    for tile in tiles:
+        bgr = cv2.cvtColor(tile, cv2.COLOR_GRAY2BGR) if tile.ndim == 2 else tile
+        height = max(1, int(round(bgr.shape[0] * tile_width / bgr.shape[1])))
+        resized.append(cv2.resize(bgr, (tile_width, height), interpolation=cv2.INTER_AREA))
+    tile_h = max(t.shape[0] for t in resized)
+    padded = [cv2.copyMakeBorder(t, 0, tile_h - t.shape[0], 0, 0, cv2.BORDER_CONSTANT) for t in resized]
+    padded += [np.zeros_like(padded[0])] * (-len(padded) % columns)
+    rows = [np.hstack(padded[i : i + columns]) for i in range(0, len(padded), columns)]
+    return np.vstack(rows)
+
+
+def label(image: np.ndarray, text: str) -> np.ndarray:
+    """A BGR copy of ``image`` with ``text`` written in its top-left corner on a dark band."""
+    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    scale = max(0.4, out.shape[1] / 400)
+    cv2.rectangle(out, (0, 0), (out.shape[1], int(24 * scale)), (20, 20, 20), -1)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(out, text, (4, int(17 * scale)), font, 0.5 * scale, _WHITE, 1, cv2.LINE_AA)
+    return out
