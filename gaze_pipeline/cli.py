@@ -11,13 +11,13 @@ from pathlib import Path
 import cv2
 
 from . import __version__
-from .face import FaceDetector, ModelNotFoundError, StillFaceDetector
+from .errors import GazePipelineError
+from .face import FaceDetector, StillFaceDetector
 from .features import EYELIDS
-from .glances import GlanceError, read_glances
+from .glances import read_glances
 from .learning import PRESETS
 from .pupil import DEFAULT_METHOD, METHODS
-from .synth.face_model import SourcePhotoError
-from .video import ImageError, VideoError, read_image
+from .video import ImageError, read_image
 
 EPILOG = """\
 The landmark model comes from the face-recognition-models package; nothing is downloaded.
@@ -26,7 +26,7 @@ Driver Gaze Classification".
 """
 
 
-class UsageError(Exception):
+class UsageError(GazePipelineError):
     """Bad input found before any work: the message names the argument or path and what to do."""
 
 
@@ -163,9 +163,14 @@ def cmd_extract(args: argparse.Namespace) -> int:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
     content = content_hash([args.video] + ([args.glances] if args.glances else []))
     settings = {"pupil_method": _method(args)}
+    if args.profile_every:  # only when on, so the default run's set id is what it was
+        settings["profile_every"] = args.profile_every
     stamp = {"driver": None, "content_hash": content, "set": set_id(content, settings), "vision": settings}
     tables = extract_video(
-        args.video, glances, vision=VisionPath(method=_method(args)), progress=not args.quiet
+        args.video,
+        glances,
+        vision=VisionPath(method=_method(args), profile_every=args.profile_every),
+        progress=not args.quiet,
     )
     paths = write_tables(tables, args.out, stamp)
     flags = tables.pruning_flags
@@ -342,6 +347,15 @@ def _add_extract(sub) -> None:
         help="glance annotations (start_s,end_s,label) to label the frames",
     )
     _method_arg(p)
+    p.add_argument(
+        "--profile-every",
+        type=NONNEGATIVE_INT,
+        default=0,
+        metavar="N",
+        help="beyond the paper: where HOG finds no face, try dlib's CNN detector on every N-th such frame "
+        "for a face turned past HOG's reach (three-quarter profile). Costs ~0.1-0.5 s a try on 2 cores: "
+        "on the shared real clips N=10 ran at 0.7x naive's speed on a profile clip (default 0: off)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_extract)
 
@@ -455,7 +469,8 @@ def main(argv: list[str] | None = None) -> int:
     args.extra = extra  # dev passes them on to dagster dev
     try:
         return args.func(args)
-    except (UsageError, VideoError, GlanceError, ModelNotFoundError, SourcePhotoError, ValueError) as err:
+    # and plain ValueError, which the library's checks of its own arguments (sizes, counts) raise.
+    except (GazePipelineError, ValueError) as err:
         print(f"gaze-pipeline {args.command}: error: {err}", file=sys.stderr)
         return 2
     except OSError as err:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .errors import DriveError
 from .glances import REGIONS, GlanceError, read_glances
 from .video import find_video
 
@@ -28,10 +29,6 @@ def data_dir() -> Path:
     if (project / "pyproject.toml").is_file() and (project / "workspace.yaml").is_file():
         return project / "data"
     return Path.cwd().resolve() / "data"
-
-
-class DriveError(ValueError):
-    """A drive folder that cannot be processed; the message names the folder and says what to fix."""
 
 
 def check_driver_id(key: str, what: str = "partition key") -> str:

@@ -23,6 +23,8 @@ import cv2
 import dlib
 import numpy as np
 
+from .errors import ModelNotFoundError
+
 N_LANDMARKS = 68
 RIGHT_EYE = slice(36, 42)
 LEFT_EYE = slice(42, 48)
@@ -30,10 +32,6 @@ NOSE_TIP = 30
 
 #: Side of dlib's HOG detection window, pixels: smaller faces are not found.
 HOG_WINDOW_PX = 80
-
-
-class ModelNotFoundError(FileNotFoundError):
-    """A model file from face-recognition-models is missing."""
 
 
 @dataclass(frozen=True)

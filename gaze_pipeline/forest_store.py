@@ -48,6 +48,7 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.tree import DecisionTreeClassifier
 from sklearn.tree._tree import NODE_DTYPE, Tree
 
+from .errors import ForestFileError
 from .io import write_atomic
 
 FORMAT = "gaze-forest"
@@ -59,10 +60,6 @@ _FOREST_FITTED = {"n_features_in_", "_n_samples", "n_outputs_", "classes_", "n_c
                   "_n_samples_bootstrap", "estimator_", "estimators_", "feature_names_in_"}  # fmt: skip
 _TREE_FITTED = {"n_features_in_", "n_outputs_", "classes_", "n_classes_", "max_features_", "tree_",
                 "feature_names_in_"}  # fmt: skip
-
-
-class ForestFileError(ValueError):
-    """A forest file that cannot be read: not this format, another version, truncated or damaged."""
 
 
 def _smallest_uint(maximum: int) -> type:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import GlanceError
+
 #: The 11 annotation classes of the study.
 LABELS = (
     "road",
@@ -41,10 +43,6 @@ DEFAULT_REGION_OF_LABEL = {
     "right_blindspot": "right",
     "passenger": "right",
 }
-
-
-class GlanceError(ValueError):
-    """A glance annotation file that does not follow the format; the message names file and line."""
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .errors import TableSetError
+
 STAMP_KEY = b"gaze_pipeline"
 
 #: The per-drive tables of one vision pass, in the order they are joined; ``features`` is built
@@ -37,11 +39,6 @@ SET_TABLES = ("landmarks", "pupils", "pruning_flags", "features")
 
 #: The tables the vision step writes together (the others' ``features`` follows in its own step).
 VISION_TABLES = SET_TABLES[:3]
-
-
-class TableSetError(ValueError):
-    """Tables that do not belong together (different drives or versions), or none where some are
-    needed; the message names the tables and what to rematerialize."""
 
 
 def write_atomic(path: str | Path, write: Callable[[Path], object]) -> Path:

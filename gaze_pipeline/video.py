@@ -12,15 +12,9 @@ import cv2
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from .errors import ImageError, VideoError
+
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
-
-
-class VideoError(RuntimeError):
-    """A video that cannot be opened, or that stops decoding before its last frame."""
-
-
-class ImageError(ValueError):
-    """A still image that cannot be read, or whose data ends early (a truncated file)."""
 
 
 def read_image(path: str | Path) -> np.ndarray:

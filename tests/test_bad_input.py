@@ -571,3 +571,21 @@ def test_relative_data_dir_reaches_the_dagster_processes(tmp_path, monkeypatch):
     code = "from gaze_pipeline.drives import data_dir; print(data_dir())"
     got = subprocess.run([sys.executable, "-c", code], env=env, cwd="/", capture_output=True, text=True)
     assert got.stdout.strip() == str(tmp_path / "rel-data")
+
+
+def test_every_bad_input_error_shares_one_base_and_keeps_its_own():
+    from gaze_pipeline import errors
+
+    seconds = {
+        errors.VideoError: RuntimeError,
+        errors.ImageError: ValueError,
+        errors.ModelNotFoundError: FileNotFoundError,
+        errors.GlanceError: ValueError,
+        errors.DriveError: ValueError,
+        errors.TableSetError: ValueError,
+        errors.ForestFileError: ValueError,
+        errors.SourcePhotoError: ValueError,
+    }
+    assert set(seconds) == {getattr(errors, n) for n in errors.__all__} - {errors.GazePipelineError}
+    for cls, second in seconds.items():
+        assert issubclass(cls, errors.GazePipelineError) and issubclass(cls, second), cls

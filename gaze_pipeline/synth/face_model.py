@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 from scipy.spatial import Delaunay
 
+from ..errors import SourcePhotoError
 from ..extract import VisionPath
 from ..face import LEFT_EYE, RIGHT_EYE, FaceDetector
 
@@ -24,10 +25,6 @@ _NOSE_DEPTH = {27: 6, 28: 11, 29: 16, 30: 22, 31: 10, 32: 13, 33: 16, 34: 13, 35
 _HEAD_A, _HEAD_B, _HEAD_D, _HEAD_Y0 = 80.0, 125.0, 75.0, 20.0
 #: Both eyes' contour landmarks.
 _EYES = np.r_[RIGHT_EYE, LEFT_EYE]
-
-
-class SourcePhotoError(ValueError):
-    """A source photo with no detectable frontal face."""
 
 
 @dataclass(frozen=True)
