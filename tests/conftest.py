@@ -98,3 +98,30 @@ def stop_process_group(process: subprocess.Popen) -> None:
         except subprocess.TimeoutExpired:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
+
+
+#: Fixtures that render drives or clips, materialize assets, start a server or a browser, or run the
+#: vision path over the shared photos: a test using one is in the slow tier (``python -m pytest -m
+#: "not slow"`` leaves it out).
+SLOW_FIXTURES = {
+    "photos",
+    "face_model",
+    "rendered",
+    "data",
+    "population",
+    "leaving",
+    "materialized",
+    "cross_validated",
+    "report",
+    "redis_url",
+    "workers",
+    "postgres",
+    "ui",
+    "page",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)

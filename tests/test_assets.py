@@ -16,6 +16,9 @@ from assets.definitions import defs
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 
+# Every test here materializes assets through Dagster.
+pytestmark = pytest.mark.slow
+
 PER_DRIVER = [vision_tables, features]
 
 

@@ -8,6 +8,9 @@ import pytest
 
 from gaze_pipeline.synth.clips import SLIDE_FRAMES, render_photo_clip
 
+# Every test here renders a clip.
+pytestmark = pytest.mark.slow
+
 
 def read_gray(path) -> list[np.ndarray]:
     capture = cv2.VideoCapture(str(path))

@@ -30,6 +30,7 @@ class CountingDetector(FaceDetector):
         return super().search(image, region, scale, upsample)
 
 
+@pytest.mark.slow
 def test_extract_finds_a_90_px_real_face(tmp_path):
     """The unseen-video case of issue 11: a real face ~90 px wide over clutter, below what a 0.5x
     downscale can see."""
@@ -41,6 +42,7 @@ def test_extract_finds_a_90_px_real_face(tmp_path):
     assert flags.face_found.mean() >= 0.95
 
 
+@pytest.mark.slow
 def test_a_face_that_leaves_is_found_again_within_a_second(tmp_path):
     clip = render_photo_clip(tmp_path / "video.mp4", 140, frames=240, leave=[(30, 170)], seed=1)
     found = extract_video(clip.path, progress=False).landmarks.face_found.to_numpy()
@@ -50,6 +52,7 @@ def test_a_face_that_leaves_is_found_again_within_a_second(tmp_path):
     assert not found[clip.face_absent].any(), "a face reported where there is none"
 
 
+@pytest.mark.slow
 def test_tracker_finds_the_faces_the_naive_path_finds(tmp_path):
     """Sizes from 80 to 240 px: the tracker's found frames include nearly every frame naive finds."""
     clip = render_photo_clip(tmp_path / "video.mp4", (80, 240, 80), frames=120, seed=2)
@@ -105,6 +108,7 @@ def test_a_face_the_windows_lose_is_found_on_that_frame_by_the_naive_search(astr
     assert detector.whole_frame_calls == 2  # the first frame and the jump
 
 
+@pytest.mark.slow
 def test_the_driver_is_kept_never_the_passenger(tmp_path):
     """A still, smaller second face behind the driver (a back-seat passenger): the naive path reports
     it whenever the driver is out of view; the tracker reports the driver only, and finds her again."""
@@ -126,6 +130,7 @@ def test_the_driver_is_kept_never_the_passenger(tmp_path):
     assert found[clip.face_visible].mean() >= 0.98
 
 
+@pytest.mark.slow
 def test_a_real_driver_clip_keeps_what_the_naive_path_finds():
     """Real rearview-mirror video with head turns (shared YawDD clip): of the frames where full-frame
     dlib HOG (threshold 0) finds the driver, the tracker finds >= 99 % on the same face."""

@@ -9,6 +9,9 @@ from assets.definitions import defs
 from assets.resources import Warehouse
 from gaze_pipeline.drives import Drive
 
+# Every test here materializes assets through Dagster.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture
 def instance():

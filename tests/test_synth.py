@@ -42,6 +42,7 @@ def test_same_seed_same_truth_and_frames(tmp_path, model):
     assert not pd.read_parquet(other / "truth.parquet").equals(pd.read_parquet(a / "truth.parquet"))
 
 
+@pytest.mark.slow
 def test_cli_synth_writes_valid_drives(tmp_path):
     out = tmp_path / "drives"
     assert (
@@ -183,6 +184,7 @@ def test_glasses_reflect_in_short_spells_over_the_whole_drive(model):
     assert 0.2 < np.mean(shares) < 0.45 and max(longest) < 8.0, (shares, longest)
 
 
+@pytest.mark.slow
 def test_synth_skips_photos_that_cannot_serve_and_names_them(tmp_path, astronaut, capsys):
     faces = tmp_path / "faces"
     faces.mkdir()
