@@ -10,9 +10,7 @@ import pandas as pd
 from pydantic import Field, field_validator
 
 from gaze_pipeline import io
-from gaze_pipeline.draw import draw_landmarks
 from gaze_pipeline.drives import drive_folder, driver_roster, open_drive
-from gaze_pipeline.extract import VisionPath, build_features, extract_video
 from gaze_pipeline.glances import (
     DEFAULT_REGION_OF_LABEL,
     LABELS,
@@ -22,9 +20,11 @@ from gaze_pipeline.glances import (
     coverage_problem,
     read_glances,
 )
-from gaze_pipeline.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.schema import arrow_schema, describe, table_problems
-from gaze_pipeline.video import probe_video
+from gaze_pipeline.vision.draw import draw_landmarks
+from gaze_pipeline.vision.extract import VisionPath, build_features, extract_video
+from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
+from gaze_pipeline.vision.video import probe_video
 
 from . import metadata
 from .resources import Warehouse, drives_dir
@@ -44,7 +44,7 @@ class VisionConfig(dg.Config):
 
     pupil_method: Literal[METHODS] = Field(
         default=DEFAULT_METHOD,
-        description="Pupil detector (gaze_pipeline.pupil.METHODS): vote (the default, chosen by "
+        description="Pupil detector (gaze_pipeline.vision.pupil.METHODS): vote (the default, chosen by "
         "cross-validation on real photos), cdf (the paper's, as written), or another.",
     )
     face_found_warning_floor: float = Field(

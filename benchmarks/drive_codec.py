@@ -25,7 +25,7 @@ from gaze_pipeline import synth
 from gaze_pipeline.synth import plan_population, render_drive
 from gaze_pipeline.synth.face_model import build_face_model, source_photos
 from gaze_pipeline.synth.render import FPS, HeadRenderer
-from gaze_pipeline.video import read_frames
+from gaze_pipeline.vision.video import read_frames
 
 
 class _Recorder:

@@ -33,8 +33,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, LandmarkPredictor, StillFaceDetector
-from gaze_pipeline.pupil import VOTERS, detect_pupil
+from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
+from gaze_pipeline.vision.face import LandmarkPredictor, StillFaceDetector
+from gaze_pipeline.vision.pupil import VOTERS, detect_pupil
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "pexels_pupils_dev"
 LEVELS = (0.05, 0.10, 0.25)

@@ -22,8 +22,9 @@ import cv2
 import numpy as np
 import skimage.data
 
-from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, LandmarkPredictor, StillFaceDetector
-from gaze_pipeline.pupil import DEFAULT_METHOD, METHODS, detect_pupil
+from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
+from gaze_pipeline.vision.face import LandmarkPredictor, StillFaceDetector
+from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS, detect_pupil
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "pexels_pupils_dev"
 

@@ -37,11 +37,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gaze_pipeline.draw import contact_sheet, draw_landmarks, label
-from gaze_pipeline.extract import FrameResult, VisionPath, extract_video
-from gaze_pipeline.face import N_LANDMARKS, FaceBox, FaceDetector
-from gaze_pipeline.pupil import Pupil
-from gaze_pipeline.video import VIDEO_SUFFIXES, read_frames
+from gaze_pipeline.drives import VIDEO_SUFFIXES
+from gaze_pipeline.markup import N_LANDMARKS
+from gaze_pipeline.vision.draw import contact_sheet, draw_landmarks, label
+from gaze_pipeline.vision.extract import FrameResult, VisionPath, extract_video
+from gaze_pipeline.vision.face import FaceBox, FaceDetector
+from gaze_pipeline.vision.pupil import Pupil
+from gaze_pipeline.vision.video import read_frames
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_VIDEOS = ROOT / ".." / "shared" / "realdata" / "driver_video"

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gaze_pipeline.extract import extract_video
-from gaze_pipeline.face import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
+from gaze_pipeline.markup import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
 from gaze_pipeline.synth import render_population
+from gaze_pipeline.vision.extract import extract_video
 
 
 def score_drive(drive: Path, warehouse: Path | None = None) -> dict:

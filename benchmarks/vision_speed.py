@@ -21,7 +21,7 @@ renderer's ``detectable``, |yaw| <= 30 and |pitch| <= 25 deg to the camera in no
 face width on the ``sizes`` clip; false accepts (a face reported on a frame where no part of the face
 is in frame) and misplaced boxes; and the mean cost per frame of each step of both paths (decode,
 detection, alignment, pupils, tables; "other" is the rest of the wall time), timed by instrumenting
-the VisionPath's ``detector`` and ``predictor`` objects and ``gaze_pipeline.extract``'s
+the VisionPath's ``detector`` and ``predictor`` objects and ``gaze_pipeline.vision.extract``'s
 ``read_frames``, ``detect_pupil`` and ``build_tables``, in this process only. A table at the end
 checks the targets of issue 11: found >= naive - 1 point on every video; the whole vision path
 >= 10x naive's frames/s on the rendered drive and >= 5x on the others; no false accepts. A full run
@@ -44,12 +44,13 @@ from unittest import mock
 import numpy as np
 import pandas as pd
 
-from gaze_pipeline import extract
-from gaze_pipeline.extract import VisionPath, extract_video
-from gaze_pipeline.face import N_LANDMARKS, FaceDetector
+from gaze_pipeline.markup import N_LANDMARKS
 from gaze_pipeline.synth import plan_population, render_drive
 from gaze_pipeline.synth.clips import render_photo_clip
 from gaze_pipeline.synth.face_model import build_face_model, source_photos
+from gaze_pipeline.vision import extract
+from gaze_pipeline.vision.extract import VisionPath, extract_video
+from gaze_pipeline.vision.face import FaceDetector
 
 #: Face-width bins (dlib-HOG-box pixels) for the found rate by size on the ``sizes`` clip.
 WIDTH_BINS = (80, 100, 125, 160, 200, 250, 301)

@@ -10,14 +10,14 @@ from pathlib import Path
 
 import cv2
 
-from . import __version__
-from .errors import GazePipelineError
-from .face import FaceDetector, StillFaceDetector
-from .features import EYELIDS
-from .glances import read_glances
-from .learning import PRESETS
-from .pupil import DEFAULT_METHOD, METHODS
-from .video import ImageError, read_image
+from gaze_pipeline import __version__
+from gaze_pipeline.errors import GazePipelineError
+from gaze_pipeline.features import EYELIDS
+from gaze_pipeline.glances import read_glances
+from gaze_pipeline.learning import PRESETS
+from gaze_pipeline.vision.face import FaceDetector, StillFaceDetector
+from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
+from gaze_pipeline.vision.video import ImageError, read_image
 
 EPILOG = """\
 The landmark model comes from the face-recognition-models package; nothing is downloaded.
@@ -105,8 +105,8 @@ def _method(args: argparse.Namespace) -> str:
 
 
 def cmd_locate(args: argparse.Namespace) -> int:
-    from .draw import draw_pupil_figure
-    from .extract import VisionPath
+    from gaze_pipeline.vision.draw import draw_pupil_figure
+    from gaze_pipeline.vision.extract import VisionPath
 
     detector = StillFaceDetector(
         FaceDetector(upsample=args.upsample, threshold=args.threshold), cnn_fallback=args.cnn
@@ -147,11 +147,11 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 
 def cmd_extract(args: argparse.Namespace) -> int:
-    from .drives import content_hash
-    from .extract import VisionPath, extract_video, write_tables
-    from .glances import coverage_problem
-    from .io import set_id
-    from .video import probe_video
+    from gaze_pipeline.drives import content_hash
+    from gaze_pipeline.glances import coverage_problem
+    from gaze_pipeline.io import set_id
+    from gaze_pipeline.vision.extract import VisionPath, extract_video, write_tables
+    from gaze_pipeline.vision.video import probe_video
 
     # Everything that can be checked before the long pass over the video is checked first.
     writable_folder(args.out, "--out")
@@ -187,7 +187,7 @@ def cmd_extract(args: argparse.Namespace) -> int:
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
-    from .synth import render_population
+    from gaze_pipeline.synth import render_population
 
     writable_folder(args.out, "--out")
     if args.faces is not None and not args.faces.is_dir():
@@ -220,7 +220,7 @@ def _dagster_env() -> dict[str, str]:
     holding the project's dagster.yaml."""
     import shutil
 
-    from .drives import data_dir
+    from gaze_pipeline.drives import data_dir
 
     env = dict(os.environ)
     # Resolved once, here: the Dagster processes run from the project folder, where a relative
@@ -240,8 +240,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     import subprocess
     import time
 
-    from .drives import data_dir
-    from .synth import render_population
+    from gaze_pipeline.drives import data_dir
+    from gaze_pipeline.synth import render_population
 
     start = time.perf_counter()
     drives = data_dir() / "drives"

@@ -14,9 +14,31 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import DriveError
-from .glances import REGIONS, GlanceError, read_glances
-from .video import find_video
+from gaze_pipeline.errors import DriveError
+from gaze_pipeline.glances import REGIONS, GlanceError, read_glances
+
+#: Suffixes of a drive's video file, ``video.<suffix>``.
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+
+
+def find_video(drive_dir: str | Path) -> Path:
+    """Return the single ``video.*`` file of a drive folder.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the folder has no ``video.<mp4|avi|mkv|mov>``, or more than one.
+    """
+    drive_dir = Path(drive_dir)
+    found = sorted(p for p in drive_dir.glob("video.*") if p.suffix.lower() in VIDEO_SUFFIXES)
+    if len(found) != 1:
+        what = "no" if not found else f"{len(found)}"
+        raise FileNotFoundError(
+            f"{drive_dir}: {what} video file(s) named video.{{{','.join(s[1:] for s in VIDEO_SUFFIXES)}}}; "
+            "a drive folder holds exactly one"
+        )
+    return found[0]
+
 
 DRIVER_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 

@@ -5,9 +5,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .features import owlness
-from .glances import REGIONS
-from .learning import CONFIDENCE_SWEEP
+from gaze_pipeline.features import owlness
+from gaze_pipeline.glances import REGIONS
+from gaze_pipeline.learning import CONFIDENCE_SWEEP
 
 GROUPS = ("lizard", "mixed", "owl")
 

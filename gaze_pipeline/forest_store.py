@@ -48,8 +48,8 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.tree import DecisionTreeClassifier
 from sklearn.tree._tree import NODE_DTYPE, Tree
 
-from .errors import ForestFileError
-from .io import write_atomic
+from gaze_pipeline.errors import ForestFileError
+from gaze_pipeline.io import write_atomic
 
 FORMAT = "gaze-forest"
 FORMAT_VERSION = 1

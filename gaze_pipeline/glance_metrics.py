@@ -46,8 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .glances import REGIONS, Glances, region_of
-from .learning import confidence_ratio, frame_rate
+from gaze_pipeline.glances import REGIONS, Glances, region_of
+from gaze_pipeline.learning import confidence_ratio, frame_rate
 
 #: Regions whose glances count as eyes off the road: every region but the forward road scene,
 #: mirrors included (NHTSA's eyes-off-road time counts every glance away from the forward road).

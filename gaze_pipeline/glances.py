@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import GlanceError
+from gaze_pipeline.errors import GlanceError
 
 #: The 11 annotation classes of the study.
 LABELS = (

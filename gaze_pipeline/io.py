@@ -29,7 +29,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .errors import TableSetError
+from gaze_pipeline.errors import TableSetError
 
 STAMP_KEY = b"gaze_pipeline"
 
@@ -86,7 +86,7 @@ def to_arrow(df: pd.DataFrame | pa.Table, schema: pa.Schema | None, stamp: dict 
 def set_id(content_hash: str, settings: dict) -> str:
     """The id of a vision pass: the same drive content and settings give the same id (so a rerun
     writes byte-identical files), anything else a different one."""
-    from . import __version__
+    from gaze_pipeline import __version__
 
     blob = json.dumps({"content": content_hash, "settings": settings, "version": __version__}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -239,7 +239,7 @@ def check_stamps(stamps: dict[str, dict | None], where: str, fix: str) -> dict:
 
 def partition_file(warehouse: str | Path, table: str, driver: str) -> Path:
     """``<warehouse>/<table>/driver=<driver>/data.parquet``, after checking the driver id."""
-    from .drives import check_driver_id
+    from gaze_pipeline.drives import check_driver_id
 
     return Path(warehouse, table, f"driver={check_driver_id(driver)}", "data.parquet")
 
@@ -314,7 +314,7 @@ def read_partitions(
         On a partition folder whose name is not a valid driver id, mismatched stamps, or a driver
         whose vision tables have no features yet (naming the driver and what to rematerialize).
     """
-    from .drives import DRIVER_ID, check_driver_id
+    from gaze_pipeline.drives import DRIVER_ID, check_driver_id
 
     warehouse = Path(warehouse)
     recover(warehouse / ".txn")

@@ -25,8 +25,8 @@ import pandas as pd
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import confusion_matrix
 
-from .features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES, HEAD_POSE_FEATURES
-from .glances import REGIONS
+from gaze_pipeline.features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES, HEAD_POSE_FEATURES
+from gaze_pipeline.glances import REGIONS
 
 
 def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[str, list[str]]:

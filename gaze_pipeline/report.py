@@ -11,16 +11,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .evaluation import (  # noqa: E402
+from gaze_pipeline.evaluation import (
     GROUPS,
     confidence_tradeoff,
     confusion,
     overall,
     owlness_increase_correlation,
 )
-from .glance_metrics import glance_timeline_figure  # noqa: E402
-from .glances import REGIONS  # noqa: E402
-from .io import write_atomic  # noqa: E402
+from gaze_pipeline.glance_metrics import glance_timeline_figure  # noqa: E402
+from gaze_pipeline.glances import REGIONS  # noqa: E402
+from gaze_pipeline.io import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
 SHORT = {"road": "road", "center_stack": "center\nstack", "instrument_cluster": "instrument\ncluster",

@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from .face import N_LANDMARKS
-from .glances import LABELS, REGIONS
+from gaze_pipeline.glances import LABELS, REGIONS
+from gaze_pipeline.markup import N_LANDMARKS
 
 _KEY = [
     ("frame", pa.int64(), "0-based frame index in the video"),

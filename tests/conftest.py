@@ -19,8 +19,8 @@ def astronaut() -> np.ndarray:
 
 @pytest.fixture(scope="session")
 def vision():
-    from gaze_pipeline.extract import VisionPath
-    from gaze_pipeline.face import FaceDetector
+    from gaze_pipeline.vision.extract import VisionPath
+    from gaze_pipeline.vision.face import FaceDetector
 
     return VisionPath(detector=FaceDetector(upsample=1, threshold=0.0), follow=False)
 

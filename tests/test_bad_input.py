@@ -24,7 +24,7 @@ from assets.vision import features, vision_tables
 from gaze_pipeline import io
 from gaze_pipeline.cli import main
 from gaze_pipeline.drives import DriveError, scan_drives
-from gaze_pipeline.extract import read_tables
+from gaze_pipeline.vision.extract import read_tables
 
 from .conftest import write_video
 

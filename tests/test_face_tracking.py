@@ -5,9 +5,10 @@ import pandas as pd
 import pytest
 
 from gaze_pipeline.cli import main
-from gaze_pipeline.extract import VisionPath, extract_video
-from gaze_pipeline.face import FaceDetector, FaceTracker
 from gaze_pipeline.synth.clips import render_photo_clip
+from gaze_pipeline.vision.extract import VisionPath, extract_video
+from gaze_pipeline.vision.face import FaceDetector
+from gaze_pipeline.vision.tracker import FaceTracker
 
 from .conftest import write_video
 
@@ -134,7 +135,7 @@ def test_the_driver_is_kept_never_the_passenger(tmp_path):
 def test_a_real_driver_clip_keeps_what_the_naive_path_finds():
     """Real rearview-mirror video with head turns (shared YawDD clip): of the frames where full-frame
     dlib HOG (threshold 0) finds the driver, the tracker finds >= 99 % on the same face."""
-    from gaze_pipeline.video import read_frames
+    from gaze_pipeline.vision.video import read_frames
 
     from .conftest import requires_realdata
 

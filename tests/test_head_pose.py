@@ -3,9 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gaze_pipeline.face import N_LANDMARKS
-from gaze_pipeline.features import (
-    HEAD_POSE_FEATURES,
+from gaze_pipeline.features import HEAD_POSE_FEATURES
+from gaze_pipeline.markup import N_LANDMARKS
+from gaze_pipeline.vision.head_pose import (
     camera_matrix,
     euler_angles,
     generic_head_model,

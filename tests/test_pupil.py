@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from gaze_pipeline.pupil import (
+from gaze_pipeline.vision.pupil import (
     DEFAULT_METHOD,
     METHODS,
     REASONS,

@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from gaze_pipeline.face import FaceDetector, LandmarkPredictor
-from gaze_pipeline.pupil import DEFAULT_METHOD
+from gaze_pipeline.vision.face import FaceDetector, LandmarkPredictor
+from gaze_pipeline.vision.pupil import DEFAULT_METHOD
 
 from .conftest import requires_realdata
 

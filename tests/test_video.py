@@ -3,7 +3,7 @@ import pytest
 
 from gaze_pipeline.cli import main
 from gaze_pipeline.glances import GlanceError, read_glances
-from gaze_pipeline.video import VideoError, read_frames
+from gaze_pipeline.vision.video import VideoError, read_frames
 
 from .conftest import write_video
 

@@ -6,11 +6,12 @@ import pandas as pd
 import pytest
 
 from gaze_pipeline.cli import main
-from gaze_pipeline.extract import FrameColumns, FrameResult, build_tables, extract_video
-from gaze_pipeline.face import LEFT_EYE, RIGHT_EYE, FaceDetector
 from gaze_pipeline.features import extract_features, normalize_landmarks
-from gaze_pipeline.pupil import Pupil
+from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
 from gaze_pipeline.schema import TABLES
+from gaze_pipeline.vision.extract import FrameColumns, FrameResult, build_tables, extract_video
+from gaze_pipeline.vision.face import FaceDetector
+from gaze_pipeline.vision.pupil import Pupil
 
 from .conftest import write_video
 

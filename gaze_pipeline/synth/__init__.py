@@ -27,10 +27,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..face import N_LANDMARKS
-from ..glances import region_of, write_glances
-from .behaviour import VEHICLES, Strategy, glance_sequence, simulate_motion
-from .face_model import (
+from gaze_pipeline.glances import region_of, write_glances
+from gaze_pipeline.markup import N_LANDMARKS
+from gaze_pipeline.synth.behaviour import VEHICLES, Strategy, glance_sequence, simulate_motion
+from gaze_pipeline.synth.face_model import (
     FaceModel,
     Identity,
     SourcePhotoError,
@@ -38,7 +38,7 @@ from .face_model import (
     source_photos,
     usable_face_models,
 )
-from .render import (
+from gaze_pipeline.synth.render import (
     DETECTABLE_PITCH,
     DETECTABLE_YAW,
     FPS,

@@ -14,9 +14,10 @@ import cv2
 import numpy as np
 from scipy.spatial import Delaunay
 
-from ..errors import SourcePhotoError
-from ..extract import VisionPath
-from ..face import LEFT_EYE, RIGHT_EYE, FaceDetector
+from gaze_pipeline.errors import SourcePhotoError
+from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
+from gaze_pipeline.vision.extract import VisionPath
+from gaze_pipeline.vision.face import FaceDetector
 
 INTER_OCULAR_MM = 63.0
 #: Depth of the nose landmarks 27-35 in front of the ellipsoid, mm.

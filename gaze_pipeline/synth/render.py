@@ -14,9 +14,9 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..face import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
-from .behaviour import VEHICLES, Motion, Strategy, wander
-from .face_model import FaceModel, Identity
+from gaze_pipeline.markup import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
+from gaze_pipeline.synth.behaviour import VEHICLES, Motion, Strategy, wander
+from gaze_pipeline.synth.face_model import FaceModel, Identity
 
 RENDERER_VERSION = "1.3"
 #: Glasses reflect where the lighting's ``sky`` plus the lenses' facing of the window exceeds this.

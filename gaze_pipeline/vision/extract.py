@@ -14,23 +14,29 @@ import pandas as pd
 import pyarrow as pa
 from tqdm import tqdm
 
-from .face import (
-    LEFT_EYE,
-    N_LANDMARKS,
-    RIGHT_EYE,
+from gaze_pipeline.features import extract_features
+from gaze_pipeline.glances import Glances, region_of
+from gaze_pipeline.io import (
+    SET_TABLES,
+    TableSetError,
+    check_stamps,
+    read_stamp,
+    reading,
+    to_arrow,
+    write_set,
+)
+from gaze_pipeline.markup import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
+from gaze_pipeline.schema import arrow_schema
+from gaze_pipeline.vision.face import (
     CnnFaceDetector,
     FaceBox,
     FaceDetector,
-    FaceTracker,
     LandmarkPredictor,
     StillFaceDetector,
 )
-from .features import extract_features
-from .glances import Glances, region_of
-from .io import SET_TABLES, TableSetError, check_stamps, read_stamp, reading, to_arrow, write_set
-from .pupil import DEFAULT_METHOD, Pupil, detect_pupil
-from .schema import arrow_schema
-from .video import probe_video, read_frames
+from gaze_pipeline.vision.pupil import DEFAULT_METHOD, Pupil, detect_pupil
+from gaze_pipeline.vision.tracker import FaceTracker
+from gaze_pipeline.vision.video import probe_video, read_frames
 
 _NO_FACE = Pupil.missing("no_face")
 
@@ -61,8 +67,8 @@ class VisionPath:
     detector : FaceDetector or StillFaceDetector, optional
         Defaults to :class:`FaceDetector` (HOG, threshold 0).
     predictor : LandmarkPredictor, optional
-    method : str, default :data:`gaze_pipeline.pupil.DEFAULT_METHOD`
-        Pupil detection method, one of :data:`gaze_pipeline.pupil.METHODS`.
+    method : str, default :data:`gaze_pipeline.vision.pupil.DEFAULT_METHOD`
+        Pupil detection method, one of :data:`gaze_pipeline.vision.pupil.METHODS`.
     follow : bool, default True
         Treat the images as a video: a :class:`FaceTracker` follows the face from frame to frame
         with ``detector`` and ``predictor``. ``False`` runs the detector on every whole image
@@ -70,7 +76,7 @@ class VisionPath:
     profile_every : int, default 0
         With ``follow``, beyond the paper: where HOG finds no face, dlib's CNN detector looks for a
         face turned past HOG's reach on every ``profile_every``-th such frame
-        (:class:`~gaze_pipeline.face.FaceTracker`'s ``profile``); 0 leaves it off.
+        (:class:`~gaze_pipeline.vision.tracker.FaceTracker`'s ``profile``); 0 leaves it off.
     """
 
     def __init__(
@@ -157,7 +163,7 @@ class FrameColumns:
     openness : ndarray of shape (capacity, 2)
     blob_area : ndarray of shape (capacity, 2), frame pixels
     reason : ndarray of shape (capacity, 2), object
-        :data:`gaze_pipeline.pupil.REASONS` key, or None when found.
+        :data:`gaze_pipeline.vision.pupil.REASONS` key, or None when found.
     """
 
     def __init__(self, expected_frames: int) -> None:
@@ -312,7 +318,7 @@ def extract_video(
 
     Raises
     ------
-    gaze_pipeline.video.VideoError
+    gaze_pipeline.vision.video.VideoError
         If the video cannot be opened or stops decoding early (names the file and frame).
     """
     info = probe_video(video)

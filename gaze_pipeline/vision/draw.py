@@ -4,9 +4,9 @@ pupils, and under it the six steps of the pupil detection for the parameters tha
 import cv2
 import numpy as np
 
-from .extract import FrameResult
-from .face import LEFT_EYE, RIGHT_EYE
-from .pupil import DEFAULT_METHOD, EYE_WIDTH_PX, cdf_steps, crop_eye
+from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
+from gaze_pipeline.vision.extract import FrameResult
+from gaze_pipeline.vision.pupil import DEFAULT_METHOD, EYE_WIDTH_PX, cdf_steps, crop_eye
 
 STEP_NAMES = ("crop", "masked", "rescaled", "threshold", "opening", "closing")
 _GREEN, _RED, _YELLOW, _WHITE = (60, 200, 60), (40, 40, 230), (0, 220, 255), (255, 255, 255)

@@ -12,9 +12,7 @@ import cv2
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from .errors import ImageError, VideoError
-
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+from gaze_pipeline.errors import ImageError, VideoError
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -169,22 +167,3 @@ def read_frames(path: str | Path, *, tolerance_frames: int = 2) -> Iterator[Fram
             f"{path}: decoding stopped at frame {index} of {info.frame_count} declared "
             f"(t = {index / info.fps:.2f} s); the file is truncated or corrupt from there on"
         )
-
-
-def find_video(drive_dir: str | Path) -> Path:
-    """Return the single ``video.*`` file of a drive folder.
-
-    Raises
-    ------
-    FileNotFoundError
-        If the folder has no ``video.<mp4|avi|mkv|mov>``, or more than one.
-    """
-    drive_dir = Path(drive_dir)
-    found = sorted(p for p in drive_dir.glob("video.*") if p.suffix.lower() in VIDEO_SUFFIXES)
-    if len(found) != 1:
-        what = "no" if not found else f"{len(found)}"
-        raise FileNotFoundError(
-            f"{drive_dir}: {what} video file(s) named video.{{{','.join(s[1:] for s in VIDEO_SUFFIXES)}}}; "
-            "a drive folder holds exactly one"
-        )
-    return found[0]
