@@ -4,8 +4,8 @@ import json
 
 import dagster as dg
 
-from gaze_pipeline.drives import DRIVER_ID, DriveError, scan_drives
-from gaze_pipeline.io import SET_TABLES
+from gaze_pipeline.warehouse.drives import DRIVER_ID, DriveError, scan_drives
+from gaze_pipeline.warehouse.table_sets import SET_TABLES
 
 from .evaluation import (
     correlation_screen,

@@ -11,8 +11,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import dagster as dg
 
-from gaze_pipeline.drives import MIN_ELIGIBLE, eligible_drivers, scan_drives
 from gaze_pipeline.evaluation import overall
+from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, eligible_drivers, scan_drives
 
 from .definitions import defs
 from .resources import Warehouse, drives_dir

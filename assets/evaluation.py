@@ -16,7 +16,6 @@ from pydantic import Field, model_validator
 
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline import glance_metrics as gm
-from gaze_pipeline.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
 from gaze_pipeline.features import EYELIDS
 from gaze_pipeline.forest_store import save_forest
 from gaze_pipeline.learning import (
@@ -32,6 +31,7 @@ from gaze_pipeline.learning import (
     train_on_drivers,
 )
 from gaze_pipeline.report import ReportInputs, write_report
+from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
 
 from . import metadata
 from .resources import Warehouse

@@ -10,8 +10,8 @@ import pandas as pd
 from pydantic import Field
 
 from gaze_pipeline import glance_metrics as gm
-from gaze_pipeline.drives import check_driver_id
 from gaze_pipeline.learning import frame_rate
+from gaze_pipeline.warehouse.drives import check_driver_id
 
 from . import metadata
 from .evaluation import NIGHTLY, TIMELINE_SOURCES, EvaluationSettings, _eligible, gaze_decisions

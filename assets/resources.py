@@ -9,8 +9,17 @@ import pandas as pd
 import pyarrow as pa
 from pydantic import Field
 
-from gaze_pipeline import io
-from gaze_pipeline.drives import data_dir
+from gaze_pipeline.warehouse.atomic import row_count, to_arrow, write_atomic, write_parquet_atomic
+from gaze_pipeline.warehouse.drives import data_dir
+from gaze_pipeline.warehouse.partitions import (
+    partition_file,
+    read_partition,
+    read_partitions,
+    write_features,
+    write_vision_set,
+)
+from gaze_pipeline.warehouse.stamps import read_stamp
+from gaze_pipeline.warehouse.table_sets import SET_TABLES, VISION_TABLES
 
 
 def drives_dir() -> Path:
@@ -21,7 +30,7 @@ class Warehouse(dg.ConfigurableResource):
     """The Parquet warehouse: ``<base_dir>/<table>/driver=<id>/data.parquet`` per driver, else
     ``<base_dir>/<table>.parquet``; files beside a table (the report, the model, pictures) in
     ``<base_dir>/<table>/``. Every write goes through a temporary file and a rename, a drive's
-    tables as one set (``gaze_pipeline.io``), so a failed run never leaves a truncated file.
+    tables as one set (``gaze_pipeline.warehouse``), so a failed run never leaves a truncated file.
 
     Every asset, the sensor and ``gaze-pipeline demo`` read and write through this resource, so
     ``base_dir`` moves all of it.
@@ -42,7 +51,7 @@ class Warehouse(dg.ConfigurableResource):
         """The Parquet file of ``table`` (of ``driver``'s partition, after checking the id)."""
         if driver is None:
             return self.root / f"{table}.parquet"
-        return io.partition_file(self.root, table, driver)
+        return partition_file(self.root, table, driver)
 
     def folder(self, table: str, driver: str | None = None) -> Path:
         """Where files beside ``table``'s data go (``<table>/`` or ``<table>/driver=<id>/``)."""
@@ -61,35 +70,35 @@ class Warehouse(dg.ConfigurableResource):
         self, table: str, driver: str, columns: list[str] | None = None
     ) -> tuple[pd.DataFrame, dict | None]:
         """One driver's table and its stamp, read under the set's lock."""
-        return io.read_partition(self.root, table, driver, columns)
+        return read_partition(self.root, table, driver, columns)
 
     def read_partitions(
         self, table: str, drivers: list[str] | None = None, columns: list[str] | None = None
     ) -> pd.DataFrame:
         """Every driver's partition of ``table`` (or ``drivers``'), with the ``driver`` column; the
         per-drive tables of one driver are checked to belong to one set."""
-        return io.read_partitions(self.root, table, drivers, columns=columns)
+        return read_partitions(self.root, table, drivers, columns=columns)
 
     def row_count(self, table: str, driver: str) -> int:
         """Rows of one driver's partition, from the Parquet footer."""
-        return io.row_count(self.path(table, driver))
+        return row_count(self.path(table, driver))
 
     def stamp(self, table: str, driver: str) -> dict | None:
         """The stamp of one driver's partition, ``None`` when it is absent or unstamped."""
         path = self.path(table, driver)
-        return io.read_stamp(path) if path.is_file() else None
+        return read_stamp(path) if path.is_file() else None
 
     # -- writes -------------------------------------------------------------------------------------
 
     def write_table(self, table: str, df: pd.DataFrame, driver: str | None = None) -> Path:
         """A table that is not part of a drive's set (atomic)."""
-        return io.write_parquet_atomic(df, self.path(table, driver))
+        return write_parquet_atomic(df, self.path(table, driver))
 
     def write_vision_set(self, driver: str, tables: dict[str, pa.Table]) -> None:
-        io.write_vision_set(self.root, driver, tables)
+        write_vision_set(self.root, driver, tables)
 
     def write_features(self, driver: str, df: pd.DataFrame, stamp: dict | None) -> Path:
-        return io.write_features(self.root, driver, io.to_arrow(df, None, stamp), stamp)
+        return write_features(self.root, driver, to_arrow(df, None, stamp), stamp)
 
     def write_file(
         self, table: str, name: str, write: Callable[[Path], object], driver: str | None = None
@@ -101,7 +110,7 @@ class Warehouse(dg.ConfigurableResource):
             raise ValueError(
                 f"{name}: a file beside {table}'s partitions must start with '_' (hive readers skip those)"
             )
-        return io.write_atomic(self.folder(table, driver) / name, write)
+        return write_atomic(self.folder(table, driver) / name, write)
 
 
 # Vision outputs of a step waiting for the rest of their set: (run, step, partition) -> {name: table}.
@@ -127,14 +136,14 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
             if not (obj.driver.astype(str) == key).all():
                 raise ValueError(f"{name}: rows of other drivers in partition {key}")
             obj = obj.drop(columns="driver").pipe(lambda df: setattr(df, "attrs", obj.attrs) or df)
-        if key is None or name not in io.SET_TABLES:
+        if key is None or name not in SET_TABLES:
             self.warehouse.write_table(name, obj, key)
-        elif name in io.VISION_TABLES:
+        elif name in VISION_TABLES:
             for stale in [k for k in _PENDING if k[0] != context.run_id]:
                 del _PENDING[stale]  # left by a step of an earlier run in this process that failed
             pending = _PENDING.setdefault((context.run_id, context.step_key, key), {})
-            pending[name] = io.to_arrow(obj, None, obj.attrs.get("gaze_stamp"))
-            if set(pending) == set(io.VISION_TABLES):
+            pending[name] = to_arrow(obj, None, obj.attrs.get("gaze_stamp"))
+            if set(pending) == set(VISION_TABLES):
                 del _PENDING[(context.run_id, context.step_key, key)]
                 self.warehouse.write_vision_set(key, pending)
         else:

@@ -9,8 +9,6 @@ import numpy as np
 import pandas as pd
 from pydantic import Field, field_validator
 
-from gaze_pipeline import io
-from gaze_pipeline.drives import drive_folder, driver_roster, open_drive
 from gaze_pipeline.glances import (
     DEFAULT_REGION_OF_LABEL,
     LABELS,
@@ -20,18 +18,21 @@ from gaze_pipeline.glances import (
     coverage_problem,
     read_glances,
 )
-from gaze_pipeline.schema import arrow_schema, describe, table_problems
 from gaze_pipeline.vision.draw import draw_landmarks
 from gaze_pipeline.vision.extract import VisionPath, build_features, extract_video
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.vision.video import probe_video
+from gaze_pipeline.warehouse.drives import drive_folder, driver_roster, open_drive
+from gaze_pipeline.warehouse.schema import arrow_schema, describe, table_problems
+from gaze_pipeline.warehouse.stamps import check_stamps, set_id
+from gaze_pipeline.warehouse.table_sets import VISION_TABLES
 
 from . import metadata
 from .resources import Warehouse, drives_dir
 
 drivers_partitions = dg.DynamicPartitionsDefinition(name="drivers")
 
-PER_DRIVER_TABLES = io.VISION_TABLES
+PER_DRIVER_TABLES = VISION_TABLES
 
 #: Each step's code_version. Bump a step's number when the same drive and settings would give
 #: different tables (an algorithm, a default or a column changes), so the UI marks the partitions
@@ -120,7 +121,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
     outs={
         name: dg.AssetOut(
             io_manager_key="warehouse_io",
-            description=f"per-frame {name}; columns in gaze_pipeline.schema",
+            description=f"per-frame {name}; columns in gaze_pipeline.warehouse.schema",
             code_version=CODE_VERSIONS["vision_tables"],
             kinds={"opencv", "dlib", "parquet"},
         )
@@ -146,7 +147,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
     glances = read_glances(drive.glances)
     content = drive.content_hash()
     settings = {"pupil_method": config.pupil_method}
-    stamp = {"driver": drive.driver_id, "content_hash": content, "set": io.set_id(content, settings)}
+    stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}
     stamp |= {"vision": settings}
     keep: list[tuple[np.ndarray, object]] = []
     step = max(1, info.frame_count // 4)
@@ -228,7 +229,7 @@ def features(
     pruning_flags: pd.DataFrame,
 ):
     driver = context.partition_key
-    stamp = io.check_stamps(
+    stamp = check_stamps(
         {n: t.attrs.get("gaze_stamp") for n, t in zip(PER_DRIVER_TABLES, (landmarks, pupils, pruning_flags))},
         f"driver {driver}",
         f"run process_driver for partition {driver} (the vision pass and its features)",

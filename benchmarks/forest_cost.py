@@ -16,7 +16,7 @@ CHILD = r"""
 import json, pickle, resource, sys, time
 from pathlib import Path
 import numpy as np, pandas as pd
-from gaze_pipeline.io import read_partitions
+from gaze_pipeline.warehouse.partitions import read_partitions
 from gaze_pipeline.learning import PRESETS, FEATURE_SETS, balance_by_subsampling, loso_fold, train_forest
 warehouse, what = sys.argv[1], sys.argv[2]
 feats = read_partitions(warehouse, "features")

@@ -42,12 +42,12 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline import glance_metrics as gm
-from gaze_pipeline.drives import driver_roster
 from gaze_pipeline.features import HEAD_POSE_FEATURES
 from gaze_pipeline.glances import region_of
-from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import PRESETS, compared_features, frame_rate, loso_fold, votes_on_drivers
 from gaze_pipeline.vision.head_pose import head_pose_table
+from gaze_pipeline.warehouse.drives import driver_roster
+from gaze_pipeline.warehouse.partitions import read_partitions
 
 WEIGHTS = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
 TARGET_REGIONS = ("road", "rearview_mirror")

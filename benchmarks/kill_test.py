@@ -4,7 +4,7 @@ two concurrent runs of one partition: afterwards a drive's tables must be all ol
 
 Old and new differ in their glances (so in their content hash and set id). After each kill the
 tables are classified from their stamps, first raw (as left on disk) and then as every reader of
-gaze-pipeline sees them (after :func:`gaze_pipeline.io.recover` finishes or undoes a set a killed
+gaze-pipeline sees them (after :func:`gaze_pipeline.warehouse.recover` finishes or undoes a set a killed
 writer left). In the warehouse, a run killed between its vision step and its features step leaves
 the new vision tables and no features (the old features went with the old set): "new, features
 pending", never old features beside new vision tables.
@@ -24,7 +24,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from gaze_pipeline import io
+from gaze_pipeline.warehouse import SET_TABLES, partition_file, read_stamp, recover
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = """
@@ -101,8 +101,8 @@ def extract_kills(tmp: Path, drive: Path, n: int, rng: random.Random) -> Counter
     start = time.perf_counter()
     subprocess.run(base + ["--out", str(probe), "--glances", str(glances_new)], check=True, env=env)
     full = time.perf_counter() - start
-    old = io.read_stamp(old_dir / "pruning_flags.parquet")["set"]
-    new = io.read_stamp(probe / "pruning_flags.parquet")["set"]
+    old = read_stamp(old_dir / "pruning_flags.parquet")["set"]
+    new = read_stamp(probe / "pruning_flags.parquet")["set"]
     print(f"extract --out: a full run takes {full:.1f} s; old set {old}, new set {new}")
     counts = Counter()
     points = Delays(n, full, rng)
@@ -113,7 +113,7 @@ def extract_kills(tmp: Path, drive: Path, n: int, rng: random.Random) -> Counter
         how, ran = kill_at(base + ["--out", str(out), "--glances", str(glances_new)], delay, env)
         points.record(how, ran)
         raw = classify(_folder_stamps(out), old, new)
-        io.recover(out, "tables")
+        recover(out, "tables")
         seen = classify(_folder_stamps(out), old, new)
         counts[f"{how}: {seen}"] += 1
         if raw != seen:
@@ -123,15 +123,15 @@ def extract_kills(tmp: Path, drive: Path, n: int, rng: random.Random) -> Counter
 
 
 def _folder_stamps(out: Path) -> dict:
-    return {t: _stamp(out / f"{t}.parquet") for t in io.SET_TABLES}
+    return {t: _stamp(out / f"{t}.parquet") for t in SET_TABLES}
 
 
 def _stamp(path: Path):
-    return io.read_stamp(path) if path.is_file() else None
+    return read_stamp(path) if path.is_file() else None
 
 
 def _warehouse_stamps(warehouse: Path, driver: str) -> dict:
-    return {t: _stamp(io.partition_file(warehouse, t, driver)) for t in io.SET_TABLES}
+    return {t: _stamp(partition_file(warehouse, t, driver)) for t in SET_TABLES}
 
 
 def run_kills(tmp: Path, n: int, rng: random.Random) -> tuple[Counter, Counter]:
@@ -170,7 +170,7 @@ def run_kills(tmp: Path, n: int, rng: random.Random) -> tuple[Counter, Counter]:
         how, ran = kill_at(cmd, delay, env, ROOT)
         points.record(how, ran)
         raw = classify(_warehouse_stamps(warehouse, "d001"), old, new)
-        io.recover(warehouse / ".txn")
+        recover(warehouse / ".txn")
         seen = classify(_warehouse_stamps(warehouse, "d001"), old, new)
         counts[f"{how}: {seen}"] += 1
         if raw != seen:

@@ -29,8 +29,8 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline import forest_store
-from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import PRESETS, compared_features, train_on_drivers
+from gaze_pipeline.warehouse.partitions import read_partitions
 
 LOAD = r"""
 import json, re, sys, time

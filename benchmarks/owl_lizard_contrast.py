@@ -30,8 +30,8 @@ from gaze_pipeline.evaluation import (
     per_driver_accuracy,
 )
 from gaze_pipeline.features import EYELIDS
-from gaze_pipeline.io import read_partitions
 from gaze_pipeline.learning import Preset, loso_fold
+from gaze_pipeline.warehouse.partitions import read_partitions
 
 
 def _fold(driver, features, eligible, preset, frames):

@@ -306,8 +306,8 @@ def grow_folds(
     for more. With ``rule`` (and ``--repeats`` at least 5) ``paper_stop``'s stopping rule ends a
     fold where that preset would end it. The results per engine, and the seconds per forest of each
     engine that grew any in this run."""
-    from gaze_pipeline.io import write_atomic
     from gaze_pipeline.learning import Preset, loso_fold
+    from gaze_pipeline.warehouse.atomic import write_atomic
 
     features = _features(args.warehouse)
     stop = dict(stop_se=STOP_SE, min_repeats=MIN_REPEATS) if rule and args.repeats >= MIN_REPEATS else {}

@@ -37,13 +37,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gaze_pipeline.drives import VIDEO_SUFFIXES
 from gaze_pipeline.markup import N_LANDMARKS
 from gaze_pipeline.vision.draw import contact_sheet, draw_landmarks, label
 from gaze_pipeline.vision.extract import FrameResult, VisionPath, extract_video
 from gaze_pipeline.vision.face import FaceBox, FaceDetector
 from gaze_pipeline.vision.pupil import Pupil
 from gaze_pipeline.vision.video import read_frames
+from gaze_pipeline.warehouse.drives import VIDEO_SUFFIXES
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_VIDEOS = ROOT / ".." / "shared" / "realdata" / "driver_video"

@@ -147,11 +147,11 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 
 def cmd_extract(args: argparse.Namespace) -> int:
-    from gaze_pipeline.drives import content_hash
     from gaze_pipeline.glances import coverage_problem
-    from gaze_pipeline.io import set_id
     from gaze_pipeline.vision.extract import VisionPath, extract_video, write_tables
     from gaze_pipeline.vision.video import probe_video
+    from gaze_pipeline.warehouse.drives import content_hash
+    from gaze_pipeline.warehouse.stamps import set_id
 
     # Everything that can be checked before the long pass over the video is checked first.
     writable_folder(args.out, "--out")
@@ -220,7 +220,7 @@ def _dagster_env() -> dict[str, str]:
     holding the project's dagster.yaml."""
     import shutil
 
-    from gaze_pipeline.drives import data_dir
+    from gaze_pipeline.warehouse.drives import data_dir
 
     env = dict(os.environ)
     # Resolved once, here: the Dagster processes run from the project folder, where a relative
@@ -240,8 +240,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     import subprocess
     import time
 
-    from gaze_pipeline.drives import data_dir
     from gaze_pipeline.synth import render_population
+    from gaze_pipeline.warehouse.drives import data_dir
 
     start = time.perf_counter()
     drives = data_dir() / "drives"
@@ -336,7 +336,7 @@ def _add_extract(sub) -> None:
         "extract",
         help="run face detection, alignment, pupil detection and features over a video; write Parquet",
         description="Write DIR/landmarks.parquet, pupils.parquet, pruning_flags.parquet and features.parquet "
-        "(columns documented in gaze_pipeline/schema.py).",
+        "(columns documented in gaze_pipeline/warehouse/schema.py).",
     )
     p.add_argument("video", type=Path, metavar="VIDEO", help="any video OpenCV can read (mp4, avi, mkv)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")

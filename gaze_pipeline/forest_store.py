@@ -49,7 +49,7 @@ from sklearn.tree import DecisionTreeClassifier
 from sklearn.tree._tree import NODE_DTYPE, Tree
 
 from gaze_pipeline.errors import ForestFileError
-from gaze_pipeline.io import write_atomic
+from gaze_pipeline.warehouse.atomic import write_atomic
 
 FORMAT = "gaze-forest"
 FORMAT_VERSION = 1

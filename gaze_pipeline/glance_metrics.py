@@ -201,7 +201,7 @@ def estimate_prior(
     Parameters
     ----------
     pruning_flags : DataFrame
-        The training drivers' ``pruning_flags`` tables (:mod:`gaze_pipeline.schema`) with a
+        The training drivers' ``pruning_flags`` tables (:mod:`gaze_pipeline.warehouse.schema`) with a
         ``driver`` column: ``frame``, ``timestamp_s``, ``usable`` and ``label`` are used. Labels map
         to regions by the paper's mapping; frames without a region break the chain.
     pseudo_count : float, default 1

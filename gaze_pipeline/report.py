@@ -20,7 +20,7 @@ from gaze_pipeline.evaluation import (
 )
 from gaze_pipeline.glance_metrics import glance_timeline_figure  # noqa: E402
 from gaze_pipeline.glances import REGIONS  # noqa: E402
-from gaze_pipeline.io import write_atomic  # noqa: E402
+from gaze_pipeline.warehouse.atomic import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
 SHORT = {"road": "road", "center_stack": "center\nstack", "instrument_cluster": "instrument\ncluster",

@@ -155,7 +155,7 @@ def test_sensor_adds_partitions_skips_invalid_and_reruns_changed(data, instance,
 KILL_MID_WRITE = """
 import os, signal, sys
 import pandas as pd, pyarrow.parquet as pq
-from gaze_pipeline.io import write_parquet_atomic
+from gaze_pipeline.warehouse.atomic import write_parquet_atomic
 real = pq.write_table
 def dying(table, where, **kw):
     real(table.slice(0, 10), where, **kw)       # part of the file is on disk ...
@@ -166,7 +166,7 @@ write_parquet_atomic(pd.DataFrame({"frame": range(100000)}), sys.argv[1])
 
 
 def test_run_killed_mid_write_leaves_previous_file(tmp_path):
-    from gaze_pipeline.io import write_parquet_atomic
+    from gaze_pipeline.warehouse.atomic import write_parquet_atomic
 
     path = tmp_path / "driver=d001" / "data.parquet"
     write_parquet_atomic(pd.DataFrame({"frame": [1, 2, 3]}), path)

@@ -21,10 +21,14 @@ from assets.automation import new_drives, rerun_all_drivers
 from assets.definitions import defs
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import features, vision_tables
-from gaze_pipeline import io
 from gaze_pipeline.cli import main
-from gaze_pipeline.drives import DriveError, scan_drives
+from gaze_pipeline.errors import TableSetError
 from gaze_pipeline.vision.extract import read_tables
+from gaze_pipeline.warehouse.atomic import write_parquet_atomic
+from gaze_pipeline.warehouse.drives import DriveError, scan_drives
+from gaze_pipeline.warehouse.partitions import partition_file, read_partitions
+from gaze_pipeline.warehouse.stamps import STAMP_KEY, read_stamp
+from gaze_pipeline.warehouse.table_sets import SET_TABLES
 
 from .conftest import write_video
 
@@ -397,7 +401,7 @@ def test_sensor_one_bad_drive_never_stops_the_others(kind, data, instance, monke
 
 
 def test_sensor_unreadable_video_while_hashing(data, instance, monkeypatch):
-    from gaze_pipeline import drives
+    from gaze_pipeline.warehouse import drives
 
     real = drives.content_hash
 
@@ -463,16 +467,16 @@ def test_process_driver_refuses_bad_partition_key(key, data, instance):
 @pytest.mark.parametrize("key", ["../outside", "a/b"])
 def test_readers_refuse_bad_driver_keys(key, data):
     with pytest.raises(DriveError, match="not a valid driver id"):
-        io.read_partitions(data / "warehouse", "features", [key])
+        read_partitions(data / "warehouse", "features", [key])
     with pytest.raises(DriveError, match="not a valid driver id"):
-        io.partition_file(data / "warehouse", "features", key)
+        partition_file(data / "warehouse", "features", key)
 
 
 def test_reader_refuses_a_stray_partition_folder(tmp_path):
     bad = tmp_path / "features" / "driver=bad id" / "data.parquet"
-    io.write_parquet_atomic(pd.DataFrame({"frame": [0]}), bad)
-    with pytest.raises(io.TableSetError, match="'driver=bad id' is not a driver partition"):
-        io.read_partitions(tmp_path, "features")
+    write_parquet_atomic(pd.DataFrame({"frame": [0]}), bad)
+    with pytest.raises(TableSetError, match="'driver=bad id' is not a driver partition"):
+        read_partitions(tmp_path, "features")
 
 
 # --- one drive's tables are one set ----------------------------------------------------------------
@@ -480,19 +484,19 @@ def test_reader_refuses_a_stray_partition_folder(tmp_path):
 
 def _restamp(path: Path, **changes) -> None:
     table = pq.read_table(path)
-    stamp = io.read_stamp(path)
+    stamp = read_stamp(path)
     if changes.get("drop"):
-        meta = {k: v for k, v in table.schema.metadata.items() if k != io.STAMP_KEY}
-        io.write_parquet_atomic(table.replace_schema_metadata(meta), path)
+        meta = {k: v for k, v in table.schema.metadata.items() if k != STAMP_KEY}
+        write_parquet_atomic(table.replace_schema_metadata(meta), path)
     else:
-        io.write_parquet_atomic(table, path, stamp=stamp | changes)
+        write_parquet_atomic(table, path, stamp=stamp | changes)
 
 
 @pytest.mark.parametrize("kind", ["pupils from another pass", "features from another video", "unstamped"])
 def test_cli_tables_of_different_sets_are_refused(kind, clip, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(clip / "good", out)
-    assert set(read_tables(out)) == set(io.SET_TABLES)  # the good set reads back
+    assert set(read_tables(out)) == set(SET_TABLES)  # the good set reads back
     if kind == "pupils from another pass":
         _restamp(out / "pupils.parquet", set="0" * 16)
         match = "different vision passes"
@@ -502,7 +506,7 @@ def test_cli_tables_of_different_sets_are_refused(kind, clip, tmp_path):
     else:
         _restamp(out / "landmarks.parquet", drop=True)
         match = "landmarks carry no gaze_pipeline stamp"
-    with pytest.raises(io.TableSetError, match=match):
+    with pytest.raises(TableSetError, match=match):
         read_tables(out)
 
 
@@ -519,7 +523,7 @@ def materialized(data, instance):
 
 def test_warehouse_sets_are_stamped_and_checked(materialized, instance):
     warehouse, result = materialized
-    stamps = {t: io.read_stamp(io.partition_file(warehouse, t, "d001")) for t in io.SET_TABLES}
+    stamps = {t: read_stamp(partition_file(warehouse, t, "d001")) for t in SET_TABLES}
     assert len({s["set"] for s in stamps.values()}) == 1
     assert {s["content_hash"] for s in stamps.values()} == {
         result.asset_materializations_for_node("vision_tables")[0].metadata["content_hash"].value
@@ -527,11 +531,11 @@ def test_warehouse_sets_are_stamped_and_checked(materialized, instance):
     coverage = [c for c in result.get_asset_check_evaluations() if c.check_name == "glance_coverage"]
     assert coverage and coverage[0].passed
     # A reader refuses features of another pass beside these vision tables ...
-    _restamp(io.partition_file(warehouse, "features", "d001"), set="2" * 16)
-    with pytest.raises(io.TableSetError, match="driver d001: .* run process_driver for partition d001"):
-        io.read_partitions(warehouse, "features")
+    _restamp(partition_file(warehouse, "features", "d001"), set="2" * 16)
+    with pytest.raises(TableSetError, match="driver d001: .* run process_driver for partition d001"):
+        read_partitions(warehouse, "features")
     # ... and the features asset refuses to join vision tables of different passes.
-    _restamp(io.partition_file(warehouse, "pupils", "d001"), set="3" * 16)
+    _restamp(partition_file(warehouse, "pupils", "d001"), set="3" * 16)
     failed = dg.materialize(
         [vision_tables, features], selection=[features], partition_key="d001", instance=instance,
         resources=warehouse_resources(Warehouse()), raise_on_error=False,
@@ -543,9 +547,9 @@ def test_warehouse_sets_are_stamped_and_checked(materialized, instance):
 
 def test_vision_without_features_is_reported_by_readers(materialized):
     warehouse, _ = materialized
-    io.partition_file(warehouse, "features", "d001").unlink()
-    with pytest.raises(io.TableSetError, match="no features for driver.s. d001"):
-        io.read_partitions(warehouse, "features")
+    partition_file(warehouse, "features", "d001").unlink()
+    with pytest.raises(TableSetError, match="no features for driver.s. d001"):
+        read_partitions(warehouse, "features")
 
 
 def test_glance_coverage_check_fails_loudly(data, instance):
@@ -568,7 +572,7 @@ def test_relative_data_dir_reaches_the_dagster_processes(tmp_path, monkeypatch):
     monkeypatch.delenv("DAGSTER_HOME", raising=False)
     env = _dagster_env()
     assert env["GAZE_DATA_DIR"] == str(tmp_path / "rel-data")
-    code = "from gaze_pipeline.drives import data_dir; print(data_dir())"
+    code = "from gaze_pipeline.warehouse.drives import data_dir; print(data_dir())"
     got = subprocess.run([sys.executable, "-c", code], env=env, cwd="/", capture_output=True, text=True)
     assert got.stdout.strip() == str(tmp_path / "rel-data")
 

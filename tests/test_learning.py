@@ -12,7 +12,6 @@ from gaze_pipeline.evaluation import (
 )
 from gaze_pipeline.features import HEAD_FEATURES, owlness
 from gaze_pipeline.glances import REGIONS
-from gaze_pipeline.io import write_parquet_atomic
 from gaze_pipeline.learning import (
     CONFIDENCE_SWEEP,
     Decisions,
@@ -25,6 +24,7 @@ from gaze_pipeline.learning import (
     empty_results,
     loso_fold,
 )
+from gaze_pipeline.warehouse.atomic import write_parquet_atomic
 
 
 def test_subsampling_equalises_training_classes():

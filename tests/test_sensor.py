@@ -7,7 +7,7 @@ import pytest
 from assets.automation import new_drives
 from assets.definitions import defs
 from assets.resources import Warehouse
-from gaze_pipeline.drives import Drive
+from gaze_pipeline.warehouse.drives import Drive
 
 # Every test here materializes assets through Dagster.
 pytestmark = pytest.mark.slow

@@ -8,10 +8,10 @@ import pytest
 from gaze_pipeline.cli import main
 from gaze_pipeline.features import extract_features, normalize_landmarks
 from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
-from gaze_pipeline.schema import TABLES
 from gaze_pipeline.vision.extract import FrameColumns, FrameResult, build_tables, extract_video
 from gaze_pipeline.vision.face import FaceDetector
 from gaze_pipeline.vision.pupil import Pupil
+from gaze_pipeline.warehouse.schema import TABLES
 
 from .conftest import write_video
 
@@ -106,7 +106,7 @@ def test_locate_reports_unreadable_image(tmp_path, capsys):
 
 
 def test_table_problems_catch_bad_tables(tmp_path, astronaut_frames):
-    from gaze_pipeline.schema import table_problems
+    from gaze_pipeline.warehouse.schema import table_problems
 
     tables = extract_video(write_video(tmp_path / "v.mp4", astronaut_frames[:4]), progress=False)
     assert table_problems("features", tables.features) == []

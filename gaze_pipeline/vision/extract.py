@@ -1,4 +1,4 @@
-"""Steps 1-4 over a whole video: from frames to the per-frame tables of :mod:`gaze_pipeline.schema`.
+"""Steps 1-4 over a whole video: from frames to the per-frame tables of :mod:`gaze_pipeline.warehouse.schema`.
 
 The frame loop only fills preallocated NumPy arrays; tables are built once at the end.
 """
@@ -14,19 +14,10 @@ import pandas as pd
 import pyarrow as pa
 from tqdm import tqdm
 
+from gaze_pipeline.errors import TableSetError
 from gaze_pipeline.features import extract_features
 from gaze_pipeline.glances import Glances, region_of
-from gaze_pipeline.io import (
-    SET_TABLES,
-    TableSetError,
-    check_stamps,
-    read_stamp,
-    reading,
-    to_arrow,
-    write_set,
-)
 from gaze_pipeline.markup import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
-from gaze_pipeline.schema import arrow_schema
 from gaze_pipeline.vision.face import (
     CnnFaceDetector,
     FaceBox,
@@ -37,6 +28,10 @@ from gaze_pipeline.vision.face import (
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, Pupil, detect_pupil
 from gaze_pipeline.vision.tracker import FaceTracker
 from gaze_pipeline.vision.video import probe_video, read_frames
+from gaze_pipeline.warehouse.atomic import to_arrow
+from gaze_pipeline.warehouse.schema import arrow_schema
+from gaze_pipeline.warehouse.stamps import check_stamps, read_stamp
+from gaze_pipeline.warehouse.table_sets import SET_TABLES, reading, write_set
 
 _NO_FACE = Pupil.missing("no_face")
 
@@ -115,7 +110,7 @@ class VisionPath:
 
 @dataclass(frozen=True)
 class VisionTables:
-    """The per-frame tables of one video (columns in :mod:`gaze_pipeline.schema`).
+    """The per-frame tables of one video (columns in :mod:`gaze_pipeline.warehouse.schema`).
 
     Attributes
     ----------
@@ -271,7 +266,7 @@ def build_features(
     Parameters
     ----------
     landmarks, pupils, pruning_flags : DataFrame
-        One video's tables (:mod:`gaze_pipeline.schema`), row-aligned by frame.
+        One video's tables (:mod:`gaze_pipeline.warehouse.schema`), row-aligned by frame.
     region_of_label : dict, optional
         The 11 -> 6 label mapping; labels it does not name get a null region.
         Defaults to the paper's (:data:`gaze_pipeline.glances.DEFAULT_REGION_OF_LABEL`).
@@ -353,7 +348,7 @@ def extract_video(
 def write_tables(tables: VisionTables, out_dir: str | Path, stamp: dict | None = None) -> dict[str, Path]:
     """Write each table as ``out_dir/<table>.parquet``, the four as one set (:func:`io.write_set`):
     a kill at any point leaves all the previous tables or all the new ones. ``stamp`` (the drive's
-    content hash and the set id, see :mod:`gaze_pipeline.io`) goes into every table's metadata,
+    content hash and the set id, see :mod:`gaze_pipeline.warehouse.stamps`) goes into every table's metadata,
     with the table's name. Returns the paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -148,7 +148,7 @@ def head_pose(
 
 
 def head_pose_table(landmarks: pd.DataFrame, frame_size: tuple[int, int]) -> pd.DataFrame:
-    """:func:`head_pose` of a ``landmarks`` table (:mod:`gaze_pipeline.schema`).
+    """:func:`head_pose` of a ``landmarks`` table (:mod:`gaze_pipeline.warehouse.schema`).
 
     Returns
     -------

@@ -104,7 +104,7 @@ def table_problems(name: str, df: pd.DataFrame) -> list[str]:
     problems = []
     expected = arrow_schema(name)
     if list(df.columns) != expected.names:
-        problems.append(f"columns differ from gaze_pipeline.schema.TABLES[{name!r}]")
+        problems.append(f"columns differ from gaze_pipeline.warehouse.schema.TABLES[{name!r}]")
     else:
         actual = pa.Schema.from_pandas(df, preserve_index=False)
         for f in expected:
