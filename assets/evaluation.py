@@ -15,7 +15,7 @@ import pydantic
 from pydantic import Field, model_validator
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline import glance_metrics as gm
+from gaze_pipeline import glances as gm
 from gaze_pipeline.features import EYELIDS
 from gaze_pipeline.forest_store import save_forest
 from gaze_pipeline.learning import (

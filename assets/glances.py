@@ -1,5 +1,5 @@
 """Beyond the paper: per-frame decisions become glances, scored against the annotated glances, with
-the metrics distraction studies report (``gaze_pipeline.glance_metrics``)."""
+the metrics distraction studies report (``gaze_pipeline.glances``)."""
 
 import io as _io
 
@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 from pydantic import Field
 
-from gaze_pipeline import glance_metrics as gm
+from gaze_pipeline import glances as gm
 from gaze_pipeline.learning import frame_rate
+from gaze_pipeline.report.figures import glance_timeline_figure
 from gaze_pipeline.warehouse.drives import check_driver_id
 
 from . import metadata
@@ -41,7 +42,7 @@ class GlanceConfig(dg.Config):
 def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
     import matplotlib.pyplot as plt
 
-    fig = gm.glance_timeline_figure(tables)
+    fig = glance_timeline_figure(tables)
     buffer = _io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
     plt.close(fig)

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from pydantic import Field, field_validator
 
-from gaze_pipeline.glances import (
+from gaze_pipeline.annotations import (
     DEFAULT_REGION_OF_LABEL,
     LABELS,
     MIN_COVERAGE,
@@ -58,7 +58,7 @@ class FeaturesConfig(dg.Config):
 
     region_of_label: dict[str, str] = Field(
         default=dict(DEFAULT_REGION_OF_LABEL),
-        description="The study's labels (gaze_pipeline.glances.LABELS) to the paper's 6 regions; labels "
+        description="The study's labels (gaze_pipeline.annotations.LABELS) to the paper's 6 regions; labels "
         "left out (by default uncodable and other) are excluded.",
     )
 

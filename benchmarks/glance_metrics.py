@@ -13,7 +13,7 @@ Part ``glances``: for every eligible driver, a head + eye forest of the preset's
 the other eligible drivers (as the ``gaze_decisions`` asset does) gives class probabilities on all
 its usable frames (``--features`` picks another set, e.g. ``head_geometric_eye``, whose angles
 it computes from the landmarks); the HMM's prior comes from the other drivers' annotations. Each
-temporal model of ``gaze_pipeline.glance_metrics.METHODS`` makes glances, scored against the
+temporal model of ``gaze_pipeline.glances.METHODS`` makes glances, scored against the
 annotated glances: glance recall and precision (>= 0.5 s), per region, and the eyes-off-road
 share per drive. The HMM's emission weight is chosen per held-out driver by the best mean glance
 F1 over the *other* drivers (a grid), and the choice printed. Prints per-driver spreads, not only
@@ -41,10 +41,11 @@ import joblib
 import numpy as np
 import pandas as pd
 
-from gaze_pipeline import glance_metrics as gm
+from gaze_pipeline import glances as gm
+from gaze_pipeline.annotations import region_of
 from gaze_pipeline.features import HEAD_POSE_FEATURES
-from gaze_pipeline.glances import region_of
 from gaze_pipeline.learning import PRESETS, compared_features, frame_rate, loso_fold, votes_on_drivers
+from gaze_pipeline.report.figures import glance_timeline_figure
 from gaze_pipeline.vision.head_pose import head_pose_table
 from gaze_pipeline.warehouse.drives import driver_roster
 from gaze_pipeline.warehouse.partitions import read_partitions
@@ -223,7 +224,7 @@ def glance_part(args, warehouse, eligible, features, flags) -> None:
         table.to_csv(args.save, index=False)
         print(f"\nper-driver table: {args.save}")
     if args.figure:
-        fig = gm.glance_timeline_figure(figure)
+        fig = glance_timeline_figure(figure)
         fig.savefig(args.figure, dpi=110)
         print(f"timeline figure: {args.figure}")
 

@@ -5,7 +5,8 @@ The subpackages and modules follow the paper's pipeline: :mod:`.vision` (frames,
 2. face alignment, 3. pupil detection and pruning, steps 1-4 over a video), :mod:`.features`
 (4. feature extraction and normalisation), :mod:`.learning` (5. classification, 6. decision
 pruning, leave-one-driver-out), :mod:`.evaluation` (owlness and the paper's groups); beside them
-:mod:`.glances` and :mod:`.glance_metrics` (annotations and glances), :mod:`.warehouse`
+:mod:`.annotations` (glance labels, the six regions) and :mod:`.glances` (glances and their
+metrics), :mod:`.warehouse`
 (storage), :mod:`.report`, :mod:`.synth` (sample drives), :mod:`.errors` and
 :mod:`.markup` (the 68-point markup). This package never imports Dagster; the asset definitions
 live in the top-level ``assets`` package.

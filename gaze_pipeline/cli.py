@@ -11,9 +11,9 @@ from pathlib import Path
 import cv2
 
 from gaze_pipeline import __version__
+from gaze_pipeline.annotations import read_glances
 from gaze_pipeline.errors import GazePipelineError
 from gaze_pipeline.features import EYELIDS
-from gaze_pipeline.glances import read_glances
 from gaze_pipeline.learning import PRESETS
 from gaze_pipeline.vision.face import FaceDetector, StillFaceDetector
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
@@ -147,7 +147,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 
 def cmd_extract(args: argparse.Namespace) -> int:
-    from gaze_pipeline.glances import coverage_problem
+    from gaze_pipeline.annotations import coverage_problem
     from gaze_pipeline.vision.extract import VisionPath, extract_video, write_tables
     from gaze_pipeline.vision.video import probe_video
     from gaze_pipeline.warehouse.drives import content_hash

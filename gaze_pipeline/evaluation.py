@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.features import owlness
-from gaze_pipeline.glances import REGIONS
 from gaze_pipeline.learning import CONFIDENCE_SWEEP
 
 GROUPS = ("lizard", "mixed", "owl")

@@ -25,8 +25,8 @@ import pandas as pd
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import confusion_matrix
 
+from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES, HEAD_POSE_FEATURES
-from gaze_pipeline.glances import REGIONS
 
 
 def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[str, list[str]]:
@@ -396,7 +396,7 @@ def decisions_for_driver(
         ``confidence`` (p1 / p2), ``kept`` (above the preset's threshold), ``true_region`` (the
         glance label's region, ``None`` where unlabelled) and ``proba_<region>`` for each of
         ``REGIONS`` (the forest's class probabilities, which the glance HMM of
-        :mod:`gaze_pipeline.glance_metrics` smooths over time).
+        :mod:`gaze_pipeline.glances` smooths over time).
     """
     mine = features[features.driver.astype(str) == driver]
     others = [d for d in eligible if d != driver]

@@ -2,8 +2,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gaze_pipeline import glance_metrics as gm
-from gaze_pipeline.glances import REGIONS, Glances
+from gaze_pipeline import glances as gm
+from gaze_pipeline.annotations import REGIONS, Glances
+from gaze_pipeline.glances.hmm import _expanded_chain
+from gaze_pipeline.report.figures import glance_timeline_figure
 
 ROAD, CS, IC, MIRROR, LEFT, RIGHT = range(6)
 FPS = 10.0
@@ -99,7 +101,7 @@ def brute_force_posteriors(o, prior, floor=0.01):
     """Region marginals by summing every state path of the expanded chain (tiny drives only)."""
     import itertools
 
-    region, log_init, log_a = gm._expanded_chain(prior)
+    region, log_init, log_a = _expanded_chain(prior)
     n, k = o.frames_total, len(REGIONS)
     log_emit = np.tile(np.log(prior.missing), (n, 1))
     log_emit[o.frame] = np.log((1 - floor) * o.proba + floor / k) + np.log1p(-prior.missing)
@@ -262,9 +264,7 @@ def test_drive_metrics_on_a_known_annotation():
 
 
 def test_timeline_figure_has_a_panel_per_drive():
-    fig = gm.glance_timeline_figure(
-        {"d1": {"annotated": TRUE, "viterbi": PREDICTED}, "d2": {"annotated": TRUE}}
-    )
+    fig = glance_timeline_figure({"d1": {"annotated": TRUE, "viterbi": PREDICTED}, "d2": {"annotated": TRUE}})
     assert len(fig.axes) == 2
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["annotated", "viterbi"]
 

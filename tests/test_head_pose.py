@@ -90,7 +90,7 @@ def test_geometric_feature_sets_are_offered_only_when_asked():
 
 
 def test_a_forest_trains_on_the_geometric_angles():
-    from gaze_pipeline.glances import REGIONS
+    from gaze_pipeline.annotations import REGIONS
     from gaze_pipeline.learning import Preset, votes_on_drivers
 
     rng = np.random.default_rng(1)

@@ -2,6 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.evaluation import (
     confidence_tradeoff,
     correlation_screen,
@@ -11,7 +12,6 @@ from gaze_pipeline.evaluation import (
     per_driver_accuracy,
 )
 from gaze_pipeline.features import HEAD_FEATURES, owlness
-from gaze_pipeline.glances import REGIONS
 from gaze_pipeline.learning import (
     CONFIDENCE_SWEEP,
     Decisions,

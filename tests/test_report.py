@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline.glances import REGIONS
+from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.learning import PRESETS, RESULT_COLUMNS
 from gaze_pipeline.report import BLANK, ReportInputs, markdown_table, write_report
 

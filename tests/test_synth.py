@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from gaze_pipeline.annotations import LABELS, read_glances
 from gaze_pipeline.cli import main
 from gaze_pipeline.features import extract_features, owlness
-from gaze_pipeline.glances import LABELS, read_glances
 from gaze_pipeline.markup import N_LANDMARKS, RIGHT_EYE
 from gaze_pipeline.synth import TRUTH_COLUMNS, plan_population, render_drive
 from gaze_pipeline.synth.render import FPS, HeadRenderer, rotation, simulate_lighting

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
+from gaze_pipeline.annotations import GlanceError, read_glances
 from gaze_pipeline.cli import main
-from gaze_pipeline.glances import GlanceError, read_glances
 from gaze_pipeline.vision.video import VideoError, read_frames
 
 from .conftest import write_video

@@ -7,7 +7,7 @@ The drive folder — the pipeline's input contract
 - ``video.mp4`` (or ``.avi``, ``.mkv``, ``.mov``): the driver-facing camera; rendered drives are
   grayscale 800x600 at 30 fps, like the study's camera (mp4v at :data:`VIDEO_BITRATE`).
 - ``glances.csv``: ``start_s,end_s,label`` intervals with the study's 11 labels
-  (:mod:`gaze_pipeline.glances`).
+  (:mod:`gaze_pipeline.annotations`).
 - ``drive.json`` (optional): driver id, vehicle, camera placement, seed, renderer version and the
   driver's strategy and identity parameters.
 - ``truth.parquet`` (rendered drives only; never read by the pipeline, only by evaluation and
@@ -27,7 +27,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from gaze_pipeline.glances import region_of, write_glances
+from gaze_pipeline.annotations import region_of, write_glances
 from gaze_pipeline.markup import N_LANDMARKS
 from gaze_pipeline.synth.behaviour import VEHICLES, Strategy, glance_sequence, simulate_motion
 from gaze_pipeline.synth.face_model import (

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from gaze_pipeline.glances import Glances
+from gaze_pipeline.annotations import Glances
 
 #: Per vehicle: the camera's placement (yaw and pitch of the driver's road-facing head as the camera
 #: sees it; the camera sits low on the dashboard, right of the steering wheel in the Equinox, left

@@ -14,9 +14,9 @@ import pandas as pd
 import pyarrow as pa
 from tqdm import tqdm
 
+from gaze_pipeline.annotations import Glances, region_of
 from gaze_pipeline.errors import TableSetError
 from gaze_pipeline.features import extract_features
-from gaze_pipeline.glances import Glances, region_of
 from gaze_pipeline.markup import LEFT_EYE, N_LANDMARKS, RIGHT_EYE
 from gaze_pipeline.vision.face import (
     CnnFaceDetector,
@@ -269,7 +269,7 @@ def build_features(
         One video's tables (:mod:`gaze_pipeline.warehouse.schema`), row-aligned by frame.
     region_of_label : dict, optional
         The 11 -> 6 label mapping; labels it does not name get a null region.
-        Defaults to the paper's (:data:`gaze_pipeline.glances.DEFAULT_REGION_OF_LABEL`).
+        Defaults to the paper's (:data:`gaze_pipeline.annotations.DEFAULT_REGION_OF_LABEL`).
     """
     usable = pruning_flags.usable.to_numpy()
     xs, ys = [f"x{i}" for i in range(N_LANDMARKS)], [f"y{i}" for i in range(N_LANDMARKS)]

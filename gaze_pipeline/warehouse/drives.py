@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from gaze_pipeline.annotations import REGIONS, GlanceError, read_glances
 from gaze_pipeline.errors import DriveError
-from gaze_pipeline.glances import REGIONS, GlanceError, read_glances
 
 #: Suffixes of a drive's video file, ``video.<suffix>``.
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")

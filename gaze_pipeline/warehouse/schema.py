@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from gaze_pipeline.glances import LABELS, REGIONS
+from gaze_pipeline.annotations import LABELS, REGIONS
 from gaze_pipeline.markup import N_LANDMARKS
 
 _KEY = [

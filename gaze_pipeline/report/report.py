@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from gaze_pipeline.annotations import REGIONS  # noqa: E402
 from gaze_pipeline.evaluation import (
     GROUPS,
     confidence_tradeoff,
@@ -18,8 +19,7 @@ from gaze_pipeline.evaluation import (
     overall,
     owlness_increase_correlation,
 )
-from gaze_pipeline.glance_metrics import glance_timeline_figure  # noqa: E402
-from gaze_pipeline.glances import REGIONS  # noqa: E402
+from gaze_pipeline.report.figures import glance_timeline_figure  # noqa: E402
 from gaze_pipeline.warehouse.atomic import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
@@ -225,11 +225,11 @@ class ReportInputs:
     preset : dict
         The evaluation preset (:meth:`gaze_pipeline.learning.Preset.as_dict`).
     glance_summary : DataFrame, optional
-        :func:`~gaze_pipeline.glance_metrics.population_summary`; with it the report gains a section on
+        :func:`~gaze_pipeline.glances.population_summary`; with it the report gains a section on
         glances.
     timelines : dict, optional
         A few drives' glance tables for the timeline figure
-        (:func:`~gaze_pipeline.glance_metrics.glance_timeline_figure`'s ``drives``).
+        (:func:`~gaze_pipeline.report.figures.glance_timeline_figure`'s ``drives``).
     """
 
     results: pd.DataFrame

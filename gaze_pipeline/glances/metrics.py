@@ -1,0 +1,153 @@
+"""The analysts' per-drive glance metrics (NHTSA's vocabulary: eyes-off-road time, long off-road
+glances), side by side for annotated and predicted glances, and their summary over a population."""
+
+import numpy as np
+import pandas as pd
+
+from gaze_pipeline.annotations import REGIONS
+from gaze_pipeline.glances.hmm import METHODS
+from gaze_pipeline.glances.matching import SCORE_COLUMNS, glance_scores
+from gaze_pipeline.glances.segmentation import region_codes
+
+#: Regions whose glances count as eyes off the road: every region but the forward road scene,
+#: mirrors included (NHTSA's eyes-off-road time counts every glance away from the forward road).
+OFF_ROAD = tuple(r for r in REGIONS if r != "road")
+
+#: NHTSA's limit on a single off-road glance, seconds.
+LONG_GLANCE_S = 2.0
+
+
+def drive_metrics(glances: pd.DataFrame, max_gap_s: float = 0.5) -> dict[str, float]:
+    """The glance metrics distraction studies report, for one drive.
+
+    Parameters
+    ----------
+    glances : DataFrame
+        One drive's glances (:data:`GLANCE_COLUMNS`), predicted or annotated.
+    max_gap_s : float, default 0.5
+        Two consecutive glances count as a transition when at most this much time without a region
+        separates them (an uncodable spell, or frames the method leaves empty).
+
+    Returns
+    -------
+    dict of str to float
+        ``coded_s`` (time in glances), ``eyes_off_road_s`` (time in glances to :data:`OFF_ROAD`),
+        ``eyes_off_road_share`` (of ``coded_s``), ``off_road_glances``, ``long_off_road_glances``
+        (off-road glances over :data:`LONG_GLANCE_S`), ``longest_off_road_s`` (0 with none);
+        per region ``glances_<r>``, ``mean_duration_<r>_s`` and ``p85_duration_<r>_s`` (85th
+        percentile, linear interpolation; NaN without glances); per ordered pair of regions
+        ``transitions_<from>__<to>``.
+    """
+    region = glances.region.to_numpy(object)
+    dur = glances.duration_s.to_numpy(float)
+    off = np.isin(region, OFF_ROAD)
+    coded = float(dur.sum())
+    out = {
+        "coded_s": coded,
+        "eyes_off_road_s": float(dur[off].sum()),
+        "eyes_off_road_share": float(dur[off].sum() / coded) if coded > 0 else np.nan,
+        "off_road_glances": int(off.sum()),
+        "long_off_road_glances": int((off & (dur > LONG_GLANCE_S + 1e-9)).sum()),
+        "longest_off_road_s": float(dur[off].max()) if off.any() else 0.0,
+    }
+    for r in REGIONS:
+        d = dur[region == r]
+        out[f"glances_{r}"] = int(len(d))
+        out[f"mean_duration_{r}_s"] = float(d.mean()) if len(d) else np.nan
+        out[f"p85_duration_{r}_s"] = float(np.percentile(d, 85)) if len(d) else np.nan
+    codes = region_codes(region)
+    gap = glances.start_s.to_numpy(float)[1:] - glances.end_s.to_numpy(float)[:-1]
+    step = gap <= max_gap_s + 1e-9
+    k = len(REGIONS)
+    trans = np.zeros((k, k), dtype=np.int64)
+    np.add.at(trans, (codes[:-1][step], codes[1:][step]), 1)
+    for i, a in enumerate(REGIONS):
+        for j, b in enumerate(REGIONS):
+            if i != j:
+                out[f"transitions_{a}__{b}"] = int(trans[i, j])
+    return out
+
+
+def metrics_side_by_side(predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s: float = 0.5) -> pd.DataFrame:
+    """:func:`drive_metrics` of a drive's predicted and annotated glances.
+
+    Returns
+    -------
+    DataFrame
+        ``metric``, ``annotated``, ``predicted``, ``difference`` (predicted - annotated), one row
+        per metric in the order of :func:`drive_metrics`.
+    """
+    a, p = drive_metrics(true, max_gap_s), drive_metrics(predicted, max_gap_s)
+    out = pd.DataFrame({"metric": list(a), "annotated": [float(a[m]) for m in a]})
+    out["predicted"] = [float(p[m]) for m in a]
+    out["difference"] = out.predicted - out.annotated
+    return out
+
+
+def drive_glance_tables(glances: pd.DataFrame, max_gap_s: float = 0.5) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Scores and analysts' metrics of every method of a :func:`drive_glances` table.
+
+    Returns
+    -------
+    (scores, metrics) : DataFrame, DataFrame
+        ``scores``: ``method`` and the columns of :func:`glance_scores`, one row per method and
+        region; ``metrics``: ``method`` and the columns of :func:`metrics_side_by_side`.
+    """
+    true = glances[glances.source == "annotated"].reset_index(drop=True)
+    scores, metrics = [], []
+    for method in METHODS:
+        pred = glances[glances.source == method].reset_index(drop=True)
+        scores.append(glance_scores(pred, true).assign(method=method))
+        metrics.append(metrics_side_by_side(pred, true, max_gap_s).assign(method=method))
+    scores, metrics = pd.concat(scores, ignore_index=True), pd.concat(metrics, ignore_index=True)
+    return (
+        scores.reindex(columns=["method", *SCORE_COLUMNS]),
+        metrics.reindex(columns=["method", "metric", "annotated", "predicted", "difference"]),
+    )
+
+
+def population_summary(
+    scores: pd.DataFrame, metrics: pd.DataFrame, within_points: float = 5.0
+) -> pd.DataFrame:
+    """Per method, the glance figures of many drives (issue 15's targets among them).
+
+    Parameters
+    ----------
+    scores, metrics : DataFrame
+        :func:`drive_glance_tables`' two tables of every drive, each with a ``driver`` column.
+    within_points : float, default 5
+        A drive's predicted eyes-off-road share is "within" when it is this many percentage points
+        or fewer from the annotation's.
+
+    Returns
+    -------
+    DataFrame
+        One row per method of :data:`METHODS`: ``drivers``; ``recall_<region>`` and ``recall_all``,
+        pooled over drives (recalled true glances of at least 0.5 s over all such glances), and
+        ``precision_all`` likewise; ``onset_error_abs_s`` and ``duration_error_abs_s``, the median
+        over drives of each drive's median absolute error; ``share_error_points_median``, the
+        median over drives of |predicted - annotated| eyes-off-road share, points; and
+        ``share_within`` (the fraction of drives within ``within_points``).
+    """
+    rows = []
+    for method in METHODS:
+        s = scores[scores.method == method]
+        m = metrics[(metrics.method == method) & (metrics.metric == "eyes_off_road_share")]
+        row = {"method": method, "drivers": int(s.driver.nunique())}
+        for region in (*REGIONS, "all"):
+            r = s[s.region == region]
+            row[f"recall_{region}"] = (
+                r.recalled.sum() / r.true_glances.sum() if r.true_glances.sum() else np.nan
+            )
+        every = s[s.region == "all"]
+        row["precision_all"] = (
+            every.precise.sum() / every.predicted_glances.sum() if every.predicted_glances.sum() else np.nan
+        )
+        row["onset_error_abs_s"] = float(every.onset_error_abs_median_s.median())
+        row["duration_error_abs_s"] = float(every.duration_error_abs_median_s.median())
+        error = (m.predicted - m.annotated).abs().to_numpy(float) * 100
+        error = error[np.isfinite(error)]
+        row["share_error_points_median"] = float(np.median(error)) if len(error) else np.nan
+        row["share_within"] = float((error <= within_points + 1e-9).mean()) if len(error) else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
