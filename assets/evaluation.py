@@ -17,7 +17,6 @@ from pydantic import Field, model_validator
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline import glances as gm
 from gaze_pipeline.features import EYELIDS
-from gaze_pipeline.forest_store import save_forest
 from gaze_pipeline.learning import (
     ENGINES,
     FEATURE_SETS,
@@ -30,6 +29,7 @@ from gaze_pipeline.learning import (
     loso_fold,
     train_on_drivers,
 )
+from gaze_pipeline.learning.forest_store import save_forest
 from gaze_pipeline.report import ReportInputs, write_report
 from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
 
@@ -343,7 +343,7 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="The deployable forest (head + eye features) trained on every eligible driver: "
-    "`gaze_model/model.forest` in the warehouse (`gaze_pipeline.forest_store.load_forest` reads it: "
+    "`gaze_model/model.forest` in the warehouse (`gaze_pipeline.learning.forest_store.load_forest` reads it: "
     "the same probabilities bit for bit).",
     code_version=CODE_VERSIONS["gaze_model"],
     kinds={"scikit-learn"},

@@ -18,8 +18,8 @@ from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 from gaze_pipeline import glances as gm
 from gaze_pipeline.annotations import REGIONS
-from gaze_pipeline.forest_store import load_forest, read_header
 from gaze_pipeline.learning import FEATURE_SETS
+from gaze_pipeline.learning.forest_store import load_forest, read_header
 
 from .conftest import render_drives
 

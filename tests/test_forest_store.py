@@ -1,4 +1,4 @@
-"""gaze_pipeline.forest_store: a forest file that loads back to the same predictions bit for bit,
+"""gaze_pipeline.learning.forest_store: a forest file that loads back to the same predictions bit for bit,
 and refuses clearly what it cannot read or keep."""
 
 import json
@@ -10,7 +10,7 @@ import pytest
 import sklearn
 from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
 
-from gaze_pipeline.forest_store import (
+from gaze_pipeline.learning.forest_store import (
     FORMAT,
     ForestFileError,
     load_forest,

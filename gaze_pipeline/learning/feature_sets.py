@@ -1,0 +1,36 @@
+"""The feature sets the protocol compares: head pose alone and head + eye pose (the paper), the
+lids counted with either, and the geometric head pose (yaw, pitch, roll) beside the landmarks."""
+
+from gaze_pipeline.features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES, HEAD_POSE_FEATURES
+
+
+def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[str, list[str]]:
+    """The two feature sets the protocol compares, ``head`` and ``head_eye``.
+
+    Parameters
+    ----------
+    eyelids : {"head", "eye"}, default "head"
+        Which pose the eye-contour landmarks 36-47 count toward. ``"head"`` is the paper's split:
+        head pose is all 68 landmarks. ``"eye"`` leaves head pose the 56 other landmarks, so the
+        increase from eye pose includes what the lids say about where the eyes point. Head + eye is
+        all 68 landmarks and both pupils either way.
+    geometric : bool, default False
+        Also ``head_geometric`` (yaw, pitch, roll by ``solvePnP``, the paper's geometric
+        alternative) and ``head_geometric_eye`` (those and both pupils). The ``features`` table
+        does not carry the angles: merge :func:`~gaze_pipeline.features.head_pose_table` into it
+        first.
+    """
+    if eyelids not in EYELIDS:
+        raise ValueError(f"eyelids must be one of {EYELIDS}, not {eyelids!r}")
+    head = [f for f in HEAD_FEATURES if eyelids == "head" or f not in EYELID_FEATURES]
+    sets = {"head": head, "head_eye": list(HEAD_FEATURES) + list(EYE_FEATURES)}
+    if geometric:
+        sets |= {
+            "head_geometric": list(HEAD_POSE_FEATURES),
+            "head_geometric_eye": list(HEAD_POSE_FEATURES) + list(EYE_FEATURES),
+        }
+    return sets
+
+
+#: The paper's feature sets.
+FEATURE_SETS = compared_features("head")

@@ -1,0 +1,296 @@
+"""The leave-one-driver-out protocol of the paper's "Results": for each held-out driver the forest
+trains on every other eligible driver with the classes balanced by random sub-sampling, and is
+tested on the held-out driver with the classes balanced by super-sampling; the protocol repeats with
+fresh randomness, for head features alone and for head and eye features."""
+
+import zlib
+
+import numpy as np
+import pandas as pd
+from sklearn.ensemble import RandomForestClassifier
+
+from gaze_pipeline.annotations import REGIONS
+from gaze_pipeline.learning.engines import forest_votes, train_forest
+from gaze_pipeline.learning.feature_sets import compared_features
+from gaze_pipeline.learning.presets import Preset
+from gaze_pipeline.learning.scoring import CONFIDENCE_SWEEP, Decisions, decide_proba, score_repeat
+from gaze_pipeline.learning.stopping import settled
+
+
+def balance_by_subsampling(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices that keep, for every class, a random subset the size of the smallest class."""
+    classes, counts = np.unique(y, return_counts=True)
+    n = counts.min()
+    return np.sort(np.concatenate([rng.choice(np.flatnonzero(y == c), n, replace=False) for c in classes]))
+
+
+def balance_by_supersampling(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices that raise every class to the size of the largest: each class's frames all once,
+    then drawn again at random to make up the difference."""
+    classes, counts = np.unique(y, return_counts=True)
+    n = counts.max()
+    out = []
+    for c in classes:
+        idx = np.flatnonzero(y == c)
+        out.append(np.concatenate([idx, rng.choice(idx, n - len(idx), replace=True)]))
+    return np.sort(np.concatenate(out))
+
+
+def _training_set(
+    features: pd.DataFrame, drivers: list[str], preset: Preset, salt: int, feature_set: str
+) -> tuple[np.ndarray, np.ndarray]:
+    data = features[features.driver.astype(str).isin(drivers) & features.region.notna()]
+    if data.empty:
+        raise ValueError(f"no labelled frames for drivers {drivers}")
+    rng = np.random.default_rng([preset.seed, salt])
+    idx = balance_by_subsampling(data.region.to_numpy(), rng)
+    # Any set of compared_features, the geometric ones too (their angles must be in `features`).
+    columns = compared_features(preset.eyelids, geometric=True)[feature_set]
+    return data[columns].to_numpy()[idx], data.region.to_numpy()[idx]
+
+
+def train_on_drivers(
+    features: pd.DataFrame, drivers: list[str], preset: Preset, salt: int, feature_set: str = "head_eye"
+) -> tuple[RandomForestClassifier, int]:
+    """A forest on the given drivers' labelled frames, classes balanced by random sub-sampling.
+
+    Returns the forest and the number of training frames; ``salt`` separates the random draws of
+    different uses of the same preset.
+    """
+    X, y = _training_set(features, drivers, preset, salt, feature_set)
+    return train_forest(X, y, preset, int(preset.seed)), len(y)
+
+
+def votes_on_drivers(
+    features: pd.DataFrame,
+    drivers: list[str],
+    X_test: np.ndarray,
+    preset: Preset,
+    salt: int,
+    feature_set: str = "head_eye",
+    n_jobs: int = 1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The classes and class probabilities on ``X_test`` of :func:`train_on_drivers`' forest, grown
+    chunk by chunk and dropped (:func:`forest_votes`): flat memory, the same probabilities."""
+    X, y = _training_set(features, drivers, preset, salt, feature_set)
+    return forest_votes(X, y, X_test, preset, int(preset.seed), n_jobs)
+
+
+def decisions_for_driver(
+    features: pd.DataFrame, driver: str, eligible: list[str], preset: Preset, salt: int = 2
+) -> pd.DataFrame:
+    """What a deployed system outputs for ``driver``: per usable frame, the region and confidence of a
+    head + eye forest trained on every other eligible driver (:func:`votes_on_drivers`).
+
+    Returns
+    -------
+    DataFrame
+        One row per frame of ``driver`` in ``features``: ``frame``, ``timestamp_s``, ``region``,
+        ``confidence`` (p1 / p2), ``kept`` (above the preset's threshold), ``true_region`` (the
+        glance label's region, ``None`` where unlabelled) and ``proba_<region>`` for each of
+        ``REGIONS`` (the forest's class probabilities, which the glance HMM of
+        :mod:`gaze_pipeline.glances` smooths over time).
+    """
+    mine = features[features.driver.astype(str) == driver]
+    others = [d for d in eligible if d != driver]
+    columns = compared_features(preset.eyelids)["head_eye"]
+    classes, proba = votes_on_drivers(features, others, mine[columns].to_numpy(), preset, salt=salt)
+    d = decide_proba(classes, proba, preset.confidence_threshold)
+    return pd.DataFrame(
+        {
+            "frame": mine.frame.to_numpy(),
+            "timestamp_s": mine.timestamp_s.to_numpy(),
+            "region": d.region.astype(str),
+            "confidence": d.confidence,
+            "kept": d.kept,
+            "true_region": mine.region.to_numpy(dtype=object, na_value=None),
+        }
+        | {f"proba_{r}": proba[:, list(classes).index(r)] if r in classes else 0.0 for r in REGIONS}
+    )
+
+
+def _seed(preset: Preset, driver: str, repeat: int) -> np.random.Generator:
+    return np.random.default_rng([preset.seed, zlib.crc32(driver.encode()), repeat])
+
+
+RESULT_COLUMNS = (
+    ["driver", "repeat", "features", "accuracy", "kept_share", "decisions", "kept_decisions"]
+    + [f"accuracy_{r}" for r in REGIONS]
+    + ["natural_kept_share", "decision_rate_detected_hz", "decision_rate_all_hz", "accuracy_all"]
+    + [f"{m}_above_{t:g}" for t in CONFIDENCE_SWEEP for m in ("accuracy", "kept_share")]
+    + [f"confusion_{t}__{p}" for t in REGIONS for p in REGIONS]
+)
+
+
+def combine_folds(folds: pd.DataFrame, eligible: list[str]) -> pd.DataFrame:
+    """The eligible drivers' fold results (:func:`loso_fold`) as one table of :data:`RESULT_COLUMNS`.
+
+    Raises
+    ------
+    FileNotFoundError
+        If an eligible driver has no fold results (naming the drivers).
+    ValueError
+        If a fold lacks a column this version writes (an older gaze-pipeline wrote it): only the
+        accuracies among kept decisions may be undefined.
+    """
+    drivers = folds.driver.astype(str)
+    missing = sorted(set(eligible) - set(drivers))
+    if missing:
+        raise FileNotFoundError(
+            f"loso_folds missing for eligible drivers {', '.join(missing)}: "
+            "materialize those partitions first"
+        )
+    results = (
+        folds[drivers.isin(eligible)].reset_index(drop=True).assign(driver=lambda f: f.driver.astype(str))
+    )
+    results = results.reindex(columns=list(RESULT_COLUMNS))
+    always = [c for c in RESULT_COLUMNS if not c.startswith("accuracy") or c == "accuracy_all"]
+    gaps = results[always].isna()
+    if gaps.any().any():
+        stale = sorted(results.driver[gaps.any(axis=1)].unique())
+        raise ValueError(
+            f"loso_folds for {', '.join(stale)} lack columns this version writes "
+            f"({', '.join(gaps.columns[gaps.any()])}): written by an older gaze-pipeline; "
+            "rematerialize those partitions"
+        )
+    return results
+
+
+def empty_results() -> pd.DataFrame:
+    """:func:`loso_fold`'s table without a row (a driver that is not eligible), with its column types:
+    a column of nothing but nulls would not combine with the other drivers' in a hive read."""
+    ints = {"repeat", "decisions", "kept_decisions"}
+
+    def dtype(column: str) -> str:
+        if column in ("driver", "features"):
+            return "str"
+        return "int64" if column in ints or column.startswith("confusion_") else "float64"
+
+    return pd.DataFrame({c: pd.Series(dtype=dtype(c)) for c in RESULT_COLUMNS})
+
+
+def fold_data(
+    features: pd.DataFrame, held_out: str, eligible: list[str]
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The labelled frames of one fold: training (every other eligible driver) and test (the held-out
+    driver)."""
+    if held_out not in eligible:
+        raise ValueError(f"driver {held_out} is not eligible for evaluation")
+    data = features[features.region.notna()]
+    train = data[data.driver.isin([d for d in eligible if d != held_out])]
+    test = data[data.driver == held_out]
+    if train.empty:
+        raise ValueError("no other eligible driver to train on")
+    return train, test
+
+
+def repeat_draws(
+    preset: Preset, held_out: str, repeat: int, train: pd.DataFrame, test: pd.DataFrame
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """One repeat's random draws: balanced training and test indices and the forest's seed (shared
+    by both feature sets)."""
+    rng = _seed(preset, held_out, repeat)
+    train_idx = balance_by_subsampling(train.region.to_numpy(), rng)
+    test_idx = balance_by_supersampling(test.region.to_numpy(), rng)
+    return train_idx, test_idx, int(rng.integers(2**31 - 1))
+
+
+def loso_fold(
+    features: pd.DataFrame,
+    held_out: str,
+    eligible: list[str],
+    preset: Preset,
+    frames_total: int,
+    fps: float = 30.0,
+    n_jobs: int = 1,
+    feature_sets: dict[str, list[str]] | None = None,
+    done: pd.DataFrame | None = None,
+) -> pd.DataFrame:
+    """Every repeat and feature set of one held-out driver.
+
+    Parameters
+    ----------
+    features : DataFrame
+        The ``features`` table of all drivers with a ``driver`` column; rows without a region are
+        ignored.
+    held_out : str
+        The test driver (must be in ``eligible``).
+    eligible : list of str
+        Drivers with enough data; the training set is all of them but ``held_out``.
+    preset : Preset
+    frames_total : int
+        All frames of the held-out driver's video, for the decision rate over all frames.
+    fps : float, default 30
+        The video's frame rate.
+    feature_sets : dict of str to list of str, optional
+        Feature set name to columns; default ``compared_features(preset.eyelids)`` (``head`` and
+        ``head_eye``).
+    n_jobs : int, default 1
+        Cores per forest (the results do not depend on it).
+    done : DataFrame, optional
+        This fold's results for its first repeats (each feature set's ``0 .. k-1``, as this function
+        returned them, e.g. saved by a run that stopped): each set goes on from its repeat ``k``
+        with the same draws, the stopping rule counts them, and the result includes them.
+
+    Returns
+    -------
+    DataFrame
+        One row per (repeat, feature set), columns :data:`RESULT_COLUMNS`: ``accuracy`` over kept
+        decisions on the class-balanced test set, per-region accuracy, ``kept_share``; the rates
+        in decisions per second over the driver's own (unbalanced) usable frames and over all frames
+        of the video; ``accuracy_all`` over every decision, none dropped; ``accuracy_above_<t>``
+        and ``kept_share_above_<t>`` at each threshold of :data:`CONFIDENCE_SWEEP`; confusion
+        counts ``confusion_<true>__<predicted>`` of kept decisions. With the preset's stopping rule,
+        each feature set's repeats until it is met for that set (so the sets may differ in repeats).
+    """
+    train, test = fold_data(features, held_out, eligible)
+    sets = feature_sets or compared_features(preset.eyelids)
+    rows = _done_rows(done, held_out, sets)
+    grown = {name: sum(r["features"] == name for r in rows) for name in sets}
+    for repeat in range(preset.repeats):
+        # Each feature set repeats until its own mean is settled: a settled set gains nothing from
+        # more forests, and a fold's cost is its unsettled sets'.
+        stopped = settled(rows, preset.stop_se, preset.min_repeats) if preset.stop_se is not None else set()
+        todo = [name for name in sets if grown[name] == repeat and name not in stopped]
+        if not todo:
+            if all(n <= repeat for n in grown.values()):
+                break
+            continue  # repeats the saved rows already hold
+        train_idx, test_idx, forest_seed = repeat_draws(preset, held_out, repeat, train, test)
+        for name in todo:
+            columns = sets[name]
+            classes, proba = forest_votes(
+                train[columns].to_numpy()[train_idx],
+                train.region.to_numpy()[train_idx],
+                test[columns].to_numpy(),
+                preset,
+                forest_seed,
+                n_jobs,
+            )
+            natural = decide_proba(classes, proba, preset.confidence_threshold)
+            balanced = Decisions(
+                natural.region[test_idx], natural.confidence[test_idx], natural.kept[test_idx]
+            )
+            truth = test.region.to_numpy()[test_idx]
+            rows.append(
+                score_repeat(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps)
+            )
+            grown[name] += 1
+    order = list(sets)
+    rows.sort(key=lambda r: (r["repeat"], order.index(r["features"])))  # as a run from repeat 0
+    return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+
+
+def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dict]:
+    """``loso_fold``'s earlier results as rows, refused unless they are this driver's and each
+    feature set's are its repeats 0 .. k-1."""
+    if done is None or done.empty:
+        return []
+    whole = set(done.driver.astype(str)) == {held_out} and set(done.features) <= set(sets)
+    for _, repeats in done.groupby("features").repeat:
+        whole = whole and sorted(repeats) == list(range(len(repeats)))
+    if not whole:
+        raise ValueError(
+            f"done: not repeats 0..k-1 of driver {held_out} for each of the feature sets {sorted(sets)}"
+        )
+    return done.to_dict("records")
