@@ -1,12 +1,13 @@
 """Which photos of a folder can serve as source faces for ``gaze-pipeline synth --faces``, and why
 the others cannot.
 
-    python benchmarks/face_sources.py [/work/shared/realdata/pexels_pupils_dev]
+    python benchmarks/face_sources.py [FOLDER]     # default ../shared/realdata/pexels_pupils_dev
 
 Each photo goes through the renderer's own ``build_face_model`` (the face detector and 68-point
 alignment, then the mesh's margin); the ones it refuses are listed with its reason.
 """
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -17,8 +18,15 @@ DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "pexels_
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    folder = Path(argv[0]) if argv else DEFAULT
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "folder", type=Path, nargs="?", default=DEFAULT, help="folder of photos (default: %(default)s)"
+    )
+    folder = parser.parse_args(argv).folder
+    if not folder.is_dir():
+        parser.error(f"{folder}: no such folder")
     start = time.perf_counter()
     photos = source_photos(folder)
     models, reasons = usable_face_models(photos)

@@ -23,7 +23,6 @@ per feature set, averaged over the repeats, so a speed-up that changed the decis
 
 import argparse
 import json
-import resource
 import sys
 import tempfile
 import time
@@ -31,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from protocol_cost import _eligible, _features, run_child  # benchmarks/ is on sys.path
+from _common import peak_mb, run_child, warehouse_eligible, warehouse_features
 
 SCORED = ("accuracy", "kept_share", "accuracy_all")
 
@@ -42,17 +41,17 @@ def loop(spec: dict) -> dict:
     from gaze_pipeline.learning import (
         PRESETS,
         Decisions,
-        _score,
         compared_features,
         decide_proba,
         fold_data,
         repeat_draws,
+        score_repeat,
     )
 
     warehouse = Path(spec["warehouse"])
-    eligible = _eligible(warehouse)
+    eligible = warehouse_eligible(warehouse)
     preset = PRESETS["paper"]
-    train, test = fold_data(_features(warehouse), spec["driver"], eligible)
+    train, test = fold_data(warehouse_features(warehouse), spec["driver"], eligible)
     rows = []
     start = time.perf_counter()
     for repeat in range(spec["repeats"]):
@@ -67,7 +66,7 @@ def loop(spec: dict) -> dict:
                 natural.region[test_idx], natural.confidence[test_idx], natural.kept[test_idx]
             )
             truth = test.region.to_numpy()[test_idx]
-            rows.append(_score(spec["driver"], repeat, name, truth, balanced, natural.kept, 1, 30.0))
+            rows.append(score_repeat(spec["driver"], repeat, name, truth, balanced, natural.kept, 1, 30.0))
     wall = time.perf_counter() - start
     return {"wall_s": wall, "rows": [{"features": r["features"]} | {k: r[k] for k in SCORED} for r in rows]}
 
@@ -105,7 +104,7 @@ def dagster_fold(spec: dict) -> dict:
 
 def child(spec: dict) -> dict:
     out = loop(spec) if spec["path"] == "loop" else dagster_fold(spec)
-    return out | {"peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    return out | {"peak_mb": peak_mb()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -127,16 +126,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         print(json.dumps(child(json.loads(args.child))))
         return 0
-    driver = args.driver or _eligible(args.warehouse)[0]
+    driver = args.driver or warehouse_eligible(args.warehouse)[0]
     base = {"warehouse": str(args.warehouse), "driver": driver, "repeats": args.repeats, "trees": args.trees,
             "jobs": args.jobs}  # fmt: skip
     paths = [("loop", "sklearn")] + [("dagster", e) for e in args.engines.split(",")]
-    print(f"fold {driver} of {len(_eligible(args.warehouse))} eligible, {args.repeats} repeats x 2 feature "
-          f"sets, {args.trees} trees, depth 25, {args.jobs} cores")  # fmt: skip
+    drivers = len(warehouse_eligible(args.warehouse))
+    print(f"fold {driver} of {drivers} eligible, {args.repeats} repeats x 2 feature sets, "
+          f"{args.trees} trees, depth 25, {args.jobs} cores")  # fmt: skip
     measured = {}
     for path, engine in paths:
         name = "loop (RandomForestClassifier)" if path == "loop" else f"dagster loso_folds, {engine}"
-        out = run_child(base | {"path": path, "engine": engine}, __file__)
+        out = run_child(__file__, base | {"path": path, "engine": engine})
         measured[name] = out
         means = pd.DataFrame(out["rows"]).groupby("features")[list(SCORED)].mean()
         figures = "; ".join(

@@ -1,13 +1,15 @@
 """Glances and the analysts' metrics on a materialized warehouse, and geometric head pose next to the
 normalised landmarks (issue 15), leave-one-driver-out, without touching the warehouse.
 
-    python benchmarks/glance_metrics.py --data /tmp/pop40f                 # both parts, quick preset
-    python benchmarks/glance_metrics.py --data /tmp/pop40f --part glances --figure /tmp/timeline.png
-    python benchmarks/glance_metrics.py --data /tmp/pop40f --part pose --repeats 1
-    python benchmarks/glance_metrics.py --data /tmp/pop40f --part glances --features head_geometric_eye
+    python benchmarks/glance_metrics.py --data F      # both parts, quick preset
+    python benchmarks/glance_metrics.py --data F --part glances --figure timeline.png
+    python benchmarks/glance_metrics.py --data F --part pose --repeats 1
+    python benchmarks/glance_metrics.py --data F --part glances --features head_geometric_eye
 
-``--data`` is a data root with ``warehouse/`` (the vision tables; ``driver_roster.parquet`` if the
-demo got that far) and ``drives/`` (``drive.json`` or the video, for the frame size).
+``--data`` is a data root (``F`` above: docs/protocol.md's many-identity population, made with
+``gaze-pipeline synth --faces ...`` and ``GAZE_DATA_DIR=F gaze-pipeline demo``) with
+``warehouse/`` (the vision tables; ``driver_roster.parquet`` if the demo got that far) and
+``drives/`` (``drive.json`` or the video, for the frame size).
 
 Part ``glances``: for every eligible driver, a head + eye forest of the preset's size trained on
 the other eligible drivers (as the ``gaze_decisions`` asset does) gives class probabilities on all

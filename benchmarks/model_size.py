@@ -1,8 +1,8 @@
 """The deployable gaze_model's size on disk: pickle, joblib with xz (what ``gaze_model`` wrote before),
-and ``gaze_pipeline.forest_store``, for the head + eye forest trained on every driver of a warehouse
+and ``gaze_pipeline.learning.forest_store``, for the head + eye forest trained on every driver of a warehouse
 with enough frames in every region, at the paper's size.
 
-    nice -n 10 python benchmarks/model_size.py [--warehouse /tmp/pop40f/warehouse] [--trees N]
+    nice -n 10 python benchmarks/model_size.py --warehouse W [--trees N]
 
 Prints the training frames, the fit's seconds, each file's size, write time and peak memory while
 writing, the forest file's load time and peak memory in a fresh process, and whether the loaded
@@ -28,15 +28,14 @@ import joblib
 import numpy as np
 import pandas as pd
 
-from gaze_pipeline import forest_store
-from gaze_pipeline.learning import PRESETS, compared_features, train_on_drivers
+from gaze_pipeline.learning import PRESETS, compared_features, forest_store, train_on_drivers
 from gaze_pipeline.warehouse.partitions import read_partitions
 
 LOAD = r"""
 import json, re, sys, time
 from pathlib import Path
 import numpy as np
-from gaze_pipeline.forest_store import load_forest
+from gaze_pipeline.learning.forest_store import load_forest
 start = time.perf_counter()
 forest = load_forest(sys.argv[1])
 seconds = time.perf_counter() - start
@@ -92,7 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--warehouse", type=Path, default=Path("/tmp/pop40f/warehouse"))
+    parser.add_argument(
+        "--warehouse",
+        type=Path,
+        required=True,
+        help="a materialized warehouse (docs/protocol.md: population F)",
+    )
     parser.add_argument(
         "--trees", type=int, default=PRESETS["paper"].n_estimators, help="default: the paper's"
     )

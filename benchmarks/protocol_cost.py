@@ -44,8 +44,6 @@ import json
 import math
 import os
 import pickle
-import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -53,25 +51,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-STOP_SE = 0.005
-MIN_REPEATS = 5
-REPEATS = 100
-
-
-def _eligible(warehouse: Path) -> list[str]:
-    roster = pd.read_parquet(warehouse / "driver_roster.parquet")
-    return sorted(roster.driver[roster.eligible].astype(str))
-
-
-def _features(warehouse: Path) -> pd.DataFrame:
-    # The hive folders directly: a benchmark reads any warehouse, whichever version wrote it.
-    features = pd.concat(
-        [pd.read_parquet(p).assign(driver=p.parent.name.removeprefix("driver="))
-         for p in sorted((warehouse / "features").glob("driver=*/data.parquet"))],
-        ignore_index=True,
-    )  # fmt: skip
-    return features
+from _common import MIN_REPEATS, REPEATS, STOP_SE, peak_mb, run_child, warehouse_eligible, warehouse_features
 
 
 def child(spec: dict) -> dict:
@@ -79,18 +59,18 @@ def child(spec: dict) -> dict:
     size on disk and score."""
     from gaze_pipeline.learning import (
         Preset,
-        _score,
         compared_features,
         decide_proba,
         fold_data,
         forest_votes,
         repeat_draws,
+        score_repeat,
         train_forest,
     )
 
     warehouse = Path(spec["warehouse"])
-    features = _features(warehouse)
-    train, test = fold_data(features, spec["driver"], _eligible(warehouse))
+    features = warehouse_features(warehouse)
+    train, test = fold_data(features, spec["driver"], warehouse_eligible(warehouse))
     preset = Preset(n_estimators=spec["trees"], engine=spec["engine"])
     train_idx, test_idx, seed = repeat_draws(preset, spec["driver"], spec["repeat"], train, test)
     columns = compared_features()[spec["features"]]
@@ -102,7 +82,7 @@ def child(spec: dict) -> dict:
         forest = train_forest(X, y, preset, seed, n_jobs=spec["jobs"])
         classes, proba = forest.classes_, forest.predict_proba(X_test)
         wall = time.perf_counter() - start
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        peak = peak_mb()
         with tempfile.TemporaryDirectory() as tmp:
             pickle.dump(forest, open(Path(tmp, "f.pkl"), "wb"), protocol=pickle.HIGHEST_PROTOCOL)
             sizes.append(Path(tmp, "f.pkl").stat().st_size)
@@ -116,12 +96,12 @@ def child(spec: dict) -> dict:
 
         classes, proba = forest_votes(X, y, X_test, preset, seed, n_jobs=spec["jobs"], on_chunk=measure)
         wall = time.perf_counter() - start  # includes measuring the chunks' sizes, a small share
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        peak = peak_mb()
     natural = decide_proba(classes, proba, preset.confidence_threshold)
     from gaze_pipeline.learning import Decisions
 
     balanced = Decisions(natural.region[test_idx], natural.confidence[test_idx], natural.kept[test_idx])
-    row = _score(
+    row = score_repeat(
         spec["driver"], spec["repeat"], spec["features"], test.region.to_numpy()[test_idx], balanced,
         natural.kept, 1, 30.0,
     )  # fmt: skip
@@ -134,16 +114,6 @@ def child(spec: dict) -> dict:
         "kept_share": row["kept_share"],
         "accuracy_all": row["accuracy_all"],
     }
-
-
-def run_child(spec: dict, script: str = __file__) -> dict:
-    """Run ``script --child SPEC`` in a fresh process (its peak memory its own); its last line's JSON."""
-    out = subprocess.run(
-        [sys.executable, script, "--child", json.dumps(spec)], capture_output=True, text=True
-    )
-    if out.returncode:
-        raise RuntimeError(out.stderr[-3000:])
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def repeats_needed(acc: pd.Series) -> int:
@@ -180,7 +150,7 @@ def stop_needs(results: pd.DataFrame) -> pd.DataFrame:
 def pilot(warehouse: Path, eligible: list[str], args) -> pd.DataFrame:
     from gaze_pipeline.learning import Preset, loso_fold
 
-    features = _features(warehouse)
+    features = warehouse_features(warehouse)
     preset = Preset(n_estimators=args.pilot_trees, repeats=args.pilot_repeats, engine=args.pilot_engine)
     folds = eligible[:: max(1, len(eligible) // args.pilot_folds)][: args.pilot_folds]
     return pd.concat(
@@ -192,7 +162,7 @@ def cost(args) -> int:
     from gaze_pipeline.learning import ENGINES
 
     warehouse = args.warehouse
-    eligible = _eligible(warehouse)
+    eligible = warehouse_eligible(warehouse)
     folds = _sampled_folds(eligible, args)
     engines = args.engines.split(",")
     print(
@@ -214,7 +184,7 @@ def cost(args) -> int:
                     specs.append(base | {"driver": driver, "repeat": repeat, "features": fs,
                                          "engine": engine, "mode": "chunked"})  # fmt: skip
     for spec in specs:
-        r = run_child(spec) | spec
+        r = run_child(__file__, spec) | spec
         rows.append(r)
         print(
             f"  {r['engine']:7s} {r['mode']:7s} fold {r['driver']} repeat {r['repeat']} {r['features']:8s}: "
@@ -309,7 +279,7 @@ def grow_folds(
     from gaze_pipeline.learning import Preset, loso_fold
     from gaze_pipeline.warehouse.atomic import write_atomic
 
-    features = _features(args.warehouse)
+    features = warehouse_features(args.warehouse)
     stop = dict(stop_se=STOP_SE, min_repeats=MIN_REPEATS) if rule and args.repeats >= MIN_REPEATS else {}
     parts = {e: [] for e in engines}
     seconds, grown = dict.fromkeys(engines, 0.0), dict.fromkeys(engines, 0)
@@ -357,7 +327,7 @@ def agreement(args) -> int:
     repeats and draws."""
     from gaze_pipeline.evaluation import overall
 
-    eligible = _eligible(args.warehouse)
+    eligible = warehouse_eligible(args.warehouse)
     folds = _sampled_folds(eligible, args)
     engines = ["sklearn"] + [e for e in args.engines.split(",") if e != "sklearn"]
     print(f"agreement: {len(folds)} folds x {args.repeats} repeats x 2 feature sets at {args.trees} trees, "
@@ -396,7 +366,7 @@ def stop_sample(args) -> int:
     ``--engines``, the repeats each driver and feature set needs (:func:`stop_needs`), and what the
     whole ``paper_stop`` protocol on this warehouse costs with them."""
     warehouse = args.warehouse
-    eligible = _eligible(warehouse)
+    eligible = warehouse_eligible(warehouse)
     folds = _sampled_folds(eligible, args)
     engines = args.engines.split(",")
     print(f"stopping rule at {args.trees} trees: {len(folds)} fold(s) ({', '.join(folds)}) x {args.repeats} "

@@ -3,7 +3,8 @@ file's bytes (Parquet metadata such as the writer's version may differ). Two war
 from the same drives before and after a change that should change no output print the same lines.
 
     python benchmarks/warehouse_hash.py WAREHOUSE [> before.txt]
-    GAZE_DATA_DIR=/tmp/a gaze-pipeline demo --quiet && python benchmarks/warehouse_hash.py /tmp/a/warehouse
+    GAZE_DATA_DIR=$PWD/before gaze-pipeline demo --quiet
+    python benchmarks/warehouse_hash.py before/warehouse > before.txt
 
 Prints one line per Parquet file, sorted by path: the path under WAREHOUSE, its row count and the
 first 16 hex digits of the SHA-1 of its columns, dtypes and row hashes.

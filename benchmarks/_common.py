@@ -1,0 +1,66 @@
+"""What the benchmarks share, through the library's public API: a warehouse's eligible drivers and
+features, a child process whose peak memory is its own, and the stopping rule's constants from the
+``paper_stop`` preset.
+
+A script in ``benchmarks/`` imports it as ``from _common import ...``: Python puts the script's
+folder first on ``sys.path``.
+"""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from gaze_pipeline.learning import PRESETS
+from gaze_pipeline.warehouse import eligible_drivers
+
+__all__ = [
+    "MIN_REPEATS",
+    "REPEATS",
+    "STOP_SE",
+    "peak_mb",
+    "run_child",
+    "warehouse_eligible",
+    "warehouse_features",
+]
+
+#: The stopping rule's bound on a feature set's standard error, its least and most repeats: the
+#: ``paper_stop`` preset's.
+STOP_SE = PRESETS["paper_stop"].stop_se
+MIN_REPEATS = PRESETS["paper_stop"].min_repeats
+REPEATS = PRESETS["paper_stop"].repeats
+
+
+def warehouse_eligible(warehouse: Path) -> list[str]:
+    """The drivers ``driver_roster`` marks eligible in a materialized warehouse, sorted."""
+    return eligible_drivers(pd.read_parquet(Path(warehouse) / "driver_roster.parquet"))
+
+
+def warehouse_features(warehouse: Path) -> pd.DataFrame:
+    """Every driver's ``features`` with a ``driver`` column, read from the hive folders directly, so
+    a benchmark reads any warehouse, whichever version wrote it."""
+    return pd.concat(
+        [pd.read_parquet(p).assign(driver=p.parent.name.removeprefix("driver="))
+         for p in sorted((Path(warehouse) / "features").glob("driver=*/data.parquet"))],
+        ignore_index=True,
+    )  # fmt: skip
+
+
+def peak_mb(field: str = "VmHWM") -> float:
+    """This process's peak resident memory since it started, MB (Linux ``VmHWM``; ``ru_maxrss``
+    would carry a parent's peak across exec), or with ``"VmRSS"`` its present one."""
+    return int(re.search(rf"{field}:\s+(\d+)", Path("/proc/self/status").read_text()).group(1)) / 1024
+
+
+def run_child(script: str, spec: dict) -> dict:
+    """Run ``script --child SPEC`` in a fresh process, so its peak memory is its own; the JSON of its
+    last line of output. RuntimeError with the end of its stderr if it fails."""
+    out = subprocess.run(
+        [sys.executable, script, "--child", json.dumps(spec)], capture_output=True, text=True
+    )
+    if out.returncode:
+        raise RuntimeError(out.stderr[-3000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
