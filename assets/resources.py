@@ -113,14 +113,10 @@ class Warehouse(dg.ConfigurableResource):
         return write_atomic(self.folder(table, driver) / name, write)
 
 
-# Vision outputs of a step waiting for the rest of their set: (run, step, partition) -> {name: table}.
-_PENDING: dict[tuple[str, str, str], dict[str, pa.Table]] = {}
-
-
 class WarehouseIOManager(dg.ConfigurableIOManager):
-    """Asset outputs (DataFrames) stored in the :class:`Warehouse`: a partition per driver, the three
-    vision tables of a step committed together, and a drive's ``features`` only beside the vision
-    tables they were built from."""
+    """Asset outputs (DataFrames) stored in the :class:`Warehouse`: a partition per driver, and a
+    drive's ``features`` only beside the vision tables they were built from. The three vision tables
+    are read back here; their step writes them as one set through the resource."""
 
     warehouse: dg.ResourceDependency[Warehouse]
 
@@ -136,16 +132,13 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
             if not (obj.driver.astype(str) == key).all():
                 raise ValueError(f"{name}: rows of other drivers in partition {key}")
             obj = obj.drop(columns="driver").pipe(lambda df: setattr(df, "attrs", obj.attrs) or df)
+        if name in VISION_TABLES:
+            # The vision step writes its set through the Warehouse resource itself (write_vision_set).
+            raise ValueError(
+                f"{name}: the vision tables are written as one set by their step, not one by one"
+            )
         if key is None or name not in SET_TABLES:
             self.warehouse.write_table(name, obj, key)
-        elif name in VISION_TABLES:
-            for stale in [k for k in _PENDING if k[0] != context.run_id]:
-                del _PENDING[stale]  # left by a step of an earlier run in this process that failed
-            pending = _PENDING.setdefault((context.run_id, context.step_key, key), {})
-            pending[name] = to_arrow(obj, None, obj.attrs.get("gaze_stamp"))
-            if set(pending) == set(VISION_TABLES):
-                del _PENDING[(context.run_id, context.step_key, key)]
-                self.warehouse.write_vision_set(key, pending)
         else:
             self.warehouse.write_features(key, obj, obj.attrs.get("gaze_stamp"))
         context.add_output_metadata({"path": dg.MetadataValue.path(str(path))})

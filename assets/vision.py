@@ -22,6 +22,7 @@ from gaze_pipeline.vision.draw import draw_landmarks
 from gaze_pipeline.vision.extract import VisionPath, build_features, extract_video
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.vision.video import probe_video
+from gaze_pipeline.warehouse.atomic import to_arrow
 from gaze_pipeline.warehouse.drives import drive_folder, driver_roster, open_drive
 from gaze_pipeline.warehouse.schema import arrow_schema, describe, table_problems
 from gaze_pipeline.warehouse.stamps import check_stamps, set_id
@@ -118,17 +119,19 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
 
 
 @dg.multi_asset(
-    outs={
-        name: dg.AssetOut(
-            io_manager_key="warehouse_io",
+    # The step writes its three tables itself, as one set through the Warehouse resource; the IO
+    # manager only reads them back for the assets downstream.
+    specs=[
+        dg.AssetSpec(
+            name,
             description=f"per-frame {name}; columns in gaze_pipeline.warehouse.schema",
             code_version=CODE_VERSIONS["vision_tables"],
             kinds={"opencv", "dlib", "parquet"},
-        )
+            group_name="vision",
+        ).with_io_manager_key("warehouse_io")
         for name in PER_DRIVER_TABLES
-    },
+    ],
     partitions_def=drivers_partitions,
-    group_name="vision",
     check_specs=[dg.AssetCheckSpec("valid_table", asset=name) for name in PER_DRIVER_TABLES]
     + [
         dg.AssetCheckSpec("face_found_rate", asset="landmarks"),
@@ -178,17 +181,22 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         "pupils": ["frame", "right_x", "right_y", "right_found", "right_reason", "left_found"],
         "pruning_flags": ["frame", "face_found", "eye_closed", "alignment_failure", "usable", "label"],
     }
+    # All old or all new for every reader: the three tables are committed together.
+    warehouse.write_vision_set(
+        drive.driver_id,
+        {name: to_arrow(getattr(tables, name), None, stamp | {"table": name}) for name in PER_DRIVER_TABLES},
+    )
     for name in PER_DRIVER_TABLES:
         df = getattr(tables, name)
-        df.attrs["gaze_stamp"] = stamp | {"table": name}
         meta = common | {
             "dagster/row_count": len(df),
             "dagster/column_schema": _schema_metadata(name),
             "preview": _preview(df, previews[name]),
+            "path": dg.MetadataValue.path(str(warehouse.path(name, drive.driver_id))),
         }
         if name == "pupils" and keep:
             meta |= _picture(warehouse, drive.driver_id, keep)
-        yield dg.Output(df, name, metadata=meta)
+        yield dg.MaterializeResult(asset_key=name, metadata=meta)
         yield _check(name, table_problems(name, df))
     floor = config.face_found_warning_floor
     yield dg.AssetCheckResult(
