@@ -172,23 +172,15 @@ def test_label_mapping_names_what_is_unknown(mapping, named):
     }
 
 
-def test_a_failed_steps_waiting_vision_tables_are_dropped_by_the_next_run(tmp_path):
-    # The three vision tables of a step are committed together; one that a failed step left waiting
-    # is not carried into the next run in this process.
+def test_the_io_manager_refuses_a_vision_table_handed_to_it_alone(tmp_path):
+    # The vision step writes its three tables as one set through the Warehouse resource, so the IO
+    # manager never holds one waiting for the others; handed one alone, it refuses and writes nothing.
     from assets import resources
 
     manager = resources.WarehouseIOManager(warehouse=Warehouse(base_dir=str(tmp_path)))
-    table = pd.DataFrame({"frame": [0, 1], "driver": ["d001", "d001"]})
-
-    def output(run_id: str) -> None:
-        context = dg.build_output_context(
-            asset_key="landmarks", partition_key="d001", run_id=run_id, step_key="process_driver"
-        )
+    table = pd.DataFrame({"frame": [0, 1]})
+    context = dg.build_output_context(asset_key="landmarks", partition_key="d001", step_key="process_driver")
+    with pytest.raises(ValueError, match="written as one set by their step"):
         manager.handle_output(context, table)
-
-    output("failed-run")
-    assert [k[0] for k in resources._PENDING] == ["failed-run"]
-    output("next-run")
-    assert [k[0] for k in resources._PENDING] == ["next-run"]
-    resources._PENDING.clear()
-    assert not any(tmp_path.rglob("*.parquet"))  # nothing committed from an incomplete set
+    assert not hasattr(resources, "_PENDING")
+    assert not any(tmp_path.rglob("*.parquet"))
