@@ -126,6 +126,14 @@ def owlness(nose_tip: np.ndarray, right_pupil: np.ndarray) -> float:
     -------
     float
         NaN when no frame moved at all.
+
+    Examples
+    --------
+    >>> still, moving = np.zeros((4, 2)), np.array([[0, 0], [1, 0], [0, 0], [1, 0]], float)
+    >>> owlness(moving, still)  # only the head moves: an owl
+    1.0
+    >>> owlness(still, moving)  # only the eyes move: a lizard
+    0.0
     """
     d_h = np.linalg.norm(nose_tip - np.nanmean(nose_tip, axis=0), axis=1)
     d_p = np.linalg.norm(right_pupil - np.nanmean(right_pupil, axis=0), axis=1)

@@ -52,6 +52,14 @@ def segment(codes: np.ndarray, fps: float, frame: np.ndarray | None = None) -> p
     -------
     DataFrame
         Columns :data:`GLANCE_COLUMNS`.
+
+    Examples
+    --------
+    Three frames of road (region 0), two of the rearview mirror (3), one without a region, road:
+
+    >>> glances = segment(np.array([0, 0, 0, 3, 3, -1, 0]), fps=30.0)
+    >>> glances.region.tolist(), glances.start_frame.tolist(), glances.end_frame.tolist()
+    (['road', 'rearview_mirror', 'road'], [0, 3, 6], [3, 5, 7])
     """
     codes = np.asarray(codes, dtype=np.int64)
     frame = np.arange(len(codes)) if frame is None else np.asarray(frame, dtype=np.int64)

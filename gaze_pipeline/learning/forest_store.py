@@ -357,6 +357,17 @@ def load_forest(path: str | Path) -> RandomForestClassifier:
     ForestFileError
         If the file is not this format or version, was written by another scikit-learn minor
         version, or is truncated or damaged; the message names the file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> from sklearn.ensemble import RandomForestClassifier
+    >>> rng = np.random.default_rng(0)
+    >>> X, y = rng.normal(size=(200, 3)), rng.integers(0, 2, 200)
+    >>> forest = RandomForestClassifier(n_estimators=5, random_state=0).fit(X, y)
+    >>> path = save_forest(pathlib.Path(tempfile.mkdtemp()) / "model.forest", forest)
+    >>> bool((load_forest(path).predict_proba(X) == forest.predict_proba(X)).all())
+    True
     """
     path = Path(path)
     header, payload = _read(path, with_payload=True)

@@ -242,6 +242,22 @@ def loso_fold(
         and ``kept_share_above_<t>`` at each threshold of :data:`CONFIDENCE_SWEEP`; confusion
         counts ``confusion_<true>__<predicted>`` of kept decisions. With the preset's stopping rule,
         each feature set's repeats until it is met for that set (so the sets may differ in repeats).
+
+    Examples
+    --------
+    Three drivers whose one feature says the region; driver ``a`` held out, 10-tree forests:
+
+    >>> import numpy as np, pandas as pd
+    >>> from gaze_pipeline.annotations import REGIONS
+    >>> rng = np.random.default_rng(0)
+    >>> features = pd.DataFrame(
+    ...     [{"driver": d, "region": r, "pose": k + rng.normal(0, 0.1)}
+    ...      for d in "abc" for k, r in enumerate(REGIONS) for _ in range(20)]
+    ... )
+    >>> results = loso_fold(features, "a", ["a", "b", "c"], Preset(n_estimators=10, repeats=2),
+    ...                     frames_total=120, feature_sets={"pose": ["pose"]})
+    >>> results[["repeat", "features", "accuracy", "kept_share"]].values.tolist()
+    [[0, 'pose', 1.0, 1.0], [1, 'pose', 1.0, 1.0]]
     """
     train, test = fold_data(features, held_out, eligible)
     sets = feature_sets or compared_features(preset.eyelids)

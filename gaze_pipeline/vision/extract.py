@@ -315,6 +315,25 @@ def extract_video(
     ------
     gaze_pipeline.vision.video.VideoError
         If the video cannot be opened or stops decoding early (names the file and frame).
+
+    Examples
+    --------
+    Five frames of the astronaut written as a video:
+
+    >>> import tempfile, pathlib, cv2, numpy as np, skimage.data
+    >>> image = cv2.cvtColor(skimage.data.astronaut(), cv2.COLOR_RGB2GRAY)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "astronaut.mp4"
+    >>> writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (512, 512), False)
+    >>> for i in range(5):
+    ...     _ = writer.write(np.roll(image, 3 * i, axis=1))
+    >>> writer.release()
+    >>> tables = extract_video(path, progress=False)
+    >>> tables.landmarks.face_found.tolist()
+    [True, True, True, True, True]
+    >>> tables.pruning_flags[["face_found", "pupil_found", "usable"]].sum().tolist()
+    [5, 1, 1]
+    >>> len(tables.features)  # a row per usable frame: both pupils found
+    1
     """
     info = probe_video(video)
     vision = vision or VisionPath()

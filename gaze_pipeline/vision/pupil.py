@@ -565,6 +565,21 @@ def detect_pupil(
     Returns
     -------
     Pupil
+
+    Examples
+    --------
+    The astronaut photo that ships with scikit-image, its face found and aligned first:
+
+    >>> import cv2, skimage.data
+    >>> from gaze_pipeline.markup import RIGHT_EYE
+    >>> from gaze_pipeline.vision import FaceDetector, LandmarkPredictor
+    >>> image = cv2.cvtColor(skimage.data.astronaut(), cv2.COLOR_RGB2GRAY)
+    >>> landmarks = LandmarkPredictor()(image, FaceDetector()(image))
+    >>> pupil = detect_pupil(image, landmarks[RIGHT_EYE])
+    >>> pupil.found, round(pupil.x), round(pupil.y)
+    (True, 203, 100)
+    >>> detect_pupil(image, landmarks[RIGHT_EYE], method="cdf").found
+    True
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")

@@ -89,6 +89,20 @@ class FaceTracker:
         never finds, at a cost measured in ``benchmarks/real_video.py --profile-every``.
     profile_every : int, default 10
     profile_px : float, default 100
+
+    Examples
+    --------
+    The astronaut's head moving 3 px a frame: one whole-frame search on the first frame, then a
+    small window a frame.
+
+    >>> import cv2, numpy as np, skimage.data
+    >>> image = cv2.cvtColor(skimage.data.astronaut(), cv2.COLOR_RGB2GRAY)
+    >>> tracker = FaceTracker()
+    >>> [round(tracker(np.roll(image, 3 * i, axis=1))[0].left) for i in range(5)]
+    [179, 181, 185, 188, 190]
+    >>> face, landmarks = tracker(np.full_like(image, 90))  # a blank frame: no face
+    >>> face is None and landmarks is None
+    True
     """
 
     def __init__(
