@@ -49,6 +49,33 @@ from gaze_pipeline.synth.render import (
     simulate_lighting,
 )
 
+__all__ = [
+    "DETECTABLE_PITCH",
+    "DETECTABLE_YAW",
+    "DriverSpec",
+    "FPS",
+    "FaceModel",
+    "HEIGHT",
+    "HeadRenderer",
+    "Identity",
+    "RenderedDrive",
+    "Strategy",
+    "TRUTH_COLUMNS",
+    "VEHICLES",
+    "VIDEO_BITRATE",
+    "WIDTH",
+    "build_face_model",
+    "glance_sequence",
+    "open_drive_writer",
+    "plan_population",
+    "render_drive",
+    "render_population",
+    "simulate_lighting",
+    "simulate_motion",
+    "source_photos",
+    "usable_face_models",
+]
+
 TRUTH_COLUMNS = {
     "frame": "0-based frame index",
     "timestamp_s": "frame / fps",
