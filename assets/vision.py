@@ -38,7 +38,8 @@ PER_DRIVER_TABLES = VISION_TABLES
 #: Each step's code_version. Bump a step's number when the same drive and settings would give
 #: different tables (an algorithm, a default or a column changes), so the UI marks the partitions
 #: it wrote stale; not for a refactor.
-CODE_VERSIONS = {"vision_tables": "1", "features": "1", "driver_roster": "1"}
+# vision_tables 2: dlib's threshold 0 and the tracker of issue 24 give other tables for the same drive.
+CODE_VERSIONS = {"vision_tables": "2", "features": "1", "driver_roster": "1"}
 
 
 class VisionConfig(dg.Config):
@@ -181,22 +182,26 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         "pupils": ["frame", "right_x", "right_y", "right_found", "right_reason", "left_found"],
         "pruning_flags": ["frame", "face_found", "eye_closed", "alignment_failure", "usable", "label"],
     }
-    # All old or all new for every reader: the three tables are committed together.
+    metas = {}
+    for name in PER_DRIVER_TABLES:
+        df = getattr(tables, name)
+        metas[name] = common | {
+            "dagster/row_count": len(df),
+            "dagster/column_schema": _schema_metadata(name),
+            "preview": _preview(df, previews[name]),
+            "path": dg.MetadataValue.path(str(warehouse.path(name, drive.driver_id))),
+        }
+    if keep:
+        metas["pupils"] |= _picture(warehouse, drive.driver_id, keep)
+    # Metadata first, so nothing can fail between the write and the results. All old or all new for
+    # every reader: the three tables are committed together.
     warehouse.write_vision_set(
         drive.driver_id,
         {name: to_arrow(getattr(tables, name), None, stamp | {"table": name}) for name in PER_DRIVER_TABLES},
     )
     for name in PER_DRIVER_TABLES:
         df = getattr(tables, name)
-        meta = common | {
-            "dagster/row_count": len(df),
-            "dagster/column_schema": _schema_metadata(name),
-            "preview": _preview(df, previews[name]),
-            "path": dg.MetadataValue.path(str(warehouse.path(name, drive.driver_id))),
-        }
-        if name == "pupils" and keep:
-            meta |= _picture(warehouse, drive.driver_id, keep)
-        yield dg.MaterializeResult(asset_key=name, metadata=meta)
+        yield dg.MaterializeResult(asset_key=name, metadata=metas[name])
         yield _check(name, table_problems(name, df))
     floor = config.face_found_warning_floor
     yield dg.AssetCheckResult(

@@ -214,6 +214,8 @@ def eyes_tile(image: np.ndarray, i: int, run: Run) -> np.ndarray:
     # Both eyes and the brows and cheeks around them: the frame of a pair of sunglasses.
     half = np.array([0.7 * width, 0.3 * width])
     crop, origin = _crop(image, np.concatenate([centre - half, centre + half]), 0.0)
+    if crop.size == 0:  # the eyes lie outside the frame
+        return label(np.zeros((90, 300), np.uint8), f"frame {i}  eyes outside the frame")
     scale = 300 / max(crop.shape[1], 1)
     crop = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
     tile = draw_landmarks(crop, run.result(i), origin, scale)
@@ -275,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--iou", type=float, default=0.3, help="IoU with naive's box for the same face (0.3)")
     parser.add_argument(
         "--profile-every",
-        type=int,
+        type=lambda text: (
+            int(text) if int(text) >= 0 else parser.error(f"--profile-every {text}: must be >= 0")
+        ),
         default=0,
         metavar="N",
         help="the project's path with dlib's CNN detector on every N-th frame HOG finds no face in "
@@ -347,13 +351,14 @@ def main(argv: list[str] | None = None) -> int:
                     _share(s.same, s.naive_faces),
                 )
             )
-    checks.append(
-        (
-            "overall: same face >= 99% of naive's",
-            total.same >= 0.99 * total.naive_faces,
-            _share(total.same, total.naive_faces),
+    if total.naive_faces:
+        checks.append(
+            (
+                "overall: same face >= 99% of naive's",
+                total.same >= 0.99 * total.naive_faces,
+                _share(total.same, total.naive_faces),
+            )
         )
-    )
     ratio = total.project_fps / total.naive_fps
     checks.append(("overall: >= 4x naive's frames/s", ratio >= 4, f"{ratio:.2f}x"))
     for name, s in results.items():

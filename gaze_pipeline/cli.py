@@ -386,7 +386,7 @@ def _add_synth(sub) -> None:
 
 
 def _preset_help() -> str:
-    """Each preset of :data:`learning.PRESETS` in a few words, from its own fields."""
+    """Each preset of :data:`gaze_pipeline.learning.PRESETS` in a few words, from its own fields."""
 
     def words(preset) -> str:
         if preset.stop_se is None:

@@ -1,5 +1,6 @@
 """Face detection on video: the tracker finds what the naive path finds, at a fraction of its searches."""
 
+import cv2
 import numpy as np
 import pandas as pd
 import pytest
@@ -154,3 +155,24 @@ def test_a_real_driver_clip_keeps_what_the_naive_path_finds():
             same += inter / union >= 0.3
     assert found >= 500
     assert same >= 0.99 * found, f"{same} of {found} naive faces"
+
+
+def test_a_driver_who_comes_into_view_after_the_passenger_is_taken_up(astronaut):
+    """The passenger (a face 0.6 times as wide) is in view from the first frame, the driver only from
+    frame 30: the tracker takes up the passenger, then the driver at its next whole-frame recheck."""
+    head = astronaut[0:280, 80:380]
+    driver_head = cv2.resize(head, None, fx=1.6, fy=1.6, interpolation=cv2.INTER_CUBIC)
+    frames = []
+    for i in range(150):
+        canvas = np.full((700, 1100), 90, np.uint8)
+        canvas[10 : 10 + head.shape[0], 780 : 780 + head.shape[1]] = head
+        if i >= 30:
+            canvas[240 : 240 + driver_head.shape[0], 60 + i : 60 + i + driver_head.shape[1]] = driver_head
+        frames.append(canvas)
+    tracker = FaceTracker(recheck_every=30)
+    lefts = [None if face is None else face.left for face, _ in (tracker(f) for f in frames)]
+    assert all(left is not None and left > 700 for left in lefts[:30])  # the passenger, alone in view
+    driver = [left is not None and left < 700 for left in lefts]
+    first = driver.index(True)
+    assert 30 <= first <= 30 + 30, f"the driver taken up at frame {first}"
+    assert all(driver[first:]), "the tracker went back to the passenger"

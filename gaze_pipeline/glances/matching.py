@@ -72,7 +72,7 @@ def glance_scores(
     Parameters
     ----------
     predicted, true : DataFrame
-        Glance tables (:data:`GLANCE_COLUMNS`) of one drive.
+        Glance tables (:data:`~gaze_pipeline.glances.GLANCE_COLUMNS`) of one drive.
     min_duration_s : float, default 0.5
         Recall counts the true glances at least this long, precision the predicted glances at least
         this long; either may match a glance of any length on the other side.
@@ -132,9 +132,10 @@ def glance_confusion(true: pd.DataFrame, predicted_codes: np.ndarray) -> pd.Data
     Parameters
     ----------
     true : DataFrame
-        Annotated glances (:data:`GLANCE_COLUMNS`).
+        Annotated glances (:data:`~gaze_pipeline.glances.GLANCE_COLUMNS`).
     predicted_codes : ndarray of shape (frames_total,), int
-        The predicted region code of every frame (-1 for none), e.g. from :func:`method_codes`.
+        The predicted region code of every frame (-1 for none), e.g. from
+        :func:`~gaze_pipeline.glances.method_codes`.
 
     Returns
     -------

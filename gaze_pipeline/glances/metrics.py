@@ -23,7 +23,7 @@ def drive_metrics(glances: pd.DataFrame, max_gap_s: float = 0.5) -> dict[str, fl
     Parameters
     ----------
     glances : DataFrame
-        One drive's glances (:data:`GLANCE_COLUMNS`), predicted or annotated.
+        One drive's glances (:data:`~gaze_pipeline.glances.GLANCE_COLUMNS`), predicted or annotated.
     max_gap_s : float, default 0.5
         Two consecutive glances count as a transition when at most this much time without a region
         separates them (an uncodable spell, or frames the method leaves empty).
@@ -85,7 +85,7 @@ def metrics_side_by_side(predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s:
 
 
 def drive_glance_tables(glances: pd.DataFrame, max_gap_s: float = 0.5) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Scores and analysts' metrics of every method of a :func:`drive_glances` table.
+    """Scores and analysts' metrics of every method of a :func:`~gaze_pipeline.glances.drive_glances` table.
 
     Returns
     -------

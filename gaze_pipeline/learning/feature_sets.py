@@ -17,7 +17,7 @@ def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[st
     geometric : bool, default False
         Also ``head_geometric`` (yaw, pitch, roll by ``solvePnP``, the paper's geometric
         alternative) and ``head_geometric_eye`` (those and both pupils). The ``features`` table
-        does not carry the angles: merge :func:`~gaze_pipeline.features.head_pose_table` into it
+        does not carry the angles: merge :func:`~gaze_pipeline.vision.head_pose.head_pose_table` into it
         first.
     """
     if eyelids not in EYELIDS:

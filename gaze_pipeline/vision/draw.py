@@ -108,7 +108,7 @@ def contact_sheet(tiles: list[np.ndarray], columns: int = 6, tile_width: int = 2
     Returns
     -------
     ndarray of shape (rows * tile_height, columns * tile_width, 3), uint8 BGR
-        A dark 1 x ``tile_width`` strip when ``tiles`` is empty.
+        A dark strip 20 px high and ``tile_width`` wide when ``tiles`` is empty.
     """
     if not tiles:
         return np.full((20, tile_width, 3), 30, np.uint8)

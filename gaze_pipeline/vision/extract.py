@@ -365,10 +365,11 @@ def extract_video(
 
 
 def write_tables(tables: VisionTables, out_dir: str | Path, stamp: dict | None = None) -> dict[str, Path]:
-    """Write each table as ``out_dir/<table>.parquet``, the four as one set (:func:`io.write_set`):
-    a kill at any point leaves all the previous tables or all the new ones. ``stamp`` (the drive's
-    content hash and the set id, see :mod:`gaze_pipeline.warehouse.stamps`) goes into every table's metadata,
-    with the table's name. Returns the paths."""
+    """Write each table as ``out_dir/<table>.parquet``, the four as one set
+    (:func:`~gaze_pipeline.warehouse.table_sets.write_set`): a kill at any point leaves all the
+    previous tables or all the new ones. ``stamp`` (the drive's content hash and the set id, see
+    :mod:`gaze_pipeline.warehouse.stamps`) goes into every table's metadata, with the table's name.
+    Returns the paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {name: out_dir / f"{name}.parquet" for name, _ in tables.items()}

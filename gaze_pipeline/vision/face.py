@@ -9,10 +9,10 @@ Face alignment is dlib's cascade-of-regressors 68-point predictor (Kazemi & Sull
 full-resolution frame. Landmark indices follow the iBUG 300-W markup (0-based):
 jaw 0-16, brows 17-26, nose 27-35, person's right eye 36-41, left eye 42-47, mouth 48-67.
 
-On video, :class:`FaceTracker` spends detection where it is needed (see its docstring): it confirms
-the face it follows with the detector on a small window scaled from it, falls back to the naive
-whole-frame search on the frame it loses it, and while it is lost watches where the driver's head
-was, with whole-frame searches on a budget.
+On video, :class:`~gaze_pipeline.vision.tracker.FaceTracker` spends detection where it is needed
+(see its docstring): it confirms the face it follows with the detector on a small window scaled
+from it, falls back to the naive whole-frame search on the frame it loses it, and while it is lost
+watches where the driver's head was, with whole-frame searches on a budget.
 """
 
 from dataclasses import dataclass

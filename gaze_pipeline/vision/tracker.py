@@ -32,8 +32,8 @@ class FaceTracker:
     2. **A miss while following.** The detector searches the whole frame, as the naive path does.
        HOG's score for one face swings by +-0.3 with the scale and the position of its cell grid
        (measured on real night video, ``benchmarks/real_video.py``), so a face the windows reject
-       can pass on the naive path's pyramid: this search makes every frame the naive path finds
-       one the tracker finds, at the naive cost on the first frame of each loss only.
+       can pass on the naive path's pyramid: on the frame the windows lose the face, the tracker
+       finds whatever the naive path finds, at the naive cost on that frame.
     3. **Lost, on every frame.** The driver's head stays where the seat puts it: the detector
        searches the wide window around the last face seen at ``face_px`` and at ``search_px`` (two
        scales, for the same reason as in 2), so a head turning back toward the camera is found on
@@ -47,10 +47,14 @@ class FaceTracker:
        be coming in: the detector searches their bounding box, grown by half a face. A change over
        more than half the frame is the light (a bridge, glare ending), which 3 already covers.
 
-    **The driver, never a passenger.** Each search keeps its largest face. Once the tracker has
-    followed a face, a face found away from it (by 4 or 5) that is narrower than ``passenger_ratio``
-    times the last face seen is someone else, a passenger behind the driver, and is not reported;
-    the driver's own face, back in view, is found by 3.
+    **The driver, never a passenger.** Each search keeps its largest face. Once the tracker has seen
+    a face, a whole-frame or changed-region find (2, 4, 5) narrower than ``passenger_ratio`` times
+    the last face seen is someone else, a passenger behind the driver, and is not reported; the
+    driver's own face, back in view, is found by 3. The rule lapses after ``passenger_memory``
+    frames without a face (the driver may have moved the seat). And while following, every
+    ``recheck_every``-th frame the whole frame is searched: a face wider than the followed one by
+    ``1 / passenger_ratio`` is the driver, who was out of view when the tracker took up the face it
+    followed (the passenger's, at the start of a drive).
 
     Parameters
     ----------
@@ -78,15 +82,22 @@ class FaceTracker:
         Grey levels (0-255) by which a cell's mean must change to count as changed: well above the
         noise of a 16 x 16 mean, well below a face against a background.
     passenger_ratio : float, default 0.67
-        A face found away from the followed one and narrower than this fraction of it is not the
-        driver. A driver's face changes width by a few percent as the head moves in the seat; a
-        passenger in the back row sits half as far again from the camera or more.
+        A face narrower than this fraction of the last face seen is not the driver. HOG's boxes
+        come in pyramid steps of 6/5, so the driver's own box can shrink by that much between two
+        searches; a passenger in the back row sits half as far again from the camera or more, and
+        its box is a half or less of the driver's.
+    passenger_memory : int, default 300
+        Frames without a face (10 s at 30 fps) after which the passenger rule lapses.
+    recheck_every : int, default 90
+        While following, one frame in this many (3 s at 30 fps) also searches the whole frame for
+        a face wider than the followed one by ``1 / passenger_ratio``.
     profile : CnnFaceDetector, optional
         Beyond the paper: where HOG finds no face, dlib's CNN detector looks on every
         ``profile_every``-th such frame, in the wide window around the last face seen with that
-        face ``profile_px`` wide (or over the whole frame at its ``downscale`` when there is none),
-        for a face turned past HOG's reach. Off by default: it finds the three-quarter profile HOG
-        never finds, at a cost measured in ``benchmarks/real_video.py --profile-every``.
+        face scaled down to ``profile_px`` wide (or over the whole frame at its ``downscale`` when
+        there is none), for a face turned past HOG's reach. Off by default: it finds the
+        three-quarter profile HOG never finds, at a cost measured in ``benchmarks/real_video.py
+        --profile-every``.
     profile_every : int, default 10
     profile_px : float, default 100
 
@@ -118,12 +129,18 @@ class FaceTracker:
         full_search_every: int = 10,
         change_level: float = 8.0,
         passenger_ratio: float = 0.67,
+        passenger_memory: int = 300,
+        recheck_every: int = 90,
         profile: CnnFaceDetector | None = None,
         profile_every: int = 10,
         profile_px: float = 100.0,
     ) -> None:
         if profile_every < 1:
             raise ValueError(f"profile_every must be >= 1, got {profile_every}")
+        if recheck_every < 1 or passenger_memory < 1:
+            raise ValueError(
+                f"recheck_every and passenger_memory must be >= 1, got {recheck_every}, {passenger_memory}"
+            )
         if full_search_every < 1:
             raise ValueError(f"full_search_every must be >= 1, got {full_search_every}")
         if not 0 <= passenger_ratio < 1:
@@ -138,6 +155,8 @@ class FaceTracker:
         self.full_search_every = full_search_every
         self.change_level = change_level
         self.passenger_ratio = passenger_ratio
+        self.passenger_memory = passenger_memory
+        self.recheck_every = recheck_every
         self.profile = profile
         self.profile_every = profile_every
         self.profile_px = profile_px
@@ -148,6 +167,7 @@ class FaceTracker:
         self._last_seen: FaceBox | None = None
         self._reference: np.ndarray | None = None  # thumbnail compared with while lost
         self._misses = 0  # consecutive frames without a face
+        self._followed = 0  # frames followed since the last recheck
 
     def _window(self, image: np.ndarray, box: FaceBox, margin: float, px: float) -> FaceBox | None:
         scale = float(min(self.max_upscale, px / box.width))
@@ -162,15 +182,21 @@ class FaceTracker:
 
     def _driver(self, face: FaceBox | None) -> FaceBox | None:
         """``face`` unless it is a passenger: narrower than ``passenger_ratio`` times the last face
-        seen and away from it."""
+        seen, within ``passenger_memory`` frames of it."""
         last = self._last_seen
-        if face is None or last is None or face.width >= self.passenger_ratio * last.width:
+        if face is None or last is None or self._misses >= self.passenger_memory:
             return face
-        # Away from it: the centre outside the wide window around it.
-        dx = abs((face.left + face.right) - (last.left + last.right)) / 2
-        dy = abs((face.top + face.bottom) - (last.top + last.bottom)) / 2
-        reach = 0.5 + self.search_margin
-        return face if dx <= reach * last.width and dy <= reach * last.height else None
+        return face if face.width >= self.passenger_ratio * last.width else None
+
+    def _recheck(self, image: np.ndarray, last: FaceBox) -> FaceBox | None:
+        """On every ``recheck_every``-th followed frame, a face in the whole frame wider than the
+        followed one by ``1 / passenger_ratio``: the driver, where the tracker followed a passenger."""
+        self._followed += 1
+        if self._followed < self.recheck_every:
+            return None
+        self._followed = 0
+        face = self.detector(image)
+        return face if face is not None and self.passenger_ratio * face.width > last.width else None
 
     def _changed_region(self, changed: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
         rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
@@ -186,6 +212,9 @@ class FaceTracker:
     def _detect(self, image: np.ndarray) -> FaceBox | None:
         last = self._last_seen
         if last is not None and self._misses == 0:  # following
+            driver = self._recheck(image, last)
+            if driver is not None:
+                return driver
             face = self._window(image, last, self.margin, self.face_px) or self._window(
                 image, last, self.search_margin, self.search_px
             )

@@ -38,13 +38,14 @@ def read_image(path: str | Path) -> np.ndarray:
     try:
         with Image.open(path) as still:
             still.load()
-    except UnidentifiedImageError:
-        pass  # a format Pillow does not know: OpenCV read it, and its word stands
+    except (UnidentifiedImageError, Image.DecompressionBombError):
+        pass  # a format Pillow does not know, or too large for its guard: OpenCV read it, its word stands
     except (OSError, SyntaxError, ValueError) as err:
-        raise ImageError(
-            f"{path}: the image is truncated or corrupt ({err}): only part of it decodes; "
-            "copy or export it again"
-        ) from err
+        if "not available" not in str(err):  # else a codec this Pillow lacks (JPEG 2000, some TIFFs)
+            raise ImageError(
+                f"{path}: the image is truncated or corrupt ({err}): only part of it decodes; "
+                "copy or export it again"
+            ) from err
     return image
 
 
