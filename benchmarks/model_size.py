@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import json
 import pickle
-import re
 import subprocess
 import sys
 import tempfile
@@ -27,6 +26,7 @@ from pathlib import Path
 import joblib
 import numpy as np
 import pandas as pd
+from _common import peak_mb
 
 from gaze_pipeline.learning import PRESETS, compared_features, forest_store, train_on_drivers
 from gaze_pipeline.warehouse.partitions import read_partitions
@@ -46,14 +46,8 @@ print(json.dumps({"load_s": seconds, "peak_mb": peak_kb / 1024}))
 """
 
 
-def peak_mb(field: str = "VmHWM") -> float:
-    """This process's peak resident memory since it started or since :func:`reset_peak` (VmHWM;
-    ``ru_maxrss`` would carry a parent's peak across exec), or with ``"VmRSS"`` its present one."""
-    return int(re.search(rf"{field}:\s+(\d+)", Path("/proc/self/status").read_text()).group(1)) / 1024
-
-
 def reset_peak() -> None:
-    Path("/proc/self/clear_refs").write_text("5")  # Linux: the peak restarts from the current RSS
+    Path("/proc/self/clear_refs").write_text("5")  # Linux: peak_mb's VmHWM restarts from the current RSS
 
 
 def timed(what: str, action):

@@ -216,12 +216,7 @@ class StillFaceDetector:
         face = self.hog(image)
         if face is not None or not self.cnn_fallback:
             return face
-        found = [d for d in _cnn_detector()(image, 0) if d.confidence >= self.cnn_threshold]
-        if not found:
-            return None
-        best = max(found, key=lambda d: d.rect.area())
-        r = best.rect
-        return FaceBox(r.left(), r.top(), r.right() + 1, r.bottom() + 1, float(best.confidence))
+        return CnnFaceDetector(threshold=self.cnn_threshold, downscale=1.0).search(image)
 
 
 class CnnFaceDetector:
