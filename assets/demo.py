@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import dagster as dg
 
+from gaze_pipeline import glances as gm
 from gaze_pipeline.evaluation import overall
 from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, eligible_drivers, scan_drives
 
@@ -60,8 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     roster = warehouse.read_table("driver_roster")
     eligible = eligible_drivers(roster)
+    unannotated = sorted(roster.driver[~roster.annotated.astype(bool)].astype(str))
     print(
-        f"driver_roster: {len(eligible)} of {len(roster)} drivers eligible (enough usable frames per region)"
+        f"driver_roster: {len(eligible)} of {len(roster)} drivers eligible (annotated, enough usable frames "
+        f"per region)" + (f"; {len(unannotated)} unannotated, gaze from the model" if unannotated else "")
     )
     if len(eligible) < MIN_ELIGIBLE:
         print("fewer than 2 eligible drivers: skipping the evaluation (render more or longer drives)")
@@ -74,9 +77,23 @@ def main(argv: list[str] | None = None) -> int:
     if ok:
         summary = overall(warehouse.read_table("loso_results")).set_index("features").accuracy
         print(f"accuracy, head pose: {summary['head']:.1%}; head + eye pose: {summary['head_eye']:.1%}")
+        _print_outside(warehouse, sorted(set(roster.driver.astype(str)) - set(eligible)))
         print(f"report: {report}")
     print(f"warehouse: {warehouse.root}")
     return 0 if ok and not failed else 1
+
+
+def _print_outside(warehouse: Warehouse, drivers: list[str]) -> None:
+    """Eyes off road of the drives outside the evaluation (unannotated, or too few frames)."""
+    metrics = warehouse.read_partitions("glance_metrics", drivers)
+    if metrics.empty:
+        return
+    for row in gm.eyes_off_road_table(metrics, gm.DEFAULT_METHOD).itertuples():
+        print(
+            f"  driver {row.driver} (not evaluated): eyes off road {row.eyes_off_road_share:.1%} of "
+            f"{row.coded_s:.0f} s, {row.long_off_road_glances} off-road glance(s) over "
+            f"{gm.LONG_GLANCE_S:g} s, the longest {row.longest_off_road_s:.1f} s"
+        )
 
 
 def _per_driver(keys: list[str], job: str, jobs: int) -> list[str]:

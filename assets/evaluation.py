@@ -2,6 +2,7 @@
 and the deployable model with its per-driver decisions."""
 
 import enum
+import json
 import os
 import re
 import time
@@ -16,8 +17,10 @@ from pydantic import Field, model_validator
 
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline import glances as gm
+from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.features import EYELIDS
 from gaze_pipeline.learning import (
+    DEPLOYED_SALT,
     ENGINES,
     FEATURE_SETS,
     PRESETS,
@@ -46,8 +49,10 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "2", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "5", "gaze_model": "2", "gaze_decisions": "1",
+    "correlation_screen": "1", "gaze_report": "6", "gaze_model": "3", "gaze_decisions": "2",
 }  # fmt: skip
+# gaze_decisions 2: a driver outside the eligible set gets gaze_model's forest (DEPLOYED_SALT).
+# gaze_model 3: its header keeps the pupil method and the glance prior. gaze_report 6: unannotated drives.
 
 #: A forest engine other than the preset's (``None``: the preset's own).
 Engine = enum.Enum("Engine", {e: e for e in ENGINES}, type=str)
@@ -294,6 +299,27 @@ def _glances(warehouse: Warehouse, drivers: list[str], shown: int = 4) -> tuple:
     return summary, timelines
 
 
+def _outside(warehouse: Warehouse, shown: int = 6) -> tuple:
+    """The drives outside the evaluation (unannotated, or too few frames) that have glances: their
+    eyes-off-road figures with the reason, and the first few's timelines."""
+    roster = warehouse.read_table("driver_roster")
+    outside = sorted(roster.driver[~roster.eligible.astype(bool)].astype(str))
+    metrics = warehouse.read_partitions("glance_metrics", outside)
+    if metrics.empty:
+        return None, None
+    table = gm.eyes_off_road_table(metrics, gm.DEFAULT_METHOD)
+    row = roster.set_index(roster.driver.astype(str)).loc[table.driver.astype(str)]
+    table.insert(1, "why", np.where(
+        row.annotated, [f"{n} frames in its sparsest region" for n in row.min_region_frames], "unannotated"
+    ))  # fmt: skip
+    glances = warehouse.read_partitions("predicted_glances", list(table.driver.astype(str))[:shown])
+    timelines = {
+        d: {s: g[g.source == s] for s in (gm.DEFAULT_METHOD, "kept")}
+        for d, g in glances.groupby(glances.driver.astype(str), sort=True)
+    }
+    return table, timelines
+
+
 def _report_metadata(path: Path) -> dict:
     """The report's text with each figure named (the figures stay files beside it), a thumbnail of
     the figures side by side, and the path of each file."""
@@ -309,7 +335,14 @@ def _report_metadata(path: Path) -> dict:
 
 
 @dg.asset(
-    deps=[loso_results, owl_lizard_groups, correlation_screen, "glance_summary", "predicted_glances"],
+    deps=[
+        loso_results,
+        owl_lizard_groups,
+        correlation_screen,
+        "glance_summary",
+        "predicted_glances",
+        "glance_metrics",
+    ],  # fmt: skip
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="Markdown report with figures: `gaze_report/report.md` and its PNGs in the warehouse.",
@@ -325,26 +358,46 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     screen = warehouse.read_table("correlation_screen")
     inputs = ReportInputs(
         results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict(),
-        *_glances(warehouse, sorted(accuracy.driver)),
+        *_glances(warehouse, sorted(accuracy.driver)), *_outside(warehouse),
     )  # fmt: skip
     path = write_report(warehouse.folder("gaze_report"), inputs)
     table = inputs.overall.set_index("features")
+    outside = {} if inputs.outside is None else {
+        "unannotated_drives": metadata.table(inputs.outside, floatfmt=".2f"),
+    }  # fmt: skip
     return dg.MaterializeResult(
         metadata={
             "accuracy_head": float(table.loc["head", "accuracy"]),
             "accuracy_head_eye": float(table.loc["head_eye", "accuracy"]),
         }
+        | outside
         | _report_metadata(path)
     )
 
 
+def _vision_settings(warehouse: Warehouse, drivers: list[str]) -> dict:
+    """The vision settings (pupil method) the drivers' features were built with: one for all."""
+    found = {}
+    for d in drivers:
+        settings = (warehouse.stamp("features", d) or {}).get("vision")
+        found.setdefault(json.dumps(settings, sort_keys=True), []).append(d)
+    if len(found) != 1 or "null" in found:
+        described = "; ".join(f"{k}: {', '.join(v)}" for k, v in sorted(found.items()))
+        raise ValueError(
+            f"the eligible drivers' features were built with different or unrecorded vision settings "
+            f"({described}): rematerialize process_driver for them with one pupil method"
+        )
+    return json.loads(next(iter(found)))
+
+
 @dg.asset(
-    deps=[features, driver_roster_asset],
+    deps=[features, driver_roster_asset, dg.AssetKey("pruning_flags")],
     group_name="evaluation",
     automation_condition=NIGHTLY,
     description="The deployable forest (head + eye features) trained on every eligible driver: "
     "`gaze_model/model.forest` in the warehouse (`gaze_pipeline.learning.forest_store.load_forest` reads it: "
-    "the same probabilities bit for bit).",
+    "the same probabilities bit for bit), with the pupil method of its features and the glance HMM's "
+    "prior; `gaze-pipeline classify` runs it on any video.",
     code_version=CODE_VERSIONS["gaze_model"],
     kinds={"scikit-learn"},
 )
@@ -357,11 +410,20 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
         )
     eligible = _eligible(warehouse)
     forest, frames = train_on_drivers(
-        warehouse.read_partitions("features", eligible), eligible, preset, salt=1
+        warehouse.read_partitions("features", eligible), eligible, preset, salt=DEPLOYED_SALT
     )
+    # What `gaze-pipeline classify` needs besides the forest: the vision settings its features came
+    # from (a run with others is refused) and the glance HMM's prior from the annotated drives.
+    prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", eligible, columns=gm.FLAG_COLUMNS))
+    about = {
+        "preset": preset.as_dict(),
+        "training_frames": frames,
+        "drivers": eligible,
+        "vision": _vision_settings(warehouse, eligible),
+        "glance_prior": prior.as_dict(),
+    }
     # Only what prediction needs, thresholds as float32 rounded down: 26.6 MB for a paper-size forest on
     # 35 drivers against 1163 MB pickled and 136 MB joblib-xz (benchmarks/model_size.py).
-    about = {"preset": preset.as_dict(), "training_frames": frames}
     path = warehouse.write_file(
         "gaze_model", "model.forest", lambda tmp: save_forest(tmp, forest, HEAD_EYE, about)
     )
@@ -369,6 +431,8 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
         metadata={
             "path": dg.MetadataValue.path(str(path)),
             "training_frames": frames,
+            "drivers": len(eligible),
+            "pupil_method": about["vision"]["pupil_method"],
             "megabytes": path.stat().st_size / 1e6,
         }
     )
@@ -380,7 +444,8 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
     deps=[features, driver_roster_asset],
     group_name="evaluation",
     description="What a deployed system outputs for this driver: region and confidence per usable frame, "
-    "from a forest (head + eye) trained on every other eligible driver.",
+    "from a forest (head + eye) that never saw it: an eligible driver's is trained on every other eligible "
+    "driver, any other driver's (unannotated, or too few frames) is gaze_model's, on every eligible driver.",
     code_version=CODE_VERSIONS["gaze_decisions"],
     kinds={"scikit-learn", "parquet"},
 )
@@ -392,11 +457,25 @@ def gaze_decisions(
     data = warehouse.read_partitions("features", sorted(set(eligible) | {driver}))
     out = decisions_for_driver(data, driver, eligible, evaluation.resolve())
     kept = out[out.kept & out.true_region.notna()]
+    held_out = driver in eligible
+    forest = (
+        f"the other {len(eligible) - 1} eligible drivers'"
+        if held_out
+        else f"all {len(eligible)} eligible drivers' (gaze_model's)"
+    )
     return dg.Output(
         out,
         metadata={
             "dagster/row_count": len(out),
+            "forest": forest,
             "kept_share": float(out.kept.mean()) if len(out) else 0.0,
             "accuracy_kept": float((kept.region == kept.true_region).mean()) if len(kept) else float("nan"),
+            "regions": metadata.table(
+                out.region.value_counts(normalize=True)
+                .reindex(list(REGIONS), fill_value=0.0)
+                .rename_axis("region")
+                .to_frame("share of decisions"),
+                index=True,
+            ),
         },
     )

@@ -20,9 +20,8 @@ from .resources import Warehouse
 from .vision import driver_roster_asset, drivers_partitions
 
 #: Bump an asset's number when the same inputs would give different outputs (see evaluation.py).
-CODE_VERSIONS = {"predicted_glances": "2", "glance_tables": "2", "glance_summary": "2"}
-
-FLAG_COLUMNS = ["frame", "timestamp_s", "usable", "label"]
+# glance_tables 3: NaN, not 0, for what an unannotated drive cannot be compared with.
+CODE_VERSIONS = {"predicted_glances": "2", "glance_tables": "3", "glance_summary": "2"}
 
 
 class GlanceConfig(dg.Config):
@@ -67,10 +66,10 @@ def predicted_glances(
     warehouse: Warehouse,
 ) -> dg.Output:
     driver = check_driver_id(context.partition_key)
-    flags, _ = warehouse.read_partition("pruning_flags", driver, columns=FLAG_COLUMNS)
+    flags, _ = warehouse.read_partition("pruning_flags", driver, columns=gm.FLAG_COLUMNS)
     decisions, _ = warehouse.read_partition("gaze_decisions", driver)
     others = [d for d in _eligible(warehouse) if d != driver]
-    prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", others, columns=FLAG_COLUMNS))
+    prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", others, columns=gm.FLAG_COLUMNS))
     flags = flags.sort_values("frame")
     if not np.array_equal(flags.frame.to_numpy(), np.arange(len(flags))):
         raise ValueError(
@@ -81,7 +80,9 @@ def predicted_glances(
     glances = gm.drive_glances(
         obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
     )
-    shown = {s: glances[glances.source == s] for s in TIMELINE_SOURCES}
+    annotated = bool((reference >= 0).any())
+    # An unannotated drive's timeline has no annotated row to show.
+    shown = {s: glances[glances.source == s] for s in TIMELINE_SOURCES if annotated or s != "annotated"}
     png = _timeline_png({driver: shown})
     path = warehouse.write_file(
         "predicted_glances", "_timeline.png", lambda tmp: tmp.write_bytes(png), driver
@@ -94,7 +95,8 @@ def predicted_glances(
             "dagster/row_count": len(glances),
             "annotated_glances": int(counts.get("annotated", 0)),
             f"{gm.DEFAULT_METHOD}_glances": int(counts.get(gm.DEFAULT_METHOD, 0)),
-            "timeline": metadata.thumbnail(picture, f"{driver}: {', '.join(TIMELINE_SOURCES)} glances"),
+            "annotated": annotated,
+            "timeline": metadata.thumbnail(picture, f"{driver}: {', '.join(shown)} glances"),
             "timeline_file": dg.MetadataValue.path(str(path)),
         },
     )
@@ -122,22 +124,28 @@ def predicted_glances(
     group_name="glances",
 )
 def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
-    scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s)
+    # A drive with no annotated glance (unannotated, or nothing coded in the 6 regions) has nothing
+    # to be scored against: its comparisons are NaN, its predicted metrics stand.
+    annotated = bool((predicted_glances.source == "annotated").any())
+    scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s, annotated)
     default_row = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
-    share = metrics[(metrics.method == gm.DEFAULT_METHOD) & (metrics.metric == "eyes_off_road_share")].iloc[0]
+    mine = metrics[metrics.method == gm.DEFAULT_METHOD].set_index("metric")
     yield dg.Output(
         scores,
         output_name="glance_scores",
         metadata={"dagster/row_count": len(scores), f"{gm.DEFAULT_METHOD}_recall": float(default_row.recall)},
     )
+    summary = {
+        f"eyes_off_road_share_{gm.DEFAULT_METHOD}": float(mine.predicted["eyes_off_road_share"]),
+        f"long_off_road_glances_{gm.DEFAULT_METHOD}": int(mine.predicted["long_off_road_glances"]),
+        f"longest_off_road_s_{gm.DEFAULT_METHOD}": float(mine.predicted["longest_off_road_s"]),
+    }
+    if annotated:
+        summary["eyes_off_road_share_annotated"] = float(mine.annotated["eyes_off_road_share"])
     yield dg.Output(
         metrics,
         output_name="glance_metrics",
-        metadata={
-            "dagster/row_count": len(metrics),
-            "eyes_off_road_share_annotated": float(share.annotated),
-            f"eyes_off_road_share_{gm.DEFAULT_METHOD}": float(share.predicted),
-        },
+        metadata={"dagster/row_count": len(metrics), "annotated": annotated} | summary,
     )
 
 

@@ -39,7 +39,8 @@ PER_DRIVER_TABLES = VISION_TABLES
 #: different tables (an algorithm, a default or a column changes), so the UI marks the partitions
 #: it wrote stale; not for a refactor.
 # vision_tables 2: dlib's threshold 0 and the tracker of issue 24 give other tables for the same drive.
-CODE_VERSIONS = {"vision_tables": "2", "features": "1", "driver_roster": "1"}
+# driver_roster 2: the annotated column; usable_frames counts every usable frame, labelled or not.
+CODE_VERSIONS = {"vision_tables": "2", "features": "1", "driver_roster": "2"}
 
 
 class VisionConfig(dg.Config):
@@ -148,7 +149,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
 def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, warehouse: Warehouse):
     drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
     info = probe_video(drive.video)
-    glances = read_glances(drive.glances)
+    glances = read_glances(drive.glances) if drive.annotated else None
     content = drive.content_hash()
     settings = {"pupil_method": config.pupil_method}
     stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}
@@ -174,6 +175,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         "face_found_rate": face_rate,
         "pupil_found_rate": pupil_rate,
         "frames_per_second": float(tables.frames_per_second),
+        "annotated": drive.annotated,
         "content_hash": content,
         "set": stamp["set"],
     }
@@ -212,14 +214,27 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         description=f"driver {context.partition_key}: face found in {face_rate:.1%} of frames "
         f"(floor {floor:.0%})",
     )
-    duration = len(flags) / info.fps
-    problem = coverage_problem(glances, duration, drive.glances)
+    yield _coverage_check(context.partition_key, drive.glances, glances, flags, len(flags) / info.fps)
+
+
+def _coverage_check(driver, path, glances, flags: pd.DataFrame, duration: float) -> dg.AssetCheckResult:
+    if glances is None:
+        # Nothing to check on an unannotated drive: passed, saying it was skipped and why.
+        return dg.AssetCheckResult(
+            asset_key="pruning_flags",
+            check_name="glance_coverage",
+            passed=True,
+            description=f"driver {driver}: skipped, the drive is unannotated (no glances.csv); its "
+            "gaze comes from the model trained on the annotated drives",
+            metadata={"skipped": "unannotated", "labelled_frames": 0},
+        )
+    problem = coverage_problem(glances, duration, path)
     share = coverage(glances, duration)
-    yield dg.AssetCheckResult(
+    return dg.AssetCheckResult(
         asset_key="pruning_flags",
         check_name="glance_coverage",
         passed=problem is None,
-        description=problem or f"driver {context.partition_key}: glances cover {share:.1%} of the video",
+        description=problem or f"driver {driver}: glances cover {share:.1%} of the video",
         metadata={"coverage": share, "labelled_frames": int(flags.label.notna().sum())},
     )
 
@@ -279,13 +294,15 @@ def driver_roster_asset(config: RosterConfig, warehouse: Warehouse) -> dg.Output
     # Reads the two columns it needs from the warehouse: loading every partition through the IO
     # manager would hold them all in memory at once (and returns a bare frame when there is only one).
     df = driver_roster(
-        warehouse.read_partitions("features", columns=["driver", "region"]), config.min_frames_per_region
+        warehouse.read_partitions("features", columns=["driver", "region", "label"]),
+        config.min_frames_per_region,
     )
     return dg.Output(
         df,
         metadata={
             "dagster/row_count": len(df),
             "eligible_drivers": int(df.eligible.sum()),
+            "unannotated_drivers": int((~df.annotated).sum()),
             "roster": metadata.table(df),
         },
     )

@@ -186,6 +186,35 @@ def cmd_extract(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_classify(args: argparse.Namespace) -> int:
+    from gaze_pipeline import glances as gm
+    from gaze_pipeline.classify import classify_video, read_gaze_model, write_classification
+    from gaze_pipeline.warehouse.drives import data_dir
+
+    # The model and the output folder are checked before the long pass over the video.
+    writable_folder(args.out, "--out")
+    model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
+    method = None if args.method == "model" else _method(args)
+    result = classify_video(args.video, model, method, progress=not args.quiet)
+    paths = write_classification(result, args.out, Path(args.video).name)
+    flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
+    kept = f"{d.kept.mean():.1%}" if len(d) else "none"
+    print(
+        f"{args.video}: {len(flags)} frames at {result.frames_per_second:.1f} frames/s; face found "
+        f"{flags.face_found.mean():.1%}, decisions on {flags.usable.mean():.1%} of frames, {kept} of "
+        "them kept"
+    )
+    print(
+        f"eyes off road: {m['eyes_off_road_share']:.1%} of {m['coded_s']:.1f} s in glances "
+        f"({m['eyes_off_road_s']:.1f} s); {m['long_off_road_glances']} off-road glance(s) over "
+        f"{gm.LONG_GLANCE_S:g} s, the longest {m['longest_off_road_s']:.1f} s ({gm.DEFAULT_METHOD} glances; "
+        f"model trained on {len(model.drivers)} drivers)"
+    )
+    for name, path in paths.items():
+        print(f"  {name:<10} {path}")
+    return 0
+
+
 def cmd_synth(args: argparse.Namespace) -> int:
     from gaze_pipeline.synth import render_population
 
@@ -360,6 +389,38 @@ def _add_extract(sub) -> None:
     p.set_defaults(func=cmd_extract)
 
 
+def _add_classify(sub) -> None:
+    p = sub.add_parser(
+        "classify",
+        help="gaze for one video nobody annotated, from the trained gaze_model: decisions, glances, "
+        "eyes-off-road summary",
+        description="Run face detection, alignment, pupil detection and features over VIDEO, classify every "
+        "usable frame with the saved gaze_model (the forest trained on every eligible annotated driver), and "
+        "segment the decisions into glances with the glance HMM whose prior the model keeps. Writes "
+        "DIR/decisions.parquet (frame, timestamp_s, region, confidence, kept, proba_<region>), "
+        "DIR/glances.parquet (region, start_s, end_s, duration_s; posterior decoding) and DIR/timeline.png, "
+        "and prints the eyes-off-road summary.",
+    )
+    p.add_argument("video", type=Path, metavar="VIDEO", help="any video OpenCV can read (mp4, avi, mkv)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--model",
+        type=Path,
+        metavar="PATH",
+        help="a gaze_model file (default: the warehouse's, $GAZE_DATA_DIR/warehouse/gaze_model/model.forest; "
+        "`gaze-pipeline demo` or materializing gaze_model makes it)",
+    )
+    p.add_argument(
+        "--method",
+        choices=("model", "default", *METHODS),
+        default="model",
+        help="pupil detection; default 'model', the one the model's training features used (another one "
+        "is refused: its features are not the ones the forest learned)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_classify)
+
+
 def _add_synth(sub) -> None:
     p = sub.add_parser(
         "synth",
@@ -456,7 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_locate, _add_extract, _add_synth, _add_demo, _add_dev):
+    for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev):
         add(sub)
     return parser
 

@@ -130,25 +130,30 @@ def test_roster_reads_every_driver(data, instance):
 def test_sensor_adds_partitions_skips_invalid_and_reruns_changed(data, instance, monkeypatch):
     drives = data / "drives"
     (drives / "bad id!").mkdir()
-    (drives / "no_glances").mkdir()
-    shutil.copy(drives / "d001" / "video.mp4", drives / "no_glances" / "video.mp4")
+    (drives / "unannotated").mkdir()
+    shutil.copy(drives / "d001" / "video.mp4", drives / "unannotated" / "video.mp4")
     ctx = dg.build_sensor_context(instance=instance, resources={"warehouse": Warehouse()})
     warnings = []
     monkeypatch.setattr(ctx.log, "warning", warnings.append)
     result = new_drives(ctx)
-    assert sorted(r.partition_key for r in result.run_requests) == ["d001", "d002"]
+    # A drive without glances.csv is picked up like any other: it gets gaze from the model.
+    assert sorted(r.partition_key for r in result.run_requests) == ["d001", "d002", "unannotated"]
     (add,) = result.dynamic_partitions_requests
-    assert sorted(add.partition_keys) == ["d001", "d002"]
+    assert sorted(add.partition_keys) == ["d001", "d002", "unannotated"]
     logged = "\n".join(warnings)
-    assert "bad id!" in logged and "no_glances" in logged and "no glances.csv" in logged
-    instance.add_dynamic_partitions("drivers", ["d001", "d002"])
+    assert "bad id!" in logged and "unannotated" not in logged
+    instance.add_dynamic_partitions("drivers", ["d001", "d002", "unannotated"])
     keys_before = {r.partition_key: r.run_key for r in result.run_requests}
     glances = drives / "d002" / "glances.csv"
     glances.write_text(glances.read_text().replace("road", "other", 1))
-    again = new_drives(dg.build_sensor_context(instance=instance, resources={"warehouse": Warehouse()}))
+    shutil.copy(drives / "d001" / "glances.csv", drives / "unannotated" / "glances.csv")  # annotated later
+    again = new_drives(
+        dg.build_sensor_context(instance=instance, cursor=result.cursor, resources={"warehouse": Warehouse()})
+    )
     keys_after = {r.partition_key: r.run_key for r in again.run_requests}
-    assert keys_after["d001"] == keys_before["d001"]  # unchanged: the same run key, never re-run
+    assert "d001" not in keys_after  # unchanged: not requested again
     assert keys_after["d002"] != keys_before["d002"]  # changed glances: a new run
+    assert keys_after["unannotated"] != keys_before["unannotated"]  # gained glances.csv: a new run
     assert not again.dynamic_partitions_requests
 
 

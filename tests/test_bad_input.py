@@ -176,6 +176,118 @@ def test_extract_bad_video_names_it_and_changes_nothing(kind, clip, tmp_path, ca
     assert _bytes(out) == before
 
 
+# --- classify: a model that fits the run, or a clear refusal before any work -----------------------
+
+
+@pytest.fixture(scope="module")
+def model(clip):
+    """A small forest over the head + eye features saved as gaze_model saves it (the pupil method,
+    the glance prior at the clip's 30 frames/s), and classify's good output on the clip with it."""
+    import numpy as np
+    from sklearn.ensemble import RandomForestClassifier
+
+    from gaze_pipeline.annotations import REGIONS
+    from gaze_pipeline.glances import TemporalPrior
+    from gaze_pipeline.learning import FEATURE_SETS
+    from gaze_pipeline.learning.forest_store import save_forest
+
+    rng = np.random.default_rng(0)
+    columns = FEATURE_SETS["head_eye"]
+    forest = RandomForestClassifier(n_estimators=5, max_depth=4, random_state=0)
+    forest.fit(rng.normal(size=(120, len(columns))), np.array(REGIONS * 20))
+    k = len(REGIONS)
+    prior = TemporalPrior(np.full(k, 1 / k), np.eye(k) * 0.88 + 0.02, np.full(k, 0.1), np.ones(k, int), 30.0)
+    about = {"preset": {"confidence_threshold": 10.0}, "vision": {"pupil_method": "vote"},
+             "glance_prior": prior.as_dict(), "drivers": ["a", "b"]}  # fmt: skip
+    path = save_forest(clip / "model.forest", forest, columns, about)
+    assert main(["classify", str(clip / "video.avi"), "--out", str(clip / "classified"), "--model", str(path),
+                 "--quiet"]) == 0  # fmt: skip
+    return path
+
+
+def test_classify_writes_decisions_glances_and_a_timeline(model, clip, capsys):
+    out = clip / "classified"
+    decisions = pd.read_parquet(out / "decisions.parquet")
+    assert list(decisions.columns[:5]) == ["frame", "timestamp_s", "region", "confidence", "kept"]
+    assert [c for c in decisions.columns if c.startswith("proba_")] == [
+        f"proba_{r}"
+        for r in ("road", "center_stack", "instrument_cluster", "rearview_mirror", "left", "right")
+    ]
+    assert len(decisions) > 0 and decisions.frame.is_monotonic_increasing
+    glances = pd.read_parquet(out / "glances.parquet")
+    assert list(glances.columns) == ["region", "start_s", "end_s", "duration_s"]
+    assert (out / "timeline.png").stat().st_size > 1000
+    capsys.readouterr()
+    assert (
+        main(["classify", str(clip / "video.avi"), "--out", str(out), "--model", str(model), "--quiet"]) == 0
+    )
+    printed = capsys.readouterr().out
+    assert "12 frames" in printed and "eyes off road:" in printed and "model trained on 2 drivers" in printed
+    assert str(out / "decisions.parquet") in printed and str(out / "timeline.png") in printed
+
+
+def test_classify_without_a_model_says_how_to_make_one(clip, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path / "data"))
+    status, err = _cli(["classify", str(clip / "video.avi"), "--out", str(tmp_path / "out")], capsys)
+    expected = tmp_path / "data" / "warehouse" / "gaze_model" / "model.forest"
+    assert status == 2 and str(expected) in err and "no trained gaze model" in err
+    assert "annotating at least 2 drives" in err and "gaze-pipeline demo" in err and "--model" in err
+    assert not any((tmp_path / "out").glob("*"))  # nothing written
+
+
+def _bad_model(kind: str, model: Path, tmp_path: Path) -> tuple[list[str], str]:
+    """A model (or run) that does not fit; returns the extra arguments and what the error must say."""
+    from gaze_pipeline.learning.forest_store import load_forest, read_header, save_forest
+
+    path = tmp_path / "model.forest"
+    if kind == "another pupil method":
+        return ["--model", str(model), "--method", "cdf"], "trained on features from pupil method 'vote'"
+    if kind == "saved without its vision settings":
+        header = read_header(model)
+        about = {k: v for k, v in header["metadata"].items() if k != "vision"}
+        save_forest(path, load_forest(model), header["features"], about)
+        return ["--model", str(path)], "does not record its vision"
+    if kind == "truncated":
+        path.write_bytes(model.read_bytes()[:-100])
+        return ["--model", str(path)], "truncated or padded"
+    if kind == "not a model":
+        path.write_text("hello\n")
+        return ["--model", str(path)], "not a gaze-forest file"
+    raise AssertionError(kind)
+
+
+MODEL_KINDS = ["another pupil method", "saved without its vision settings", "truncated", "not a model"]
+
+
+@pytest.mark.parametrize("kind", MODEL_KINDS)
+def test_classify_refuses_a_model_that_does_not_fit_and_changes_nothing(kind, model, clip, tmp_path, capsys):
+    extra, message = _bad_model(kind, model, tmp_path)
+    out = tmp_path / "out"
+    shutil.copytree(clip / "classified", out)
+    before = _bytes(out)
+    status, err = _cli(["classify", str(clip / "video.avi"), "--out", str(out), "--quiet", *extra], capsys)
+    assert status == 2 and message in err and extra[1] in err  # names the model file
+    assert _bytes(out) == before
+
+
+def test_classify_refuses_a_video_at_another_frame_rate(model, astronaut_frames, tmp_path, capsys):
+    video = write_video(tmp_path / "slow.avi", astronaut_frames, fps=15.0, fourcc="MJPG")
+    status, err = _cli(["classify", str(video), "--out", str(tmp_path / "o"), "--model", str(model)], capsys)
+    assert status == 2 and "15 frames/s" in err and "at 30" in err
+    assert not (tmp_path / "o" / "decisions.parquet").exists()
+
+
+@pytest.mark.parametrize("kind", VIDEOS)
+def test_classify_bad_video_names_it_and_changes_nothing(kind, model, clip, tmp_path, capsys):
+    video = _video(kind, tmp_path)
+    out = tmp_path / "out"
+    shutil.copytree(clip / "classified", out)
+    before = _bytes(out)
+    status, err = _cli(["classify", str(video), "--out", str(out), "--model", str(model)], capsys)
+    assert status == 2 and str(video) in err and VIDEOS[kind] in err
+    assert _bytes(out) == before
+
+
 def _outputs(tmp_path: Path, clip: Path) -> dict[str, tuple[list[str], str, str]]:
     afile = tmp_path / "afile"
     afile.write_text("x")
@@ -190,6 +302,7 @@ def _outputs(tmp_path: Path, clip: Path) -> dict[str, tuple[list[str], str, str]
         "extract --out inside a file": (
             ["extract", video, "--out", str(afile / "x")], str(afile), "is a file"),
         "extract --out unwritable": (["extract", video, "--out", "/proc/gaze-out"], "/proc", "cannot write"),
+        "classify --out is a file": (["classify", video, "--out", str(afile)], str(afile), "is a file"),
         "locate --draw is a file": (["locate", str(image), "--draw", str(afile)], str(afile), "is a file"),
         "locate --draw unwritable": (["locate", str(image), "--draw", "/proc/gaze"], "/proc", "cannot write"),
         "synth --out is a file": (["synth", "--out", str(afile), "--drivers", "1"], str(afile), "is a file"),
@@ -213,6 +326,7 @@ def _frame(clip: Path):
 
 OUTPUT_KINDS = [
     "extract --out is a file", "extract --out inside a file", "extract --out unwritable",
+    "classify --out is a file",
     "locate --draw is a file", "locate --draw unwritable", "synth --out is a file", "synth --out unwritable",
     "synth --faces not a folder", "synth --faces without photos",
 ]  # fmt: skip
@@ -322,9 +436,10 @@ def _break(kind: str, folder: Path) -> str:
         video.unlink()
         video.symlink_to(folder / "gone.mp4")
         return "is not a regular file"
-    if kind == "no glances":
+    if kind == "glances dangling symlink":
         glances.unlink()
-        return "no glances.csv"
+        glances.symlink_to(folder / "gone.csv")
+        return "no such glance annotation file"
     if kind == "glances not UTF-8":
         _not_utf8(glances)
         return "glances.csv:3: not UTF-8"
@@ -349,8 +464,8 @@ def _break(kind: str, folder: Path) -> str:
 
 SCAN_KINDS = [
     "no video", "two videos", "video is a folder", "video is a named pipe", "video empty",
-    "video dangling symlink", "no glances", "glances not UTF-8", "glances is a folder", "glances bad header",
-    "glances unknown label", "glances overlap", "glances NUL bytes",
+    "video dangling symlink", "glances dangling symlink", "glances not UTF-8", "glances is a folder",
+    "glances bad header", "glances unknown label", "glances overlap", "glances NUL bytes",
 ]  # fmt: skip
 
 
@@ -361,6 +476,36 @@ def test_scan_judges_each_folder_alone(kind, data):
     assert [d.driver_id for d in valid] == ["d001"]  # the good drive goes on
     ((folder, reason),) = invalid
     assert folder.name == "d002" and "d002" in reason and reason_part in reason
+
+
+VIDEO_KINDS = [k for k in SCAN_KINDS if "video" in k]
+
+
+@pytest.mark.parametrize("kind", VIDEO_KINDS)
+def test_scan_judges_an_unannotated_drive_alone_too(kind, data):
+    (data / "drives" / "d002" / "glances.csv").unlink()
+    reason_part = _break(kind, data / "drives" / "d002")
+    valid, invalid = scan_drives(data / "drives")
+    assert [d.driver_id for d in valid] == ["d001"]
+    ((folder, reason),) = invalid
+    assert folder.name == "d002" and reason_part in reason
+
+
+def test_a_drive_without_glances_is_valid_and_unannotated(data):
+    glances = data / "drives" / "d002" / "glances.csv"
+    (before,) = [d for d in scan_drives(data / "drives")[0] if d.driver_id == "d002"]
+    annotated_hash, stat, text = before.content_hash(), before.fingerprint(), glances.read_text()
+    glances.unlink()
+    valid, invalid = scan_drives(data / "drives")
+    assert not invalid and [d.driver_id for d in valid] == ["d001", "d002"]
+    drive = valid[1]
+    assert not drive.annotated and drive.glances is None and drive.files == [drive.video]
+    assert before.annotated and drive.content_hash() != annotated_hash
+    assert len(drive.fingerprint()) == 2 and len(stat) == 4
+    glances.write_text(text)  # annotated again: the same hash as before
+    assert [d for d in scan_drives(data / "drives")[0] if d.driver_id == "d002"][0].content_hash() == (
+        annotated_hash
+    )
 
 
 def test_scan_bad_folder_name(data):

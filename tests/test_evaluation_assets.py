@@ -1,6 +1,8 @@
 """The whole evaluation through Dagster on a tiny rendered population at a tiny preset."""
 
+import re
 import shutil
+from pathlib import Path
 
 import dagster as dg
 import pandas as pd
@@ -18,32 +20,40 @@ from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 from gaze_pipeline import glances as gm
 from gaze_pipeline.annotations import REGIONS
+from gaze_pipeline.cli import main
 from gaze_pipeline.learning import FEATURE_SETS
 from gaze_pipeline.learning.forest_store import load_forest, read_header
+from gaze_pipeline.warehouse.drives import why_not_eligible
 
 from .conftest import render_drives
 
 DRIVERS = ["d001", "d002", "d003"]
+#: A fourth drive whose glances.csv is moved away: nobody annotated it.
+UNANNOTATED = "d004"
 
 
 @pytest.fixture(scope="module")
 def population(tmp_path_factory, face_model):
-    return render_drives(tmp_path_factory.mktemp("population"), face_model, 3, 8.0, 9)
+    return render_drives(tmp_path_factory.mktemp("population"), face_model, 4, 8.0, 9)
 
 
 def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     shutil.copytree(population, tmp_path / "drives")
+    (tmp_path / "drives" / UNANNOTATED / "glances.csv").unlink()
     monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
     resources = warehouse_resources(Warehouse()) | {
         "evaluation": EvaluationSettings(preset="quick", n_estimators=8, repeats=2, confidence_threshold=2.0),
     }
     warehouse = tmp_path / "warehouse"
     with dg.instance_for_test() as instance:
-        instance.add_dynamic_partitions("drivers", DRIVERS)
-        for d in DRIVERS:
-            assert dg.materialize(
+        instance.add_dynamic_partitions("drivers", DRIVERS + [UNANNOTATED])
+        for d in DRIVERS + [UNANNOTATED]:
+            vision = dg.materialize(
                 [vision_tables, features], partition_key=d, instance=instance, resources=resources
-            ).success
+            )
+            assert vision.success
+        (coverage,) = [c for c in vision.get_asset_check_evaluations() if c.check_name == "glance_coverage"]
+        assert coverage.passed and "skipped, the drive is unannotated" in coverage.description
         assert dg.materialize(
             [driver_roster_asset],
             instance=instance,
@@ -53,7 +63,9 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         roster = pd.read_parquet(warehouse / "driver_roster.parquet")
         eligible = list(roster.driver[roster.eligible].astype(str))
         assert eligible == DRIVERS
-        for d in DRIVERS:
+        assert list(roster.annotated) == [True, True, True, False]
+        assert "unannotated (no glances.csv)" in why_not_eligible(roster, UNANNOTATED)
+        for d in DRIVERS + [UNANNOTATED]:
             assert dg.materialize(
                 [loso_folds, gaze_decisions, predicted_glances, glance_tables],
                 partition_key=d,
@@ -64,6 +76,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
 
     results = pd.read_parquet(warehouse / "loso_results.parquet")
     assert sorted(results.driver.unique()) == sorted(eligible)
+    assert len(pd.read_parquet(warehouse / "loso_folds" / f"driver={UNANNOTATED}")) == 0  # never scored
     assert {
         "driver",
         "repeat",
@@ -79,7 +92,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     assert len(results) == len(eligible) * 2 * 2  # repeats x feature sets
     assert set(results.features) == {"head", "head_eye"}
     owl = pd.read_parquet(warehouse / "owlness.parquet")
-    assert list(owl.driver) == DRIVERS and owl.owlness.between(0, 1).all()
+    assert list(owl.driver) == DRIVERS + [UNANNOTATED] and owl.owlness.between(0, 1).all()
     groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
     assert set(groups.group) <= {"owl", "mixed", "lizard"}
     report = (warehouse / "gaze_report" / "report.md").read_text()
@@ -88,7 +101,9 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     summary = pd.read_parquet(warehouse / "glance_summary.parquet")
     assert list(summary.method) == list(gm.METHODS) and (summary.drivers == 3).all()
     glances = pd.read_parquet(warehouse / "predicted_glances")  # hive read: the picture beside is skipped
-    frames = {d: len(pd.read_parquet(warehouse / "pruning_flags" / f"driver={d}")) for d in DRIVERS}
+    frames = {
+        d: len(pd.read_parquet(warehouse / "pruning_flags" / f"driver={d}")) for d in DRIVERS + [UNANNOTATED]
+    }
     assert (glances.end_frame <= glances.driver.astype(str).map(frames)).all()
     for png in (
         "confusion.png",
@@ -101,8 +116,45 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     ):
         assert (warehouse / "gaze_report" / png).stat().st_size > 1000
     model = warehouse / "gaze_model" / "model.forest"
-    assert read_header(model)["features"] == FEATURE_SETS["head_eye"]
+    header = read_header(model)
+    assert header["features"] == FEATURE_SETS["head_eye"]
+    assert (
+        header["metadata"]["vision"] == {"pupil_method": "vote"} and header["metadata"]["drivers"] == DRIVERS
+    )
     assert set(load_forest(model).classes_) <= set(REGIONS)
+
+    # The unannotated drive: decisions from gaze_model's forest, glances, metrics, its report section.
+    unannotated = pd.read_parquet(warehouse / "gaze_decisions" / f"driver={UNANNOTATED}" / "data.parquet")
+    assert len(unannotated) > 0 and unannotated.true_region.isna().all()
+    mine = glances[glances.driver.astype(str) == UNANNOTATED]
+    assert "annotated" not in set(mine.source) and (mine.source == gm.DEFAULT_METHOD).any()
+    metrics = pd.read_parquet(warehouse / "glance_metrics" / f"driver={UNANNOTATED}" / "data.parquet")
+    share = metrics[(metrics.method == gm.DEFAULT_METHOD) & (metrics.metric == "eyes_off_road_share")]
+    assert share.annotated.isna().all() and share.predicted.between(0, 1).all()
+    assert "## Drives without annotations: gaze from the model" in report
+    assert f"| {UNANNOTATED} " in report and "unannotated_timeline.png" in report
+    assert (warehouse / "gaze_report" / "unannotated_timeline.png").stat().st_size > 1000
+    # classify on its video with the saved model gives the warehouse's decisions, probability for
+    # probability: the same vision pass, and the same forest (gaze_model's draws).
+    out = tmp_path / "classified"
+    video = tmp_path / "drives" / UNANNOTATED / "video.mp4"
+    assert main(["classify", str(video), "--out", str(out), "--quiet"]) == 0
+    classified = pd.read_parquet(out / "decisions.parquet")
+    pd.testing.assert_frame_equal(classified, unannotated.drop(columns="true_region"))
+    written = pd.read_parquet(out / "glances.parquet")
+    assert list(written.columns) == ["region", "start_s", "end_s", "duration_s"]
+    posterior = mine[mine.source == gm.DEFAULT_METHOD]
+    assert written.region.tolist() == posterior.region.tolist()
+    assert (out / "timeline.png").stat().st_size > 1000
+    # The README's DuckDB query over the unannotated drives' glances gives the glance_metrics figures.
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Drives nobody annotated") :]
+    (block,) = re.findall(r"```python\n(.*?)```", section.split("\n## ")[0], flags=re.S)
+    namespace = {}
+    exec(block.replace('warehouse = "data/warehouse"', f'warehouse = "{warehouse}"'), namespace)
+    queried = namespace["unannotated"]
+    assert list(queried.driver) == [UNANNOTATED]
+    assert queried.eyes_off_road_share.iloc[0] == pytest.approx(share.predicted.iloc[0])
     decisions = pd.read_parquet(warehouse / "gaze_decisions" / "driver=d001" / "data.parquet")
     assert {"frame", "region", "confidence", "kept"} <= set(decisions.columns)
     # Reproducible: the same preset gives the same fold results.

@@ -44,6 +44,7 @@ is an off-road glance of more than 2 s.
 
 from gaze_pipeline.glances.hmm import (
     DEFAULT_METHOD,
+    FLAG_COLUMNS,
     METHODS,
     FrameObservations,
     TemporalPrior,
@@ -62,10 +63,12 @@ from gaze_pipeline.glances.hmm import (
 )
 from gaze_pipeline.glances.matching import SCORE_COLUMNS, glance_confusion, glance_scores, match_glances
 from gaze_pipeline.glances.metrics import (
+    EYES_OFF_ROAD_COLUMNS,
     LONG_GLANCE_S,
     OFF_ROAD,
     drive_glance_tables,
     drive_metrics,
+    eyes_off_road_table,
     metrics_side_by_side,
     population_summary,
 )
@@ -81,6 +84,8 @@ from gaze_pipeline.glances.segmentation import (
 
 __all__ = [
     "DEFAULT_METHOD",
+    "EYES_OFF_ROAD_COLUMNS",
+    "FLAG_COLUMNS",
     "FrameObservations",
     "GLANCE_COLUMNS",
     "LONG_GLANCE_S",
@@ -96,6 +101,7 @@ __all__ = [
     "drive_metrics",
     "estimate_prior",
     "every_decision_codes",
+    "eyes_off_road_table",
     "glance_confusion",
     "glance_scores",
     "hold_codes",

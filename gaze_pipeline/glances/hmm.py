@@ -22,6 +22,9 @@ METHODS = ("kept", "all", "hold", "viterbi", "posterior")
 #: 39%, better for 47% of drivers and worse for 11% (``benchmarks/glance_metrics.py``).
 DEFAULT_METHOD = "posterior"
 
+#: The ``pruning_flags`` columns :func:`estimate_prior` reads (and a drive's timeline needs).
+FLAG_COLUMNS = ["frame", "timestamp_s", "usable", "label"]
+
 
 @dataclass(frozen=True)
 class TemporalPrior:
@@ -47,6 +50,22 @@ class TemporalPrior:
     missing: np.ndarray
     min_frames: np.ndarray
     fps: float
+
+    def as_dict(self) -> dict:
+        """Plain lists and numbers (JSON), for keeping the prior with a saved model."""
+        return {
+            "initial": self.initial.tolist(), "transition": self.transition.tolist(),
+            "missing": self.missing.tolist(), "min_frames": self.min_frames.tolist(), "fps": float(self.fps),
+        }  # fmt: skip
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TemporalPrior":
+        """The prior :meth:`as_dict` gave (float64 round-trips exactly through JSON)."""
+        return cls(
+            initial=np.asarray(d["initial"], float), transition=np.asarray(d["transition"], float),
+            missing=np.asarray(d["missing"], float), min_frames=np.asarray(d["min_frames"], np.int64),
+            fps=float(d["fps"]),
+        )  # fmt: skip
 
 
 def estimate_prior(

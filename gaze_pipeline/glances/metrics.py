@@ -84,8 +84,24 @@ def metrics_side_by_side(predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s:
     return out
 
 
-def drive_glance_tables(glances: pd.DataFrame, max_gap_s: float = 0.5) -> tuple[pd.DataFrame, pd.DataFrame]:
+#: The scores of :func:`glance_scores` that are undefined on an unannotated drive (its counts of
+#: true and matched glances are 0, which is so, and stay integers for every partition alike).
+COMPARED_SCORES = ["recall", "precision"] + [c for c in SCORE_COLUMNS if c.endswith("_s")]
+
+
+def drive_glance_tables(
+    glances: pd.DataFrame, max_gap_s: float = 0.5, annotated: bool = True
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Scores and analysts' metrics of every method of a :func:`~gaze_pipeline.glances.drive_glances` table.
+
+    Parameters
+    ----------
+    glances : DataFrame
+    max_gap_s : float, default 0.5
+        See :func:`drive_metrics`.
+    annotated : bool, default True
+        False for a drive nobody annotated: what compares with the annotation (recall, precision,
+        onset and duration errors; the metrics' ``annotated`` and ``difference``) is NaN, not zero.
 
     Returns
     -------
@@ -100,6 +116,9 @@ def drive_glance_tables(glances: pd.DataFrame, max_gap_s: float = 0.5) -> tuple[
         scores.append(glance_scores(pred, true).assign(method=method))
         metrics.append(metrics_side_by_side(pred, true, max_gap_s).assign(method=method))
     scores, metrics = pd.concat(scores, ignore_index=True), pd.concat(metrics, ignore_index=True)
+    if not annotated:
+        scores[COMPARED_SCORES] = np.nan
+        metrics[["annotated", "difference"]] = np.nan
     return (
         scores.reindex(columns=["method", *SCORE_COLUMNS]),
         metrics.reindex(columns=["method", "metric", "annotated", "predicted", "difference"]),
@@ -151,3 +170,34 @@ def population_summary(
         row["share_within"] = float((error <= within_points + 1e-9).mean()) if len(error) else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: The columns of :func:`eyes_off_road_table` after ``driver``.
+EYES_OFF_ROAD_COLUMNS = [
+    "coded_s", "eyes_off_road_share", "eyes_off_road_s", "off_road_glances", "long_off_road_glances",
+    "longest_off_road_s",
+]  # fmt: skip
+
+
+def eyes_off_road_table(metrics: pd.DataFrame, method: str = "posterior") -> pd.DataFrame:
+    """Per drive, the predicted eyes-off-road figures of one temporal model.
+
+    Parameters
+    ----------
+    metrics : DataFrame
+        :func:`drive_glance_tables`' metrics of several drives, with a ``driver`` column.
+    method : str, default "posterior"
+        One of :data:`~gaze_pipeline.glances.METHODS`.
+
+    Returns
+    -------
+    DataFrame
+        ``driver`` and :data:`EYES_OFF_ROAD_COLUMNS` (seconds, a share of ``coded_s``, counts), one
+        row per drive, sorted by driver.
+    """
+    m = metrics[(metrics.method == method) & metrics.metric.isin(EYES_OFF_ROAD_COLUMNS)]
+    wide = m.pivot(index="driver", columns="metric", values="predicted")
+    wide = wide.reindex(columns=EYES_OFF_ROAD_COLUMNS)
+    for c in ("off_road_glances", "long_off_road_glances"):
+        wide[c] = wide[c].astype(np.int64)
+    return wide.sort_index().reset_index().rename_axis(columns=None)

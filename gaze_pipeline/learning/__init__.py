@@ -22,10 +22,13 @@ from gaze_pipeline.learning.engines import YdfForest, forest_votes, onedal_fores
 from gaze_pipeline.learning.feature_sets import FEATURE_SETS, compared_features
 from gaze_pipeline.learning.forest_store import load_forest, read_header, round_down_float32, save_forest
 from gaze_pipeline.learning.loso import (
+    DEPLOYED_SALT,
+    HELD_OUT_SALT,
     RESULT_COLUMNS,
     balance_by_subsampling,
     balance_by_supersampling,
     combine_folds,
+    decision_table,
     decisions_for_driver,
     empty_results,
     fold_data,
@@ -48,6 +51,8 @@ from gaze_pipeline.learning.stopping import settled, standard_errors
 
 __all__ = [
     "CONFIDENCE_SWEEP",
+    "DEPLOYED_SALT",
+    "HELD_OUT_SALT",
     "Decisions",
     "ENGINES",
     "FEATURE_SETS",
@@ -63,6 +68,7 @@ __all__ = [
     "confidence_ratio",
     "decide",
     "decide_proba",
+    "decision_table",
     "decisions_for_driver",
     "empty_results",
     "fold_data",

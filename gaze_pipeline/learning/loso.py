@@ -76,36 +76,82 @@ def votes_on_drivers(
     return forest_votes(X, y, X_test, preset, int(preset.seed), n_jobs)
 
 
-def decisions_for_driver(
-    features: pd.DataFrame, driver: str, eligible: list[str], preset: Preset, salt: int = 2
+#: ``salt`` of the deployable forest (``gaze_model``: every eligible driver) and of the forests
+#: that give an eligible driver its decisions without having seen it.
+DEPLOYED_SALT, HELD_OUT_SALT = 1, 2
+
+
+def decision_table(
+    frame: np.ndarray,
+    timestamp_s: np.ndarray,
+    true_region: np.ndarray,
+    classes: np.ndarray,
+    proba: np.ndarray,
+    threshold: float,
 ) -> pd.DataFrame:
-    """What a deployed system outputs for ``driver``: per usable frame, the region and confidence of a
-    head + eye forest trained on every other eligible driver (:func:`votes_on_drivers`).
+    """Per frame, what a deployed system outputs: the top region, its confidence, whether it is kept.
+
+    Parameters
+    ----------
+    frame, timestamp_s, true_region : ndarray of shape (n,)
+        The frames' numbers, times (s) and annotated regions (``None`` where unlabelled).
+    classes : ndarray of shape (k,)
+        The forest's classes, the columns of ``proba``.
+    proba : ndarray of shape (n, k)
+        The forest's class probabilities.
+    threshold : float
+        Decisions whose confidence ``p1 / p2`` is at most this are not kept (the paper: 10).
 
     Returns
     -------
     DataFrame
-        One row per frame of ``driver`` in ``features``: ``frame``, ``timestamp_s``, ``region``,
-        ``confidence`` (p1 / p2), ``kept`` (above the preset's threshold), ``true_region`` (the
-        glance label's region, ``None`` where unlabelled) and ``proba_<region>`` for each of
-        ``REGIONS`` (the forest's class probabilities, which the glance HMM of
-        :mod:`gaze_pipeline.glances` smooths over time).
+        ``frame``, ``timestamp_s``, ``region``, ``confidence`` (p1 / p2), ``kept``, ``true_region``
+        and ``proba_<region>`` for each of ``REGIONS`` (0 for a class the forest never saw).
     """
-    mine = features[features.driver.astype(str) == driver]
-    others = [d for d in eligible if d != driver]
-    columns = compared_features(preset.eyelids)["head_eye"]
-    classes, proba = votes_on_drivers(features, others, mine[columns].to_numpy(), preset, salt=salt)
-    d = decide_proba(classes, proba, preset.confidence_threshold)
+    d = decide_proba(classes, proba, threshold)
+    classes = list(classes)
     return pd.DataFrame(
         {
-            "frame": mine.frame.to_numpy(),
-            "timestamp_s": mine.timestamp_s.to_numpy(),
+            "frame": np.asarray(frame),
+            "timestamp_s": np.asarray(timestamp_s),
             "region": d.region.astype(str),
             "confidence": d.confidence,
             "kept": d.kept,
-            "true_region": mine.region.to_numpy(dtype=object, na_value=None),
+            "true_region": np.asarray(true_region, dtype=object),
         }
-        | {f"proba_{r}": proba[:, list(classes).index(r)] if r in classes else 0.0 for r in REGIONS}
+        | {f"proba_{r}": proba[:, classes.index(r)] if r in classes else 0.0 for r in REGIONS}
+    )
+
+
+def decisions_for_driver(
+    features: pd.DataFrame, driver: str, eligible: list[str], preset: Preset
+) -> pd.DataFrame:
+    """What a deployed system outputs for ``driver``: per usable frame, the region and confidence of a
+    head + eye forest that never saw the driver.
+
+    An eligible driver gets the forest of every other eligible driver (its held-out forest); any
+    other driver (unannotated, or too few frames to train on) gets the deployable forest, trained
+    on every eligible driver with the draws of :func:`train_on_drivers` at :data:`DEPLOYED_SALT`:
+    the ``gaze_model`` forest, probability for probability.
+
+    Returns
+    -------
+    DataFrame
+        One row per frame of ``driver`` in ``features``; the columns of :func:`decision_table`, whose
+        ``proba_<region>`` the glance HMM of :mod:`gaze_pipeline.glances` smooths over time.
+    """
+    mine = features[features.driver.astype(str) == driver]
+    others = [d for d in eligible if d != driver]
+    salt = HELD_OUT_SALT if driver in eligible else DEPLOYED_SALT
+    columns = compared_features(preset.eyelids)["head_eye"]
+    classes, proba = votes_on_drivers(features, others, mine[columns].to_numpy(), preset, salt=salt)
+    return decision_table(
+        mine.frame.to_numpy(),
+        mine.timestamp_s.to_numpy(),
+        mine.region.to_numpy(dtype=object, na_value=None),
+        classes,
+        proba,
+        preset.confidence_threshold,
     )
 
 

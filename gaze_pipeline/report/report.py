@@ -230,6 +230,12 @@ class ReportInputs:
     timelines : dict, optional
         A few drives' glance tables for the timeline figure
         (:func:`~gaze_pipeline.report.figures.glance_timeline_figure`'s ``drives``).
+    outside : DataFrame, optional
+        The drives outside the evaluation (unannotated, or too few frames): ``driver``, ``why`` and
+        :data:`~gaze_pipeline.glances.EYES_OFF_ROAD_COLUMNS`; with rows, the report gains a section
+        on them.
+    outside_timelines : dict, optional
+        Their glance tables for a timeline figure, as ``timelines``.
     """
 
     results: pd.DataFrame
@@ -241,6 +247,8 @@ class ReportInputs:
     preset: dict
     glance_summary: pd.DataFrame | None = None
     timelines: dict | None = None
+    outside: pd.DataFrame | None = None
+    outside_timelines: dict | None = None
 
     @cached_property
     def overall(self) -> pd.DataFrame:
@@ -270,6 +278,8 @@ def _write_figures(inputs: ReportInputs, out: Path) -> None:
     _group_figure(inputs.group_summary, out / "groups.png")
     if inputs.timelines:
         _save(glance_timeline_figure(inputs.timelines), out / "glance_timeline.png")
+    if inputs.outside_timelines:
+        _save(glance_timeline_figure(inputs.outside_timelines), out / "unannotated_timeline.png")
 
 
 def _accuracy_section(inputs: ReportInputs) -> list[str]:
@@ -401,13 +411,50 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
     ]
 
 
+def _outside_section(inputs: ReportInputs) -> list[str]:
+    if inputs.outside is None or inputs.outside.empty:
+        return []
+    t = inputs.outside
+    table = pd.DataFrame(
+        {
+            "driver": t.driver.astype(str),
+            "why not evaluated": t.why,
+            "in glances, s": t.coded_s,
+            "eyes off road": [_percent(v) for v in t.eyes_off_road_share],
+            "eyes off road, s": t.eyes_off_road_s,
+            "off-road glances": t.off_road_glances,
+            "over 2 s": t.long_off_road_glances,
+            "longest, s": t.longest_off_road_s,
+        }
+    )
+    return [
+        "## Drives without annotations: gaze from the model",
+        "",
+        "These drives are neither trained on nor scored (no `glances.csv`, or too few usable frames per "
+        "region): their decisions come from the forest of every eligible driver (the deployable "
+        "`gaze_model`), their glances from posterior decoding with the annotated drives' glance "
+        "transitions. Eyes off road is the time in glances to any region but the road, as a share of "
+        "the time in glances; \"over 2 s\" counts off-road glances longer than 2 s (NHTSA's limit). The "
+        "accuracy these figures can be trusted to is the evaluation's above, on drivers the forest "
+        "never saw.",
+        "",
+        markdown_table(table, ".1f"),
+        "",
+        *(["![glances of the drives without annotations](unannotated_timeline.png)", ""]
+          if inputs.outside_timelines else []),
+    ]  # fmt: skip
+
+
 def write_report(out_dir: str | Path, inputs: ReportInputs) -> Path:
     """Write ``report.md`` and its figures into ``out_dir``, each file through a temporary file and a
     rename, the Markdown last; returns the Markdown's path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _write_figures(inputs, out)
-    sections = (_accuracy_section, _threshold_section, _owl_lizard_section, _screen_section, _glance_section)
+    sections = (
+        _accuracy_section, _threshold_section, _owl_lizard_section, _screen_section, _glance_section,
+        _outside_section,
+    )  # fmt: skip
     path = out / "report.md"
     text = "\n".join(line for section in sections for line in section(inputs))
     write_atomic(path, lambda tmp: tmp.write_text(text))

@@ -94,24 +94,39 @@ def content_hash(paths: list[Path]) -> str:
 
 @dataclass(frozen=True)
 class Drive:
-    """A valid drive folder."""
+    """A valid drive folder: its video and, on an annotated drive, its ``glances.csv``.
+
+    A drive without ``glances.csv`` is *unannotated* (``glances`` is ``None``): it gets gaze from
+    the model trained on the annotated drives, and is not used for training or evaluation.
+    """
 
     driver_id: str
     folder: Path
     video: Path
-    glances: Path
+    glances: Path | None
+
+    @property
+    def annotated(self) -> bool:
+        return self.glances is not None
+
+    @property
+    def files(self) -> list[Path]:
+        """The files that make the drive: the video, then ``glances.csv`` if there is one."""
+        return [self.video] + ([self.glances] if self.glances is not None else [])
 
     def content_hash(self) -> str:
-        """SHA-256 of the video and the glance annotations: changes when either changes.
+        """SHA-256 of the video and the glance annotations: changes when either changes, and when
+        an unannotated drive gains its ``glances.csv``.
 
         Raises DriveError (naming the file) if either cannot be read."""
-        return content_hash([self.video, self.glances])
+        return content_hash(self.files)
 
     def fingerprint(self) -> list[int]:
         """Size and modification time (ns) of the video and the glances: cheap to read, and changed
-        whenever the files are rewritten, so the content hash is recomputed only then."""
+        whenever the files are rewritten (or ``glances.csv`` appears), so the content hash is
+        recomputed only then."""
         out = []
-        for path in (self.video, self.glances):
+        for path in self.files:
             try:
                 st = path.stat()
             except OSError as err:
@@ -126,8 +141,9 @@ def open_drive(folder: str | Path) -> Drive:
     Raises
     ------
     DriveError
-        On a folder name that is not a valid driver id, a missing or ambiguous video, or a missing
-        or malformed ``glances.csv`` (with the file and line).
+        On a folder name that is not a valid driver id, a missing or ambiguous video, or a
+        malformed ``glances.csv`` (with the file and line). Without ``glances.csv`` the drive is
+        valid and unannotated.
     """
     folder = Path(folder)
     if not DRIVER_ID.match(folder.name) or ".." in folder.parts:
@@ -151,8 +167,8 @@ def open_drive(folder: str | Path) -> Drive:
     if empty:
         raise DriveError(f"{video}: the video file is empty (0 bytes); copy the drive again")
     glances = folder / "glances.csv"
-    if not glances.exists():
-        raise DriveError(f"{folder}: no glances.csv (start_s,end_s,label) beside the video")
+    if not glances.exists() and not glances.is_symlink():  # a dangling link is an error, below
+        return Drive(folder.name, folder, video, None)
     try:
         read_glances(glances)
     except GlanceError as err:
@@ -200,7 +216,8 @@ def driver_roster(features: pd.DataFrame, min_frames_per_region: int = 120) -> p
     Parameters
     ----------
     features : DataFrame
-        Columns ``driver`` and ``region`` (usable frames only, as in the ``features`` table).
+        Columns ``driver`` and ``region`` (usable frames only, as in the ``features`` table), and
+        ``label`` if known: a driver none of whose frames has a label is unannotated.
     min_frames_per_region : int, default 120
         The paper's threshold: a driver needs this many usable frames in every one of the 6 regions.
 
@@ -208,7 +225,8 @@ def driver_roster(features: pd.DataFrame, min_frames_per_region: int = 120) -> p
     -------
     DataFrame
         One row per driver: ``driver``, ``frames_<region>`` for each region, ``usable_frames``,
-        ``min_region_frames``, ``eligible``.
+        ``min_region_frames``, ``annotated`` (some frame has a glance label), ``eligible``
+        (annotated, with enough frames in every region).
     """
     counts = (
         features.dropna(subset=["region"]).groupby(["driver", "region"]).size().unstack(fill_value=0)
@@ -219,9 +237,14 @@ def driver_roster(features: pd.DataFrame, min_frames_per_region: int = 120) -> p
     counts = counts.reindex(index=drivers, columns=list(REGIONS), fill_value=0).astype(np.int64)
     out = counts.add_prefix("frames_").reset_index().rename(columns={"index": "driver"})
     out.insert(0, "driver", out.pop("driver"))
-    out["usable_frames"] = counts.sum(axis=1).to_numpy()
+    out["usable_frames"] = (
+        features.groupby("driver").size().reindex(drivers).to_numpy(np.int64) if len(features) else 0
+    )
     out["min_region_frames"] = counts.min(axis=1).to_numpy() if len(counts) else np.array([], np.int64)
-    out["eligible"] = out.min_region_frames >= min_frames_per_region
+    labelled = features.label.notna() if "label" in features else features.region.notna()
+    annotated = labelled.groupby(features.driver).any() if len(features) else pd.Series(dtype=bool)
+    out["annotated"] = annotated.reindex(drivers, fill_value=False).to_numpy(bool)
+    out["eligible"] = out.annotated & (out.min_region_frames >= min_frames_per_region)
     return out
 
 
@@ -247,10 +270,16 @@ def eligible_drivers(roster: pd.DataFrame, at_least: int = 0) -> list[str]:
 
 
 def why_not_eligible(roster: pd.DataFrame, driver: str) -> str | None:
-    """Why ``driver`` is not eligible (not in the roster, or too few frames in a region), or ``None``."""
+    """Why ``driver`` is not eligible (not in the roster, unannotated, or too few frames in a
+    region), or ``None``."""
     row = roster[roster.driver.astype(str) == driver]
     if row.empty:
-        return "not in driver_roster"
+        return "not in driver_roster (no usable frame: no face with both pupils)"
     if bool(row.eligible.iloc[0]):
         return None
+    if "annotated" in row and not bool(row.annotated.iloc[0]):
+        return (
+            "unannotated (no glances.csv): not trained on or scored; its gaze comes from the forest "
+            "of every eligible driver"
+        )
     return f"{int(row.min_region_frames.iloc[0])} usable frames in its sparsest region"

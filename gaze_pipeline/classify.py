@@ -1,0 +1,222 @@
+"""Gaze for a video nobody annotated: the saved ``gaze_model`` over one drive.
+
+Steps 1-4 (:func:`~gaze_pipeline.vision.extract.extract_video`), then step 5 with the deployable
+forest, the paper's decision pruning, and the glance HMM (:mod:`gaze_pipeline.glances`) whose prior
+the model file keeps from the annotated drives it was trained on. The per-frame decisions are those
+of ``gaze_decisions`` for a driver outside the training set, and the glances those of
+``predicted_glances`` by :data:`~gaze_pipeline.glances.DEFAULT_METHOD`.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from sklearn.ensemble import RandomForestClassifier
+
+from gaze_pipeline import glances as gm
+from gaze_pipeline.errors import ForestFileError
+from gaze_pipeline.learning import decision_table, frame_rate
+from gaze_pipeline.learning.forest_store import load_forest, read_header
+from gaze_pipeline.vision.extract import VisionPath, VisionTables, extract_video
+from gaze_pipeline.vision.video import probe_video
+
+#: The columns of ``glances.parquet``.
+GLANCE_OUTPUT_COLUMNS = ["region", "start_s", "end_s", "duration_s"]
+
+
+@dataclass(frozen=True)
+class GazeModel:
+    """A ``gaze_model`` file, checked to carry what classification needs.
+
+    Attributes
+    ----------
+    path : Path
+    forest : RandomForestClassifier
+        Head + eye features (:attr:`features`, in order) to the paper's 6 regions.
+    features : list of str
+        The ``features`` table columns the forest reads.
+    confidence_threshold : float
+        The preset's: decisions with ``p1 / p2`` at most this are not kept.
+    vision : dict
+        The vision settings its training features came from (``pupil_method``).
+    prior : TemporalPrior
+        The glance HMM's prior from the training drivers' annotations.
+    drivers : list of str
+        The drivers it was trained on.
+    """
+
+    path: Path
+    forest: RandomForestClassifier
+    features: list[str]
+    confidence_threshold: float
+    vision: dict
+    prior: gm.TemporalPrior
+    drivers: list[str]
+
+
+def read_gaze_model(path: str | Path) -> GazeModel:
+    """Load and check a ``gaze_model`` file (``warehouse/gaze_model/model.forest``).
+
+    Raises
+    ------
+    ForestFileError
+        If the file is missing, not a forest file, damaged, or was written without the vision
+        settings and glance prior (by an older gaze-pipeline); the message says how to make one.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ForestFileError(
+            f"{path}: no trained gaze model there. Make one by annotating at least 2 drives (glances.csv "
+            "beside each video in data/drives/<driver>/) and materializing gaze_model (`gaze-pipeline "
+            "demo` does it, on sample drives when data/drives is empty), or pass --model PATH"
+        )
+    about = read_header(path).get("metadata", {})
+    missing = [k for k in ("preset", "vision", "glance_prior") if k not in about]
+    if missing:
+        raise ForestFileError(
+            f"{path}: the model does not record its {', '.join(missing)} (an older gaze-pipeline saved it); "
+            "materialize gaze_model again"
+        )
+    forest = load_forest(path)
+    return GazeModel(
+        path=path,
+        forest=forest,
+        features=list(read_header(path)["features"]),
+        confidence_threshold=float(about["preset"]["confidence_threshold"]),
+        vision=dict(about["vision"]),
+        prior=gm.TemporalPrior.from_dict(about["glance_prior"]),
+        drivers=list(about.get("drivers", [])),
+    )
+
+
+def check_compatible(model: GazeModel, pupil_method: str, fps: float) -> None:
+    """Refuse a run whose features the model was not trained on, before the pass over the video.
+
+    Raises
+    ------
+    ValueError
+        If the run's pupil method is not the model's, or the video's frame rate is not the one the
+        glance prior counts transitions at.
+    """
+    trained = model.vision.get("pupil_method")
+    if trained != pupil_method:
+        raise ValueError(
+            f"{model.path}: the model was trained on features from pupil method {trained!r}, this run "
+            f"uses {pupil_method!r}; run with --method {trained} (the default, model), or train a model on "
+            f"{pupil_method!r} features (materialize process_driver and gaze_model with it)"
+        )
+    if abs(model.prior.fps - fps) > 0.5:
+        raise ValueError(
+            f"the video runs at {fps:g} frames/s, the model's glance prior counts transitions at "
+            f"{model.prior.fps:g}; convert the video to {model.prior.fps:g} frames/s (ffmpeg -r), or train "
+            "on drives recorded at its rate"
+        )
+
+
+@dataclass(frozen=True)
+class Classification:
+    """One video's gaze.
+
+    Attributes
+    ----------
+    tables : VisionTables
+        Steps 1-4 (landmarks, pupils, pruning flags, features).
+    decisions : DataFrame
+        Per usable frame, :func:`~gaze_pipeline.learning.decision_table`'s columns but
+        ``true_region``.
+    glances : DataFrame
+        :data:`GLANCE_OUTPUT_COLUMNS` plus frames, by the default temporal model, in time order.
+    kept_glances : DataFrame
+        The same columns: the glances of the kept (confident) decisions alone, the paper's output.
+    metrics : dict
+        :func:`~gaze_pipeline.glances.drive_metrics` of :attr:`glances`.
+    """
+
+    tables: VisionTables
+    decisions: pd.DataFrame
+    glances: pd.DataFrame
+    kept_glances: pd.DataFrame
+    metrics: dict
+
+    @property
+    def frames_per_second(self) -> float:
+        """Frames per second of the pass over the video."""
+        return self.tables.frames_per_second
+
+
+def classify_video(
+    video: str | Path, model: GazeModel, pupil_method: str | None = None, *, progress: bool = True
+) -> Classification:
+    """Gaze region per frame and glances for one video, from a saved model.
+
+    Parameters
+    ----------
+    video : path of the video
+    model : GazeModel
+        From :func:`read_gaze_model`.
+    pupil_method : str, optional
+        The run's pupil detector; default the model's. Another one is refused.
+    progress : bool, default True
+        A progress bar with frames/s on stderr for the pass over the video.
+
+    Raises
+    ------
+    ValueError
+        If the model does not fit the run (:func:`check_compatible`), checked before the video is read.
+    gaze_pipeline.vision.video.VideoError
+        If the video cannot be opened or stops decoding early.
+    """
+    method = pupil_method or model.vision.get("pupil_method")
+    check_compatible(model, method, probe_video(video).fps)
+    tables = extract_video(video, None, vision=VisionPath(method=method), progress=progress)
+    feats, flags = tables.features, tables.pruning_flags
+    missing = [c for c in model.features if c not in feats]
+    if missing:
+        raise ValueError(f"{model.path}: the model reads features this version does not make: {missing[:5]}")
+    proba = (
+        model.forest.predict_proba(feats[model.features].to_numpy())
+        if len(feats)
+        else np.zeros((0, len(model.forest.classes_)))
+    )
+    decisions = decision_table(
+        feats.frame.to_numpy(), feats.timestamp_s.to_numpy(), np.full(len(feats), None, object),
+        model.forest.classes_, proba, model.confidence_threshold,
+    ).drop(columns="true_region")  # fmt: skip
+    fps = frame_rate(flags.frame, flags.timestamp_s)
+    obs = gm.observations_from_decisions(decisions, len(flags), fps)
+    glances = gm.drive_glances(
+        obs, model.prior, np.full(len(flags), gm.NO_REGION), model.confidence_threshold
+    )
+    by = {m: g.drop(columns="source").reset_index(drop=True) for m, g in glances.groupby("source")}
+    empty = pd.DataFrame(columns=list(gm.GLANCE_COLUMNS))
+    mine, kept = by.get(gm.DEFAULT_METHOD, empty), by.get("kept", empty)
+    return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine))
+
+
+def write_classification(result: Classification, out_dir: str | Path, title: str) -> dict[str, Path]:
+    """``out_dir/decisions.parquet`` and ``glances.parquet`` as one set (a kill leaves both old or
+    both new), then ``out_dir/timeline.png`` (``title`` above it). Returns the paths."""
+    import matplotlib.pyplot as plt
+
+    from gaze_pipeline.report.figures import glance_timeline_figure
+    from gaze_pipeline.warehouse.atomic import to_arrow, write_atomic
+    from gaze_pipeline.warehouse.table_sets import write_set
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {n: out_dir / f"{n}.parquet" for n in ("decisions", "glances")}
+    write_set(
+        {
+            paths["decisions"]: to_arrow(result.decisions, None, None),
+            paths["glances"]: to_arrow(result.glances[GLANCE_OUTPUT_COLUMNS], None, None),
+        },
+        txn_dir=out_dir,
+        name="classification",
+    )
+    fig = glance_timeline_figure({title: {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}})
+    paths["timeline"] = write_atomic(
+        out_dir / "timeline.png", lambda tmp: fig.savefig(tmp, format="png", dpi=100)
+    )
+    plt.close(fig)
+    return paths
