@@ -18,7 +18,7 @@ from pydantic import Field, model_validator
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline import glances as gm
 from gaze_pipeline.annotations import REGIONS
-from gaze_pipeline.features import EYELIDS
+from gaze_pipeline.features import EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import (
     DEPLOYED_SALT,
     ENGINES,
@@ -56,6 +56,8 @@ CODE_VERSIONS = {
 
 #: A forest engine other than the preset's (``None``: the preset's own).
 Engine = enum.Enum("Engine", {e: e for e in ENGINES}, type=str)
+#: A normalisation other than the preset's (``None``: the preset's own).
+Normalisation = enum.Enum("Normalisation", {n: n for n in NORMALISATIONS}, type=str)
 
 
 class EvaluationSettings(dg.ConfigurableResource):
@@ -93,6 +95,12 @@ class EvaluationSettings(dg.ConfigurableResource):
         default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."
     )
     n_jobs: int = Field(default=1, ge=1, description="Cores per forest (the results do not depend on it).")
+    normalisation: Normalisation | None = Field(
+        default=None,
+        description="How features are made comparable across drivers, if not the preset's: paper (the "
+        "paper's box normalisation, exactly) or driver_median (each feature minus the driver's median over "
+        "its drive; beyond the paper).",
+    )
 
     @model_validator(mode="after")
     def _resolves(self) -> "EvaluationSettings":
@@ -105,6 +113,7 @@ class EvaluationSettings(dg.ConfigurableResource):
             "n_estimators": self.n_estimators, "max_depth": self.max_depth, "repeats": self.repeats,
             "confidence_threshold": self.confidence_threshold,
             "engine": self.engine.value if self.engine else None, "stop_se": self.stop_se,
+            "normalisation": self.normalisation.value if self.normalisation else None,
         }  # fmt: skip
         fixed = {"seed": self.seed, "eyelids": self.eyelids}
         return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | fixed))

@@ -16,7 +16,7 @@ from sklearn.ensemble import RandomForestClassifier
 
 from gaze_pipeline import glances as gm
 from gaze_pipeline.errors import ForestFileError
-from gaze_pipeline.learning import decision_table, frame_rate
+from gaze_pipeline.learning import decision_table, frame_rate, normalise
 from gaze_pipeline.learning.forest_store import load_forest, read_header
 from gaze_pipeline.vision.extract import VisionPath, VisionTables, extract_video
 from gaze_pipeline.vision.video import probe_video
@@ -38,6 +38,9 @@ class GazeModel:
         The ``features`` table columns the forest reads.
     confidence_threshold : float
         The preset's: decisions with ``p1 / p2`` at most this are not kept.
+    normalisation : str
+        The preset's (:data:`~gaze_pipeline.features.NORMALISATIONS`), applied to the run's features
+        over the whole video.
     vision : dict
         The vision settings its training features came from (``pupil_method``).
     prior : TemporalPrior
@@ -50,6 +53,7 @@ class GazeModel:
     forest: RandomForestClassifier
     features: list[str]
     confidence_threshold: float
+    normalisation: str
     vision: dict
     prior: gm.TemporalPrior
     drivers: list[str]
@@ -84,6 +88,7 @@ def read_gaze_model(path: str | Path) -> GazeModel:
         forest=forest,
         features=list(read_header(path)["features"]),
         confidence_threshold=float(about["preset"]["confidence_threshold"]),
+        normalisation=about["preset"].get("normalisation", "paper"),
         vision=dict(about["vision"]),
         prior=gm.TemporalPrior.from_dict(about["glance_prior"]),
         drivers=list(about.get("drivers", [])),
@@ -170,7 +175,9 @@ def classify_video(
     method = pupil_method or model.vision.get("pupil_method")
     check_compatible(model, method, probe_video(video).fps)
     tables = extract_video(video, None, vision=VisionPath(method=method), progress=progress)
-    feats, flags = tables.features, tables.pruning_flags
+    flags = tables.pruning_flags
+    # The drive is one driver: centred (if the model's features were) on its own median.
+    feats = normalise(tables.features.assign(driver="video"), model.normalisation)
     missing = [c for c in model.features if c not in feats]
     if missing:
         raise ValueError(f"{model.path}: the model reads features this version does not make: {missing[:5]}")

@@ -145,3 +145,37 @@ def owlness(nose_tip: np.ndarray, right_pupil: np.ndarray) -> float:
 #: Geometric head pose (:func:`gaze_pipeline.vision.head_pose.head_pose`): degrees, yaw + = toward
 #: the person's right, pitch + = up, roll + = clockwise in the image; 0, 0, 0 faces the camera.
 HEAD_POSE_FEATURES = ("head_yaw", "head_pitch", "head_roll")
+
+
+#: How features are made comparable across drivers: ``"paper"`` (the box normalisation above, the
+#: paper's, nothing more) or ``"driver_median"`` (beyond the paper: then each feature minus the
+#: driver's own median over the drive's usable frames; no label and no calibration step).
+NORMALISATIONS = ("paper", "driver_median")
+
+
+def centre_on_median(values: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """Each column minus its median over the rows of the same group (a driver's drive).
+
+    A face's own geometry and where the camera sits shift every frame's landmarks and pupils of a
+    driver alike; the driver's median frame carries that shift, and mostly the road glance, which
+    most frames of a drive are. NaN values are left out of the medians and stay NaN.
+
+    Parameters
+    ----------
+    values : ndarray of shape (n, k)
+        Features, one row per frame.
+    groups : ndarray of shape (n,)
+        Each row's driver.
+
+    Returns
+    -------
+    ndarray of shape (n, k)
+    """
+    values = np.asarray(values, dtype=np.float64)
+    out = np.empty_like(values)
+    groups = np.asarray(groups)
+    for g in np.unique(groups):
+        rows = groups == g
+        with np.errstate(all="ignore"):
+            out[rows] = values[rows] - np.nanmedian(values[rows], axis=0)
+    return out

@@ -23,6 +23,7 @@ from gaze_pipeline.learning import (
     decide,
     empty_results,
     loso_fold,
+    normalise,
 )
 from gaze_pipeline.warehouse.atomic import write_parquet_atomic
 
@@ -235,3 +236,73 @@ def test_an_ineligible_drivers_empty_fold_reads_with_the_others_in_hive_layout(t
         write_parquet_atomic(table.drop(columns="driver"), tmp_path / f"driver={driver}" / "data.parquet")
     both = pd.read_parquet(tmp_path)
     assert len(both) == len(fold) and set(both.driver.astype(str)) == {"d1"}
+
+
+def test_centre_on_median_zeroes_each_drivers_median_and_keeps_nan():
+    from gaze_pipeline.features import centre_on_median
+
+    values = np.array([[1.0, 10.0], [3.0, np.nan], [5.0, 30.0], [100.0, 0.0], [102.0, 4.0]])
+    groups = np.array(["a", "a", "a", "b", "b"])
+    out = centre_on_median(values, groups)
+    np.testing.assert_array_equal(out[:3, 0], [-2.0, 0.0, 2.0])
+    np.testing.assert_array_equal(out[[0, 2], 1], [-10.0, 10.0])  # median of 10 and 30, the NaN left out
+    assert np.isnan(out[1, 1])
+    np.testing.assert_array_equal(out[3:], [[-1.0, -2.0], [1.0, 2.0]])
+
+
+def _offset_drivers(offsets: dict[str, float], seed: int = 0) -> pd.DataFrame:
+    """Drivers whose one feature says the region, each shifted by its own offset (its face, its
+    camera), with unlabelled frames among the labelled ones."""
+    rng = np.random.default_rng(seed)
+    rows = [
+        {"driver": d, "region": r if j % 4 else None, "x0": k + off + rng.normal(0, 0.1)}
+        for d, off in offsets.items()
+        for k, r in enumerate(REGIONS)
+        for j in range(24)
+    ]
+    return pd.DataFrame(rows)
+
+
+def test_driver_median_removes_a_drivers_own_offset_the_paper_normalisation_keeps():
+    features = _offset_drivers({"a": 2.5, "b": 0.0, "c": 0.1})
+    sets = {"pose": ["x0"]}
+    scores = {}
+    for normalisation in ("paper", "driver_median"):
+        preset = Preset(n_estimators=10, repeats=1, confidence_threshold=1.0, normalisation=normalisation)
+        fold = loso_fold(features, "a", ["a", "b", "c"], preset, frames_total=144, feature_sets=sets)
+        scores[normalisation] = float(fold.accuracy_all.iloc[0])
+    assert scores["paper"] < 0.5 and scores["driver_median"] > 0.95, scores
+    # The centring uses every row of the drive, the unlabelled ones too, and no label.
+    centred = normalise(features, "driver_median")
+    assert normalise(features, "paper") is features
+    for _, g in centred.groupby("driver"):
+        assert abs(np.median(g.x0)) < 1e-12
+    assert centred.region.equals(features.region)
+
+
+def test_unknown_normalisation_is_refused():
+    with pytest.raises(ValueError, match="normalisation must be one of"):
+        Preset(n_estimators=10, normalisation="zscore")
+
+
+@pytest.mark.parametrize("normalisation", ["paper", "driver_median"])
+def test_a_driver_outside_the_eligible_set_gets_the_deployable_forests_probabilities(normalisation):
+    from gaze_pipeline.learning import DEPLOYED_SALT, FEATURE_SETS, decisions_for_driver, train_on_drivers
+
+    rng = np.random.default_rng(1)
+    columns = FEATURE_SETS["head_eye"]
+    rows = []
+    for d, offset in (("a", 0.0), ("b", 0.3), ("u", -0.2)):
+        for k, r in enumerate(REGIONS):
+            x = rng.normal(0, 0.2, size=(15, len(columns))) + k + offset
+            part = pd.DataFrame(x, columns=columns).assign(driver=d, region=None if d == "u" else r)
+            rows.append(part.assign(frame=np.arange(len(part)) + 15 * k, timestamp_s=0.0))
+    features = pd.concat(rows, ignore_index=True)
+    preset = Preset(n_estimators=8, repeats=1, normalisation=normalisation)
+    decisions = decisions_for_driver(features, "u", ["a", "b"], preset)
+    forest, _ = train_on_drivers(features, ["a", "b"], preset, salt=DEPLOYED_SALT)
+    mine = normalise(features, normalisation)
+    proba = forest.predict_proba(mine[mine.driver == "u"][columns].to_numpy())
+    expected = pd.DataFrame(proba, columns=[f"proba_{c}" for c in forest.classes_])
+    pd.testing.assert_frame_equal(decisions[expected.columns].reset_index(drop=True), expected)
+    assert decisions.true_region.isna().all()

@@ -19,7 +19,7 @@ scikit-learn the votes are bit for bit those of one forest grown at once.
 """
 
 from gaze_pipeline.learning.engines import YdfForest, forest_votes, onedal_forest, train_forest
-from gaze_pipeline.learning.feature_sets import FEATURE_SETS, compared_features
+from gaze_pipeline.learning.feature_sets import FEATURE_SETS, compared_features, normalise
 from gaze_pipeline.learning.forest_store import load_forest, read_header, round_down_float32, save_forest
 from gaze_pipeline.learning.loso import (
     DEPLOYED_SALT,
@@ -76,6 +76,7 @@ __all__ = [
     "frame_rate",
     "load_forest",
     "loso_fold",
+    "normalise",
     "onedal_forest",
     "read_header",
     "repeat_draws",

@@ -1,7 +1,17 @@
 """The feature sets the protocol compares: head pose alone and head + eye pose (the paper), the
 lids counted with either, and the geometric head pose (yaw, pitch, roll) beside the landmarks."""
 
-from gaze_pipeline.features import EYE_FEATURES, EYELID_FEATURES, EYELIDS, HEAD_FEATURES, HEAD_POSE_FEATURES
+import pandas as pd
+
+from gaze_pipeline.features import (
+    EYE_FEATURES,
+    EYELID_FEATURES,
+    EYELIDS,
+    HEAD_FEATURES,
+    HEAD_POSE_FEATURES,
+    NORMALISATIONS,
+    centre_on_median,
+)
 
 
 def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[str, list[str]]:
@@ -34,3 +44,22 @@ def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[st
 
 #: The paper's feature sets.
 FEATURE_SETS = compared_features("head")
+
+
+def normalise(features: pd.DataFrame, normalisation: str = "paper") -> pd.DataFrame:
+    """The ``features`` table (with its ``driver`` column) under one of
+    :data:`~gaze_pipeline.features.NORMALISATIONS`.
+
+    ``"paper"`` returns ``features`` itself. ``"driver_median"`` returns a copy whose compared
+    feature columns (landmarks, pupils, and head angles where present) are centred on each driver's
+    median over all its rows: every usable frame of its drive, labelled or not. Centring twice is
+    centring once.
+    """
+    if normalisation not in NORMALISATIONS:
+        raise ValueError(f"normalisation must be one of {NORMALISATIONS}, not {normalisation!r}")
+    if normalisation == "paper" or features.empty:
+        return features
+    columns = [c for c in (*HEAD_FEATURES, *EYE_FEATURES, *HEAD_POSE_FEATURES) if c in features]
+    out = features.copy()
+    out[columns] = centre_on_median(features[columns].to_numpy(), features.driver.astype(str).to_numpy())
+    return out

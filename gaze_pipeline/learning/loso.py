@@ -11,7 +11,7 @@ from sklearn.ensemble import RandomForestClassifier
 
 from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.learning.engines import forest_votes, train_forest
-from gaze_pipeline.learning.feature_sets import compared_features
+from gaze_pipeline.learning.feature_sets import compared_features, normalise
 from gaze_pipeline.learning.presets import Preset
 from gaze_pipeline.learning.scoring import CONFIDENCE_SWEEP, Decisions, decide_proba, score_repeat
 from gaze_pipeline.learning.stopping import settled
@@ -57,7 +57,7 @@ def train_on_drivers(
     Returns the forest and the number of training frames; ``salt`` separates the random draws of
     different uses of the same preset.
     """
-    X, y = _training_set(features, drivers, preset, salt, feature_set)
+    X, y = _training_set(normalise(features, preset.normalisation), drivers, preset, salt, feature_set)
     return train_forest(X, y, preset, int(preset.seed)), len(y)
 
 
@@ -71,7 +71,11 @@ def votes_on_drivers(
     n_jobs: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The classes and class probabilities on ``X_test`` of :func:`train_on_drivers`' forest, grown
-    chunk by chunk and dropped (:func:`forest_votes`): flat memory, the same probabilities."""
+    chunk by chunk and dropped (:func:`forest_votes`): flat memory, the same probabilities.
+
+    ``features`` and ``X_test`` come normalised by the caller (:func:`normalise` with the preset's
+    normalisation), once: centring again would move the values by rounding error.
+    """
     X, y = _training_set(features, drivers, preset, salt, feature_set)
     return forest_votes(X, y, X_test, preset, int(preset.seed), n_jobs)
 
@@ -140,6 +144,7 @@ def decisions_for_driver(
         One row per frame of ``driver`` in ``features``; the columns of :func:`decision_table`, whose
         ``proba_<region>`` the glance HMM of :mod:`gaze_pipeline.glances` smooths over time.
     """
+    features = normalise(features, preset.normalisation)
     mine = features[features.driver.astype(str) == driver]
     others = [d for d in eligible if d != driver]
     salt = HELD_OUT_SALT if driver in eligible else DEPLOYED_SALT
@@ -305,7 +310,8 @@ def loso_fold(
     >>> results[["repeat", "features", "accuracy", "kept_share"]].values.tolist()
     [[0, 'pose', 1.0, 1.0], [1, 'pose', 1.0, 1.0]]
     """
-    train, test = fold_data(features, held_out, eligible)
+    # Centred over every usable frame of each drive, labelled or not, before the labelled ones are kept.
+    train, test = fold_data(normalise(features, preset.normalisation), held_out, eligible)
     sets = feature_sets or compared_features(preset.eyelids)
     rows = _done_rows(done, held_out, sets)
     grown = {name: sum(r["features"] == name for r in rows) for name in sets}

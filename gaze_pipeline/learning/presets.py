@@ -3,6 +3,7 @@ quick one) and the forest engines they can run on."""
 
 from dataclasses import asdict, dataclass
 
+from gaze_pipeline.features import NORMALISATIONS
 from gaze_pipeline.learning.feature_sets import compared_features
 
 ENGINES = ("sklearn", "ydf", "onedal", "onedal_hist")
@@ -45,6 +46,9 @@ class Preset:
         protocol's, draw for draw.
     min_repeats : int
         Repeats before the stopping rule is first checked.
+    normalisation : {"paper", "driver_median"}
+        How features are made comparable across drivers
+        (:data:`~gaze_pipeline.features.NORMALISATIONS`); ``"paper"`` is the paper's method exactly.
     """
 
     n_estimators: int
@@ -56,9 +60,12 @@ class Preset:
     engine: str = "sklearn"
     stop_se: float | None = None
     min_repeats: int = 5
+    normalisation: str = "paper"
 
     def __post_init__(self) -> None:
         compared_features(self.eyelids)  # validates
+        if self.normalisation not in NORMALISATIONS:
+            raise ValueError(f"normalisation must be one of {NORMALISATIONS}, not {self.normalisation!r}")
         if self.engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, not {self.engine!r}")
         if self.stop_se is not None and not (self.stop_se > 0 and 2 <= self.min_repeats <= self.repeats):

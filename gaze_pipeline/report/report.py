@@ -290,6 +290,12 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         else "Head pose is the 56 landmarks off the eyes: the eye-contour landmarks 36-47 count with the "
         "eye pose (the paper counts them with the head)."
     )
+    normalisation = (
+        "Features are normalised as in the paper (normalisation: paper)."
+        if preset.get("normalisation", "paper") == "paper"
+        else "Beyond the paper, each feature is centred on the driver's own median over its drive "
+        "(normalisation: driver_median; no label, no calibration step)."
+    )
 
     def rate(fs: str, column: str) -> str:
         return BLANK if pd.isna(t.loc[fs, column]) else f"{t.loc[fs, column]:.2f} Hz"
@@ -308,7 +314,7 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
         f"{repeats}, random forests of {preset['n_estimators']} trees (depth "
         f"{preset['max_depth']}), confidence threshold {preset['confidence_threshold']:g}. "
-        f"{head_pose} "
+        f"{head_pose} {normalisation} "
         "Accuracies are means over drivers and repeats of the accuracy of the kept decisions on the "
         "class-balanced test set; the confusion matrices pool every kept decision.",
         "",
