@@ -121,12 +121,14 @@ class EvaluationSettings(dg.ConfigurableResource):
 
 def default_settings() -> EvaluationSettings:
     preset, eyelids = os.environ.get("GAZE_PRESET", "quick"), os.environ.get("GAZE_EYELIDS", "head")
+    normalisation = os.environ.get("GAZE_NORMALISATION") or None
     try:
-        return EvaluationSettings(preset=preset, eyelids=eyelids)
+        return EvaluationSettings(preset=preset, eyelids=eyelids, normalisation=normalisation)
     except pydantic.ValidationError as err:
         raise ValueError(
-            f"GAZE_PRESET={preset!r} / GAZE_EYELIDS={eyelids!r}: presets are {', '.join(PRESETS)}; "
-            f"eyelids {' or '.join(EYELIDS)} ({err.errors()[0]['msg']})"
+            f"GAZE_PRESET={preset!r} / GAZE_EYELIDS={eyelids!r} / GAZE_NORMALISATION={normalisation!r}: "
+            f"presets are {', '.join(PRESETS)}; eyelids {' or '.join(EYELIDS)}; normalisations "
+            f"{' or '.join(NORMALISATIONS)} ({err.errors()[0]['msg']})"
         ) from err
 
 
