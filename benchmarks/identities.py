@@ -126,7 +126,8 @@ def main() -> int:
         synth = [sys.executable, "-m", "gaze_pipeline.cli", "synth", "--drivers", str(args.drivers),
                  "--seconds", str(args.seconds), "--seed", str(args.seed), "--faces", str(args.faces),
                  "--out", str(data / "drives"), "--quiet"]  # fmt: skip
-        subprocess.run(synth, env=env, check=True)
+        if subprocess.run(synth, env=env).returncode != 0:
+            return 1  # synth said which photos cannot serve, and why
         print(f"rendered {args.drivers} drives of {args.seconds:g} s from {args.faces} in "
               f"{time.perf_counter() - start:.0f} s")  # fmt: skip
     start = time.perf_counter()
