@@ -13,7 +13,7 @@ import dagster as dg
 
 from gaze_pipeline import glances as gm
 from gaze_pipeline.evaluation import overall
-from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, eligible_drivers, scan_drives
+from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, eligible_drivers, roster_annotated, scan_drives
 
 from .definitions import defs
 from .resources import Warehouse, drives_dir
@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     roster = warehouse.read_table("driver_roster")
     eligible = eligible_drivers(roster)
-    unannotated = sorted(roster.driver[~roster.annotated.astype(bool)].astype(str))
+    annotated = roster_annotated(roster)
+    unannotated = sorted(annotated.index[~annotated.to_numpy()])
     print(
         f"driver_roster: {len(eligible)} of {len(roster)} drivers eligible (annotated, enough usable frames "
         f"per region)" + (f"; {len(unannotated)} unannotated, gaze from the model" if unannotated else "")
@@ -89,6 +90,9 @@ def _print_outside(warehouse: Warehouse, drivers: list[str]) -> None:
     if metrics.empty:
         return
     for row in gm.eyes_off_road_table(metrics, gm.DEFAULT_METHOD).itertuples():
+        if not row.coded_s > 0:
+            print(f"  driver {row.driver} (not evaluated): no glance (no frame with a face and both pupils)")
+            continue
         print(
             f"  driver {row.driver} (not evaluated): eyes off road {row.eyes_off_road_share:.1%} of "
             f"{row.coded_s:.0f} s, {row.long_off_road_glances} off-road glance(s) over "

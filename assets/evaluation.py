@@ -34,7 +34,13 @@ from gaze_pipeline.learning import (
 )
 from gaze_pipeline.learning.forest_store import save_forest
 from gaze_pipeline.report import ReportInputs, write_report
-from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, check_driver_id, eligible_drivers, why_not_eligible
+from gaze_pipeline.warehouse.drives import (
+    MIN_ELIGIBLE,
+    check_driver_id,
+    eligible_drivers,
+    roster_annotated,
+    why_not_eligible,
+)
 
 from . import metadata
 from .resources import Warehouse
@@ -319,10 +325,12 @@ def _outside(warehouse: Warehouse, shown: int = 6) -> tuple:
     if metrics.empty:
         return None, None
     table = gm.eyes_off_road_table(metrics, gm.DEFAULT_METHOD)
-    row = roster.set_index(roster.driver.astype(str)).loc[table.driver.astype(str)]
-    table.insert(1, "why", np.where(
-        row.annotated, [f"{n} frames in its sparsest region" for n in row.min_region_frames], "unannotated"
-    ))  # fmt: skip
+    annotated = roster_annotated(roster)
+    sparsest = roster.set_index(roster.driver.astype(str)).min_region_frames
+    table.insert(1, "why", [
+        f"{sparsest[d]} frames in its sparsest region" if annotated[d] else "unannotated"
+        for d in table.driver.astype(str)
+    ])  # fmt: skip
     glances = warehouse.read_partitions("predicted_glances", list(table.driver.astype(str))[:shown])
     timelines = {
         d: {s: g[g.source == s] for s in (gm.DEFAULT_METHOD, "kept")}
@@ -374,7 +382,7 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     path = write_report(warehouse.folder("gaze_report"), inputs)
     table = inputs.overall.set_index("features")
     outside = {} if inputs.outside is None else {
-        "unannotated_drives": metadata.table(inputs.outside, floatfmt=".2f"),
+        "outside_evaluation": metadata.table(inputs.outside, floatfmt=".2f"),
     }  # fmt: skip
     return dg.MaterializeResult(
         metadata={
@@ -472,7 +480,8 @@ def gaze_decisions(
     forest = (
         f"the other {len(eligible) - 1} eligible drivers'"
         if held_out
-        else f"all {len(eligible)} eligible drivers' (gaze_model's)"
+        else f"all {len(eligible)} eligible drivers'"
+        + (" (gaze_model's)" if evaluation.resolve().engine == "sklearn" else "")
     )
     return dg.Output(
         out,

@@ -130,10 +130,11 @@ def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
     scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s, annotated)
     default_row = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
     mine = metrics[metrics.method == gm.DEFAULT_METHOD].set_index("metric")
+    recall = {f"{gm.DEFAULT_METHOD}_recall": float(default_row.recall)} if annotated else {}
     yield dg.Output(
         scores,
         output_name="glance_scores",
-        metadata={"dagster/row_count": len(scores), f"{gm.DEFAULT_METHOD}_recall": float(default_row.recall)},
+        metadata={"dagster/row_count": len(scores), "annotated": annotated} | recall,
     )
     summary = {
         f"eyes_off_road_share_{gm.DEFAULT_METHOD}": float(mine.predicted["eyes_off_road_share"]),

@@ -153,7 +153,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
     content = drive.content_hash()
     settings = {"pupil_method": config.pupil_method}
     stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}
-    stamp |= {"vision": settings}
+    stamp |= {"vision": settings, "annotated": drive.annotated}
     keep: list[tuple[np.ndarray, object]] = []
     step = max(1, info.frame_count // 4)
 
@@ -293,10 +293,11 @@ def features(
 def driver_roster_asset(config: RosterConfig, warehouse: Warehouse) -> dg.Output:
     # Reads the two columns it needs from the warehouse: loading every partition through the IO
     # manager would hold them all in memory at once (and returns a bare frame when there is only one).
-    df = driver_roster(
-        warehouse.read_partitions("features", columns=["driver", "region", "label"]),
-        config.min_frames_per_region,
-    )
+    features = warehouse.read_partitions("features", columns=["driver", "region", "label"])
+    drivers = sorted(features.driver.astype(str).unique())
+    # Whether each drive had a glances.csv, as its vision pass recorded (None in older tables).
+    annotated = {d: (warehouse.stamp("features", d) or {}).get("annotated") for d in drivers}
+    df = driver_roster(features, config.min_frames_per_region, annotated)
     return dg.Output(
         df,
         metadata={

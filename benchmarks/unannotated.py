@@ -94,6 +94,8 @@ def main() -> int:
     args = parser.parse_args()
     if not 1 <= args.hidden <= args.drivers - 2:
         parser.error("--hidden must leave at least 2 annotated drives")
+    if args.outside < 1:
+        parser.error("--outside must be at least 1 (classify and the speed runs need a drive outside)")
 
     root = args.keep or Path(tempfile.mkdtemp(prefix="unannotated-"))
     data, hidden_dir, outside_dir = root / "data", root / "hidden", root / "outside"

@@ -95,7 +95,9 @@ def read_gaze_model(path: str | Path) -> GazeModel:
     )
 
 
-def check_compatible(model: GazeModel, pupil_method: str, fps: float) -> None:
+def check_compatible(
+    model: GazeModel, pupil_method: str, fps: float, video: str | Path = "the video"
+) -> None:
     """Refuse a run whose features the model was not trained on, before the pass over the video.
 
     Raises
@@ -108,12 +110,12 @@ def check_compatible(model: GazeModel, pupil_method: str, fps: float) -> None:
     if trained != pupil_method:
         raise ValueError(
             f"{model.path}: the model was trained on features from pupil method {trained!r}, this run "
-            f"uses {pupil_method!r}; run with --method {trained} (the default, model), or train a model on "
-            f"{pupil_method!r} features (materialize process_driver and gaze_model with it)"
+            f"uses {pupil_method!r}; leave --method out (the run then uses the model's, {trained!r}), or "
+            f"train a model on {pupil_method!r} features (materialize process_driver and gaze_model with it)"
         )
     if abs(model.prior.fps - fps) > 0.5:
         raise ValueError(
-            f"the video runs at {fps:g} frames/s, the model's glance prior counts transitions at "
+            f"{video}: the video runs at {fps:g} frames/s, the model's glance prior counts transitions at "
             f"{model.prior.fps:g}; convert the video to {model.prior.fps:g} frames/s (ffmpeg -r), or train "
             "on drives recorded at its rate"
         )
@@ -173,7 +175,7 @@ def classify_video(
         If the video cannot be opened or stops decoding early.
     """
     method = pupil_method or model.vision.get("pupil_method")
-    check_compatible(model, method, probe_video(video).fps)
+    check_compatible(model, method, probe_video(video).fps, video)
     tables = extract_video(video, None, vision=VisionPath(method=method), progress=progress)
     flags = tables.pruning_flags
     # The drive is one driver: centred (if the model's features were) on its own median.

@@ -187,14 +187,13 @@ def cmd_extract(args: argparse.Namespace) -> int:
 
 
 def cmd_classify(args: argparse.Namespace) -> int:
-    from gaze_pipeline import glances as gm
     from gaze_pipeline.classify import classify_video, read_gaze_model, write_classification
     from gaze_pipeline.warehouse.drives import data_dir
 
     # The model and the output folder are checked before the long pass over the video.
     writable_folder(args.out, "--out")
     model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
-    method = None if args.method == "model" else _method(args)
+    method = None if args.method == "model" else args.method
     result = classify_video(args.video, model, method, progress=not args.quiet)
     paths = write_classification(result, args.out, Path(args.video).name)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
@@ -204,15 +203,24 @@ def cmd_classify(args: argparse.Namespace) -> int:
         f"{flags.face_found.mean():.1%}, decisions on {flags.usable.mean():.1%} of frames, {kept} of "
         "them kept"
     )
+    if not m["coded_s"] > 0:
+        print("eyes off road: no glance (no frame with a face and both pupils)", file=sys.stderr)
+    else:
+        _print_eyes_off_road(m, len(model.drivers))
+    for name, path in paths.items():
+        print(f"  {name:<10} {path}")
+    return 0
+
+
+def _print_eyes_off_road(m: dict, drivers: int) -> None:
+    from gaze_pipeline import glances as gm
+
     print(
         f"eyes off road: {m['eyes_off_road_share']:.1%} of {m['coded_s']:.1f} s in glances "
         f"({m['eyes_off_road_s']:.1f} s); {m['long_off_road_glances']} off-road glance(s) over "
         f"{gm.LONG_GLANCE_S:g} s, the longest {m['longest_off_road_s']:.1f} s ({gm.DEFAULT_METHOD} glances; "
-        f"model trained on {len(model.drivers)} drivers)"
+        f"model trained on {drivers} drivers)"
     )
-    for name, path in paths.items():
-        print(f"  {name:<10} {path}")
-    return 0
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
@@ -414,10 +422,11 @@ def _add_classify(sub) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("model", "default", *METHODS),
+        choices=("model", *METHODS),
         default="model",
-        help="pupil detection; default 'model', the one the model's training features used (another one "
-        "is refused: its features are not the ones the forest learned)",
+        help="pupil detection; default 'model', the one the model's training features used. Another one "
+        "is refused before the pass (its features are not the ones the forest learned): name it only to "
+        "check that a model was trained on it",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_classify)

@@ -722,6 +722,14 @@ def test_relative_data_dir_reaches_the_dagster_processes(tmp_path, monkeypatch):
     assert got.stdout.strip() == str(tmp_path / "rel-data")
 
 
+def test_the_data_folder_is_the_checkouts_from_any_working_directory(tmp_path, monkeypatch):
+    from gaze_pipeline.warehouse.drives import data_dir
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("GAZE_DATA_DIR", raising=False)
+    assert data_dir() == Path(__file__).resolve().parents[1] / "data"
+
+
 def test_every_bad_input_error_shares_one_base_and_keeps_its_own():
     from gaze_pipeline import errors
 

@@ -5,6 +5,7 @@ import shutil
 from pathlib import Path
 
 import dagster as dg
+import duckdb
 import pandas as pd
 import pytest
 
@@ -28,8 +29,9 @@ from gaze_pipeline.warehouse.drives import why_not_eligible
 from .conftest import render_drives
 
 DRIVERS = ["d001", "d002", "d003"]
-#: A fourth drive whose glances.csv is moved away: nobody annotated it.
-UNANNOTATED = "d004"
+#: A fourth drive whose glances.csv is moved away: nobody annotated it. Its name sorts first, so
+#: hive reads meet its partitions (all-missing true_region) before the others'.
+UNANNOTATED = "a000"
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +41,7 @@ def population(tmp_path_factory, face_model):
 
 def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     shutil.copytree(population, tmp_path / "drives")
+    (tmp_path / "drives" / "d004").rename(tmp_path / "drives" / UNANNOTATED)
     (tmp_path / "drives" / UNANNOTATED / "glances.csv").unlink()
     monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
     resources = warehouse_resources(Warehouse()) | {
@@ -63,7 +66,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         roster = pd.read_parquet(warehouse / "driver_roster.parquet")
         eligible = list(roster.driver[roster.eligible].astype(str))
         assert eligible == DRIVERS
-        assert list(roster.annotated) == [True, True, True, False]
+        assert list(roster.annotated) == [False, True, True, True]
         assert "unannotated (no glances.csv)" in why_not_eligible(roster, UNANNOTATED)
         for d in DRIVERS + [UNANNOTATED]:
             assert dg.materialize(
@@ -92,7 +95,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     assert len(results) == len(eligible) * 2 * 2  # repeats x feature sets
     assert set(results.features) == {"head", "head_eye"}
     owl = pd.read_parquet(warehouse / "owlness.parquet")
-    assert list(owl.driver) == DRIVERS + [UNANNOTATED] and owl.owlness.between(0, 1).all()
+    assert list(owl.driver) == [UNANNOTATED] + DRIVERS and owl.owlness.between(0, 1).all()
     groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
     assert set(groups.group) <= {"owl", "mixed", "lizard"}
     report = (warehouse / "gaze_report" / "report.md").read_text()
@@ -126,14 +129,20 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     # The unannotated drive: decisions from gaze_model's forest, glances, metrics, its report section.
     unannotated = pd.read_parquet(warehouse / "gaze_decisions" / f"driver={UNANNOTATED}" / "data.parquet")
     assert len(unannotated) > 0 and unannotated.true_region.isna().all()
+    every = pd.read_parquet(warehouse / "gaze_decisions")  # one table over all drivers, this one first
+    assert every.driver.astype(str).iloc[0] == UNANNOTATED and every.true_region.notna().any()
+    query = f"SELECT count(*) FROM read_parquet('{warehouse}/gaze_decisions/*/*.parquet')"
+    assert duckdb.sql(query).fetchall() == [(len(every),)]
     mine = glances[glances.driver.astype(str) == UNANNOTATED]
     assert "annotated" not in set(mine.source) and (mine.source == gm.DEFAULT_METHOD).any()
     metrics = pd.read_parquet(warehouse / "glance_metrics" / f"driver={UNANNOTATED}" / "data.parquet")
     share = metrics[(metrics.method == gm.DEFAULT_METHOD) & (metrics.metric == "eyes_off_road_share")]
     assert share.annotated.isna().all() and share.predicted.between(0, 1).all()
-    assert "## Drives without annotations: gaze from the model" in report
-    assert f"| {UNANNOTATED} " in report and "unannotated_timeline.png" in report
-    assert (warehouse / "gaze_report" / "unannotated_timeline.png").stat().st_size > 1000
+    assert "## Drives outside the evaluation: gaze from the model" in report
+    assert (
+        re.search(rf"\|\s*{UNANNOTATED}\s*\|\s*unannotated\s*\|", report) and "outside_timeline.png" in report
+    )
+    assert (warehouse / "gaze_report" / "outside_timeline.png").stat().st_size > 1000
     # classify on its video with the saved model gives the warehouse's decisions, probability for
     # probability: the same vision pass, and the same forest (gaze_model's draws).
     out = tmp_path / "classified"

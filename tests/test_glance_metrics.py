@@ -341,3 +341,13 @@ def test_population_summary_pools_glances_over_drives_and_counts_shares_within_f
     assert out.loc["viterbi", "share_within"] == pytest.approx(0.5)
     assert out.loc["viterbi", "share_error_points_median"] == pytest.approx((2.5 + (25 / 28 - 0.5) * 100) / 2)
     assert np.isnan(out.loc["viterbi", "recall_center_stack"])  # no true glance to find
+
+
+def test_a_drive_without_a_frame_with_features_gets_no_glance_and_no_metric():
+    o = obs(30, [], [])
+    g = gm.drive_glances(o, flat_prior(), np.full(30, -1))
+    assert g.empty  # not the prior's guess of a 3-s glance
+    scores, metrics = gm.drive_glance_tables(g, annotated=False)
+    share = metrics[(metrics.method == gm.DEFAULT_METHOD) & (metrics.metric == "eyes_off_road_share")]
+    assert share.predicted.isna().all() and share.annotated.isna().all()
+    assert scores.recall.isna().all() and (scores.predicted_glances == 0).all()

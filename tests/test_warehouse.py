@@ -184,3 +184,29 @@ def test_the_io_manager_refuses_a_vision_table_handed_to_it_alone(tmp_path):
         manager.handle_output(context, table)
     assert not hasattr(resources, "_PENDING")
     assert not any(tmp_path.rglob("*.parquet"))
+
+
+def test_roster_takes_annotated_from_the_drive_and_says_why_a_driver_is_out():
+    from gaze_pipeline.errors import TableSetError
+    from gaze_pipeline.warehouse import driver_roster, roster_annotated, why_not_eligible
+
+    features = pd.DataFrame(
+        {
+            "driver": ["a"] * 6 + ["b"] * 6 + ["c"] * 3,
+            "region": ["road", "left", "right", "center_stack", "instrument_cluster", "rearview_mirror"] * 2
+            + [None] * 3,
+            "label": ["road", "left", "right", "center_stack", "instrument_cluster", "rearview_mirror"]
+            + [None] * 9,
+        }
+    )
+    # b's frames carry regions but no label column value here: the stamp decides; c has a
+    # glances.csv whose intervals miss every usable frame, so it is annotated with 0 frames.
+    roster = driver_roster(features, 1, {"a": True, "b": None, "c": True})
+    assert list(roster.annotated) == [True, False, True] and list(roster.eligible) == [True, False, False]
+    assert list(roster.usable_frames) == [6, 6, 3]
+    assert "unannotated (no glances.csv)" in why_not_eligible(roster, "b")
+    assert why_not_eligible(roster, "c") == "0 usable frames in its sparsest region"
+    assert "materialize driver_roster" in why_not_eligible(roster, "zz")
+    assert roster_annotated(roster).to_dict() == {"a": True, "b": False, "c": True}
+    with pytest.raises(TableSetError, match="materialize driver_roster again"):
+        roster_annotated(roster.drop(columns="annotated"))

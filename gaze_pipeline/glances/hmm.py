@@ -405,7 +405,13 @@ def timeline(
 def method_codes(
     obs: FrameObservations, prior: TemporalPrior, threshold: float = 10.0, emission_weight: float = 1.0
 ) -> dict[str, np.ndarray]:
-    """Per method of :data:`METHODS`, the region code of every frame (-1 for none)."""
+    """Per method of :data:`METHODS`, the region code of every frame (-1 for none).
+
+    A drive without a single frame with features gets no region from any method: the HMM would
+    otherwise fill it from the prior alone, a guess that says nothing about this driver.
+    """
+    if not len(obs.frame):
+        return {m: np.full(obs.frames_total, NO_REGION, dtype=np.int64) for m in METHODS}
     return {
         "kept": confident_codes(obs, threshold),
         "all": every_decision_codes(obs),

@@ -52,14 +52,14 @@ def normalise(features: pd.DataFrame, normalisation: str = "paper") -> pd.DataFr
 
     ``"paper"`` returns ``features`` itself. ``"driver_median"`` returns a copy whose compared
     feature columns (landmarks, pupils, and head angles where present) are centred on each driver's
-    median over all its rows: every usable frame of its drive, labelled or not. Centring twice is
-    centring once.
+    median over all its rows: every usable frame of its drive, labelled or not. Apply it once: a
+    second centring moves values by rounding error (about 1e-16).
     """
     if normalisation not in NORMALISATIONS:
         raise ValueError(f"normalisation must be one of {NORMALISATIONS}, not {normalisation!r}")
     if normalisation == "paper" or features.empty:
         return features
     columns = [c for c in (*HEAD_FEATURES, *EYE_FEATURES, *HEAD_POSE_FEATURES) if c in features]
-    out = features.copy()
+    out = features.copy(deep=False)  # the other columns are shared, not copied
     out[columns] = centre_on_median(features[columns].to_numpy(), features.driver.astype(str).to_numpy())
     return out

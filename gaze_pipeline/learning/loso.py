@@ -121,7 +121,9 @@ def decision_table(
             "region": d.region.astype(str),
             "confidence": d.confidence,
             "kept": d.kept,
-            "true_region": np.asarray(true_region, dtype=object),
+            # A string column even when every value is missing (an unannotated drive), so every
+            # driver's partition has one Arrow type and the hive folder reads as one table.
+            "true_region": pd.Series(np.asarray(true_region, dtype=object), dtype="str"),
         }
         | {f"proba_{r}": proba[:, classes.index(r)] if r in classes else 0.0 for r in REGIONS}
     )

@@ -279,7 +279,7 @@ def _write_figures(inputs: ReportInputs, out: Path) -> None:
     if inputs.timelines:
         _save(glance_timeline_figure(inputs.timelines), out / "glance_timeline.png")
     if inputs.outside_timelines:
-        _save(glance_timeline_figure(inputs.outside_timelines), out / "unannotated_timeline.png")
+        _save(glance_timeline_figure(inputs.outside_timelines), out / "outside_timeline.png")
 
 
 def _accuracy_section(inputs: ReportInputs) -> list[str]:
@@ -434,7 +434,7 @@ def _outside_section(inputs: ReportInputs) -> list[str]:
         }
     )
     return [
-        "## Drives without annotations: gaze from the model",
+        "## Drives outside the evaluation: gaze from the model",
         "",
         "These drives are neither trained on nor scored (no `glances.csv`, or too few usable frames per "
         "region): their decisions come from the forest of every eligible driver (the deployable "
@@ -446,7 +446,7 @@ def _outside_section(inputs: ReportInputs) -> list[str]:
         "",
         markdown_table(table, ".1f"),
         "",
-        *(["![glances of the drives without annotations](unannotated_timeline.png)", ""]
+        *(["![glances of the drives outside the evaluation](outside_timeline.png)", ""]
           if inputs.outside_timelines else []),
     ]  # fmt: skip
 

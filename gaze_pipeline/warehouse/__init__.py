@@ -17,6 +17,7 @@ from gaze_pipeline.warehouse.drives import (
     eligible_drivers,
     find_video,
     open_drive,
+    roster_annotated,
     scan_drives,
     why_not_eligible,
 )
@@ -61,6 +62,7 @@ __all__ = [
     "set_id",
     "table_problems",
     "to_arrow",
+    "roster_annotated",
     "why_not_eligible",
     "write_atomic",
     "write_features",

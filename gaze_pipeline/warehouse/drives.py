@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from gaze_pipeline.annotations import REGIONS, GlanceError, read_glances
-from gaze_pipeline.errors import DriveError
+from gaze_pipeline.errors import DriveError, TableSetError
 
 #: Suffixes of a drive's video file, ``video.<suffix>``.
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
@@ -47,7 +47,7 @@ def data_dir() -> Path:
     """The data root: ``$GAZE_DATA_DIR``, else ``data/`` in the project checkout, else ``./data``."""
     if os.environ.get("GAZE_DATA_DIR"):
         return Path(os.environ["GAZE_DATA_DIR"]).expanduser().resolve()
-    project = Path(__file__).resolve().parents[1]
+    project = Path(__file__).resolve().parents[2]  # gaze_pipeline/warehouse/drives.py
     if (project / "pyproject.toml").is_file() and (project / "workspace.yaml").is_file():
         return project / "data"
     return Path.cwd().resolve() / "data"
@@ -210,16 +210,21 @@ def scan_drives(root: str | Path) -> tuple[list[Drive], list[tuple[Path, str]]]:
     return valid, invalid
 
 
-def driver_roster(features: pd.DataFrame, min_frames_per_region: int = 120) -> pd.DataFrame:
+def driver_roster(
+    features: pd.DataFrame, min_frames_per_region: int = 120, annotated: dict[str, bool | None] | None = None
+) -> pd.DataFrame:
     """Per driver, usable frames per region and eligibility for training.
 
     Parameters
     ----------
     features : DataFrame
         Columns ``driver`` and ``region`` (usable frames only, as in the ``features`` table), and
-        ``label`` if known: a driver none of whose frames has a label is unannotated.
+        ``label`` if known.
     min_frames_per_region : int, default 120
         The paper's threshold: a driver needs this many usable frames in every one of the 6 regions.
+    annotated : dict, optional
+        Per driver, whether its drive has a ``glances.csv`` (the tables' stamps record it). A driver
+        missing here, or ``None``, is annotated when some frame of it has a label.
 
     Returns
     -------
@@ -242,10 +247,28 @@ def driver_roster(features: pd.DataFrame, min_frames_per_region: int = 120) -> p
     )
     out["min_region_frames"] = counts.min(axis=1).to_numpy() if len(counts) else np.array([], np.int64)
     labelled = features.label.notna() if "label" in features else features.region.notna()
-    annotated = labelled.groupby(features.driver).any() if len(features) else pd.Series(dtype=bool)
-    out["annotated"] = annotated.reindex(drivers, fill_value=False).to_numpy(bool)
+    has_labels = labelled.groupby(features.driver).any() if len(features) else pd.Series(dtype=bool)
+    has_labels = has_labels.reindex(drivers, fill_value=False)
+    known = annotated or {}
+    out["annotated"] = [bool(known[d]) if known.get(d) is not None else bool(has_labels[d]) for d in drivers]
     out["eligible"] = out.annotated & (out.min_region_frames >= min_frames_per_region)
     return out
+
+
+def roster_annotated(roster: pd.DataFrame) -> pd.Series:
+    """The roster's ``annotated`` column, by driver.
+
+    Raises
+    ------
+    TableSetError
+        If the roster lacks it (written by an older gaze-pipeline), saying to rematerialize it.
+    """
+    if "annotated" not in roster:
+        raise TableSetError(
+            "driver_roster has no annotated column (an older gaze-pipeline wrote it): materialize "
+            "driver_roster again"
+        )
+    return pd.Series(roster.annotated.astype(bool).to_numpy(), index=roster.driver.astype(str))
 
 
 #: Leave-one-driver-out needs a driver to hold out and at least one to train on.
@@ -274,7 +297,10 @@ def why_not_eligible(roster: pd.DataFrame, driver: str) -> str | None:
     region), or ``None``."""
     row = roster[roster.driver.astype(str) == driver]
     if row.empty:
-        return "not in driver_roster (no usable frame: no face with both pupils)"
+        return (
+            "not in driver_roster (no usable frame, no face with both pupils; or the roster is older than "
+            "the drive: materialize driver_roster)"
+        )
     if bool(row.eligible.iloc[0]):
         return None
     if "annotated" in row and not bool(row.annotated.iloc[0]):
