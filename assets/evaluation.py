@@ -18,7 +18,7 @@ from pydantic import Field, model_validator
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline import glances as gm
 from gaze_pipeline.annotations import REGIONS
-from gaze_pipeline.features import EYELIDS, NORMALISATIONS
+from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import (
     DEPLOYED_SALT,
     ENGINES,
@@ -54,16 +54,15 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: different outputs (an algorithm, a default or a column changes), so the UI marks what it wrote
 #: stale; not for a refactor.
 CODE_VERSIONS = {
-    "loso_folds": "2", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "6", "gaze_model": "3", "gaze_decisions": "2",
+    "loso_folds": "3", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
+    "correlation_screen": "1", "gaze_report": "6", "gaze_model": "4", "gaze_decisions": "3",
 }  # fmt: skip
+# loso_folds 3, gaze_decisions 3, gaze_model 4: features centred on each driver's median by default.
 # gaze_decisions 2: a driver outside the eligible set gets gaze_model's forest (DEPLOYED_SALT).
 # gaze_model 3: its header keeps the pupil method and the glance prior. gaze_report 6: unannotated drives.
 
 #: A forest engine other than the preset's (``None``: the preset's own).
 Engine = enum.Enum("Engine", {e: e for e in ENGINES}, type=str)
-#: A normalisation other than the preset's (``None``: the preset's own).
-Normalisation = enum.Enum("Normalisation", {n: n for n in NORMALISATIONS}, type=str)
 
 
 class EvaluationSettings(dg.ConfigurableResource):
@@ -101,11 +100,11 @@ class EvaluationSettings(dg.ConfigurableResource):
         default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."
     )
     n_jobs: int = Field(default=1, ge=1, description="Cores per forest (the results do not depend on it).")
-    normalisation: Normalisation | None = Field(
-        default=None,
-        description="How features are made comparable across drivers, if not the preset's: paper (the "
-        "paper's box normalisation, exactly) or driver_median (each feature minus the driver's median over "
-        "its drive; beyond the paper).",
+    normalisation: Literal[NORMALISATIONS] = Field(
+        default=DEFAULT_NORMALISATION,
+        description="How features are made comparable across drivers: driver_median (the default, beyond the "
+        "paper: each feature minus the driver's median over its drive, chosen by benchmarks/identities.py on "
+        "two populations of distinct faces) or paper (the paper's box normalisation, exactly).",
     )
 
     @model_validator(mode="after")
@@ -119,15 +118,14 @@ class EvaluationSettings(dg.ConfigurableResource):
             "n_estimators": self.n_estimators, "max_depth": self.max_depth, "repeats": self.repeats,
             "confidence_threshold": self.confidence_threshold,
             "engine": self.engine.value if self.engine else None, "stop_se": self.stop_se,
-            "normalisation": self.normalisation.value if self.normalisation else None,
         }  # fmt: skip
-        fixed = {"seed": self.seed, "eyelids": self.eyelids}
+        fixed = {"seed": self.seed, "eyelids": self.eyelids, "normalisation": self.normalisation}
         return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | fixed))
 
 
 def default_settings() -> EvaluationSettings:
     preset, eyelids = os.environ.get("GAZE_PRESET", "quick"), os.environ.get("GAZE_EYELIDS", "head")
-    normalisation = os.environ.get("GAZE_NORMALISATION") or None
+    normalisation = os.environ.get("GAZE_NORMALISATION") or DEFAULT_NORMALISATION
     try:
         return EvaluationSettings(preset=preset, eyelids=eyelids, normalisation=normalisation)
     except pydantic.ValidationError as err:

@@ -13,7 +13,7 @@ import cv2
 from gaze_pipeline import __version__
 from gaze_pipeline.annotations import read_glances
 from gaze_pipeline.errors import GazePipelineError
-from gaze_pipeline.features import EYELIDS, NORMALISATIONS
+from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import PRESETS
 from gaze_pipeline.vision.face import FaceDetector, StillFaceDetector
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
@@ -292,8 +292,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     else:
         print(f"using the drives already in {drives}")
     env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}
-    if args.normalisation:
-        env["GAZE_NORMALISATION"] = args.normalisation
+    env["GAZE_NORMALISATION"] = args.normalisation
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
     status = subprocess.run(cmd, env=env, cwd=Path(__file__).resolve().parents[1]).returncode
@@ -503,9 +502,10 @@ def _add_demo(sub) -> None:
     p.add_argument(
         "--normalisation",
         choices=NORMALISATIONS,
-        help="how features are made comparable across drivers: paper (the paper's box normalisation, "
-        "exactly) or driver_median (beyond the paper: each feature minus the driver's median over its "
-        "drive); default: the evaluation resource's",
+        default=DEFAULT_NORMALISATION,
+        help="how features are made comparable across drivers: driver_median (the default, beyond the paper: "
+        "each feature minus the driver's median over its drive) or paper (the paper's box normalisation, "
+        "exactly)",
     )
     p.add_argument("--jobs", type=POSITIVE_INT, default=2, help="drivers processed at once (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

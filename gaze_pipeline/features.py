@@ -152,6 +152,11 @@ HEAD_POSE_FEATURES = ("head_yaw", "head_pitch", "head_roll")
 #: driver's own median over the drive's usable frames; no label and no calibration step).
 NORMALISATIONS = ("paper", "driver_median")
 
+#: The evaluation's default (the library's functions default to the paper's): on 14 distinct-face
+#: drivers (benchmarks/identities.py, quick preset, two seeds; docs/results/2026-12-16-identities.md)
+#: it raised every-decision head + eye accuracy from 42% to 74% and kept share from 4% to 20%.
+DEFAULT_NORMALISATION = "driver_median"
+
 
 def centre_on_median(values: np.ndarray, groups: np.ndarray) -> np.ndarray:
     """Each column minus its median over the rows of the same group (a driver's drive).
