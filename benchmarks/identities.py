@@ -30,6 +30,8 @@ from gaze_pipeline.features import NORMALISATIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FACES = ROOT.parent / "shared" / "realdata" / "pexels_pupils_dev"
+#: Keep Dagster's console to warnings: a line per event would bury the table.
+QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
 
 
 def _fold(spec: tuple[str, str, dict]) -> tuple[str, bool]:
@@ -48,6 +50,7 @@ def _fold(spec: tuple[str, str, dict]) -> tuple[str, bool]:
             resources=warehouse_resources(Warehouse(base_dir=base_dir))
             | {"evaluation": EvaluationSettings(**settings)},
             raise_on_error=False,
+            run_config=QUIET,
         )
     return driver, result.success
 
@@ -66,7 +69,9 @@ def evaluate(warehouse: Path, drivers: list[str], settings: dict, jobs: int) -> 
     resources = warehouse_resources(Warehouse(base_dir=str(warehouse))) | {
         "evaluation": EvaluationSettings(**settings)
     }
-    assert dg.materialize([loso_results, owlness_asset, owl_lizard_groups], resources=resources).success
+    assert dg.materialize(
+        [loso_results, owlness_asset, owl_lizard_groups], resources=resources, run_config=QUIET
+    ).success
 
 
 def paper_table(warehouse: Path) -> dict[str, float]:

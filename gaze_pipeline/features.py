@@ -152,9 +152,10 @@ HEAD_POSE_FEATURES = ("head_yaw", "head_pitch", "head_roll")
 #: driver's own median over the drive's usable frames; no label and no calibration step).
 NORMALISATIONS = ("paper", "driver_median")
 
-#: The evaluation's default (the library's functions default to the paper's): on 14 distinct-face
-#: drivers (benchmarks/identities.py, quick preset, two seeds; docs/results/2026-12-16-identities.md)
-#: it raised every-decision head + eye accuracy from 42% to 74% and kept share from 4% to 20%.
+#: The evaluation's default (the library's functions default to the paper's): on drivers rendered
+#: from distinct faces (benchmarks/identities.py, quick preset, seeds 0 and 1: 14 and 16 drivers;
+#: docs/results/2026-12-16-identities.md) it raised every-decision head + eye accuracy from 42.1 /
+#: 43.0% to 73.8 / 75.8%, and the kept share from 4.2 / 0.6% to 19.5 / 22.1%.
 DEFAULT_NORMALISATION = "driver_median"
 
 
