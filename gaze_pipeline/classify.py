@@ -153,7 +153,12 @@ class Classification:
 
 
 def classify_video(
-    video: str | Path, model: GazeModel, pupil_method: str | None = None, *, progress: bool = True
+    video: str | Path,
+    model: GazeModel,
+    pupil_method: str | None = None,
+    *,
+    centre_first_s: float | None = None,
+    progress: bool = True,
 ) -> Classification:
     """Gaze region per frame and glances for one video, from a saved model.
 
@@ -164,6 +169,10 @@ def classify_video(
         From :func:`read_gaze_model`.
     pupil_method : str, optional
         The run's pupil detector; default the model's. Another one is refused.
+    centre_first_s : float, optional
+        With a ``driver_median`` model, centre on the video's first this many seconds only (as a
+        system deciding during the drive must; ``benchmarks/centring_window.py`` measures what it
+        costs); default the whole video.
     progress : bool, default True
         A progress bar with frames/s on stderr for the pass over the video.
 
@@ -176,10 +185,15 @@ def classify_video(
     """
     method = pupil_method or model.vision.get("pupil_method")
     check_compatible(model, method, probe_video(video).fps, video)
+    if centre_first_s is not None and model.normalisation != "driver_median":
+        raise ValueError(
+            f"{model.path}: the model's features are not centred (normalisation {model.normalisation!r}), "
+            "so there is no centring window to choose; leave --centre-first-s out"
+        )
     tables = extract_video(video, None, vision=VisionPath(method=method), progress=progress)
     flags = tables.pruning_flags
     # The drive is one driver: centred (if the model's features were) on its own median.
-    feats = normalise(tables.features.assign(driver="video"), model.normalisation)
+    feats = normalise(tables.features.assign(driver="video"), model.normalisation, centre_first_s)
     missing = [c for c in model.features if c not in feats]
     if missing:
         raise ValueError(f"{model.path}: the model reads features this version does not make: {missing[:5]}")

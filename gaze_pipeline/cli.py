@@ -194,7 +194,9 @@ def cmd_classify(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
     method = None if args.method == "model" else args.method
-    result = classify_video(args.video, model, method, progress=not args.quiet)
+    result = classify_video(
+        args.video, model, method, centre_first_s=args.centre_first_s, progress=not args.quiet
+    )
     paths = write_classification(result, args.out, Path(args.video).name)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
     kept = f"{d.kept.mean():.1%}" if len(d) else "none"
@@ -426,6 +428,14 @@ def _add_classify(sub) -> None:
         help="pupil detection; default 'model', the one the model's training features used. Another one "
         "is refused before the pass (its features are not the ones the forest learned): name it only to "
         "check that a model was trained on it",
+    )
+    p.add_argument(
+        "--centre-first-s",
+        type=POSITIVE_FLOAT,
+        metavar="S",
+        help="with a driver_median model, centre the features on the video's first S seconds only, as a "
+        "system deciding during the drive must (default: the whole video; benchmarks/centring_window.py "
+        "measures the cost)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_classify)

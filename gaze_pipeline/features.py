@@ -159,7 +159,9 @@ NORMALISATIONS = ("paper", "driver_median")
 DEFAULT_NORMALISATION = "driver_median"
 
 
-def centre_on_median(values: np.ndarray, groups: np.ndarray) -> np.ndarray:
+def centre_on_median(
+    values: np.ndarray, groups: np.ndarray, reference: np.ndarray | None = None
+) -> np.ndarray:
     """Each column minus its median over the rows of the same group (a driver's drive).
 
     A face's own geometry and where the camera sits shift every frame's landmarks and pupils of a
@@ -172,16 +174,27 @@ def centre_on_median(values: np.ndarray, groups: np.ndarray) -> np.ndarray:
         Features, one row per frame.
     groups : ndarray of shape (n,)
         Each row's driver.
+    reference : ndarray of shape (n,), bool, optional
+        The rows the medians are taken over (e.g. a drive's first minutes, for a system that must
+        decide before the drive ends); default every row. Every row is centred.
 
     Returns
     -------
     ndarray of shape (n, k)
+
+    Raises
+    ------
+    ValueError
+        If a group has no reference row.
     """
     values = np.asarray(values, dtype=np.float64)
     out = np.empty_like(values)
     groups = np.asarray(groups)
+    reference = np.ones(len(values), bool) if reference is None else np.asarray(reference, bool)
     for g in np.unique(groups):
         rows = groups == g
+        if not (rows & reference).any():
+            raise ValueError(f"driver {g}: no frame to take the median over (no usable frame in the window)")
         with np.errstate(all="ignore"):
-            out[rows] = values[rows] - np.nanmedian(values[rows], axis=0)
+            out[rows] = values[rows] - np.nanmedian(values[rows & reference], axis=0)
     return out

@@ -253,10 +253,15 @@ def _bad_model(kind: str, model: Path, tmp_path: Path) -> tuple[list[str], str]:
     if kind == "not a model":
         path.write_text("hello\n")
         return ["--model", str(path)], "not a gaze-forest file"
+    if kind == "a centring window for a model without centring":
+        return ["--model", str(model), "--centre-first-s", "10"], "leave --centre-first-s out"
     raise AssertionError(kind)
 
 
-MODEL_KINDS = ["another pupil method", "saved without its vision settings", "truncated", "not a model"]
+MODEL_KINDS = [
+    "another pupil method", "saved without its vision settings", "truncated", "not a model",
+    "a centring window for a model without centring",
+]  # fmt: skip
 
 
 @pytest.mark.parametrize("kind", MODEL_KINDS)

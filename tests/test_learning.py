@@ -306,3 +306,17 @@ def test_a_driver_outside_the_eligible_set_gets_the_deployable_forests_probabili
     expected = pd.DataFrame(proba, columns=[f"proba_{c}" for c in forest.classes_])
     pd.testing.assert_frame_equal(decisions[expected.columns].reset_index(drop=True), expected)
     assert decisions.true_region.isna().all()
+
+
+def test_centring_on_a_window_takes_the_median_there_and_centres_every_frame():
+    from gaze_pipeline.features import centre_on_median
+
+    values = np.array([[1.0], [3.0], [10.0], [20.0]])
+    out = centre_on_median(values, np.array(["a"] * 4), reference=np.array([True, True, False, False]))
+    np.testing.assert_array_equal(out[:, 0], [-1.0, 1.0, 8.0, 18.0])
+    features = pd.DataFrame({"driver": ["a"] * 4, "timestamp_s": [0.0, 1.0, 2.0, 3.0], "x0": values[:, 0]})
+    np.testing.assert_array_equal(
+        normalise(features, "driver_median", first_s=2.0).x0, [-1.0, 1.0, 8.0, 18.0]
+    )
+    with pytest.raises(ValueError, match="driver a: no frame to take the median over"):
+        normalise(features.assign(timestamp_s=features.timestamp_s + 60), "driver_median", first_s=2.0)

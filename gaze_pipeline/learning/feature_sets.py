@@ -46,14 +46,18 @@ def compared_features(eyelids: str = "head", geometric: bool = False) -> dict[st
 FEATURE_SETS = compared_features("head")
 
 
-def normalise(features: pd.DataFrame, normalisation: str = "paper") -> pd.DataFrame:
+def normalise(
+    features: pd.DataFrame, normalisation: str = "paper", first_s: float | None = None
+) -> pd.DataFrame:
     """The ``features`` table (with its ``driver`` column) under one of
     :data:`~gaze_pipeline.features.NORMALISATIONS`.
 
     ``"paper"`` returns ``features`` itself. ``"driver_median"`` returns a copy whose compared
     feature columns (landmarks, pupils, and head angles where present) are centred on each driver's
-    median over all its rows: every usable frame of its drive, labelled or not. Apply it once: a
-    second centring moves values by rounding error (about 1e-16).
+    median over all its rows: every usable frame of its drive, labelled or not; with ``first_s``,
+    over its frames of the first ``first_s`` seconds only (``timestamp_s < first_s``), as a system
+    that decides while the drive goes on must. Apply it once: a second centring moves values by
+    rounding error (about 1e-16).
     """
     if normalisation not in NORMALISATIONS:
         raise ValueError(f"normalisation must be one of {NORMALISATIONS}, not {normalisation!r}")
@@ -61,5 +65,8 @@ def normalise(features: pd.DataFrame, normalisation: str = "paper") -> pd.DataFr
         return features
     columns = [c for c in (*HEAD_FEATURES, *EYE_FEATURES, *HEAD_POSE_FEATURES) if c in features]
     out = features.copy(deep=False)  # the other columns are shared, not copied
-    out[columns] = centre_on_median(features[columns].to_numpy(), features.driver.astype(str).to_numpy())
+    reference = None if first_s is None else features.timestamp_s.to_numpy() < first_s
+    out[columns] = centre_on_median(
+        features[columns].to_numpy(), features.driver.astype(str).to_numpy(), reference
+    )
     return out
