@@ -89,15 +89,8 @@ def _print_outside(warehouse: Warehouse, drivers: list[str]) -> None:
     metrics = warehouse.read_partitions("glance_metrics", drivers)
     if metrics.empty:
         return
-    for row in gm.eyes_off_road_table(metrics, gm.DEFAULT_METHOD).itertuples():
-        if not row.coded_s > 0:
-            print(f"  driver {row.driver} (not evaluated): no glance (no frame with a face and both pupils)")
-            continue
-        print(
-            f"  driver {row.driver} (not evaluated): eyes off road {row.eyes_off_road_share:.1%} of "
-            f"{row.coded_s:.0f} s, {row.long_off_road_glances} off-road glance(s) over "
-            f"{gm.LONG_GLANCE_S:g} s, the longest {row.longest_off_road_s:.1f} s"
-        )
+    for _, row in gm.eyes_off_road_table(metrics, gm.DEFAULT_METHOD).iterrows():
+        print(f"  driver {row.driver} (not evaluated): {gm.describe_eyes_off_road(row)}")
 
 
 def _per_driver(keys: list[str], job: str, jobs: int) -> list[str]:

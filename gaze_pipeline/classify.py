@@ -75,7 +75,8 @@ def read_gaze_model(path: str | Path) -> GazeModel:
             "beside each video in data/drives/<driver>/) and materializing gaze_model (`gaze-pipeline "
             "demo` does it, on sample drives when data/drives is empty), or pass --model PATH"
         )
-    about = read_header(path).get("metadata", {})
+    header = read_header(path)
+    about = header.get("metadata", {})
     missing = [k for k in ("preset", "vision", "glance_prior") if k not in about]
     if missing:
         raise ForestFileError(
@@ -86,7 +87,7 @@ def read_gaze_model(path: str | Path) -> GazeModel:
     return GazeModel(
         path=path,
         forest=forest,
-        features=list(read_header(path)["features"]),
+        features=list(header["features"]),
         confidence_threshold=float(about["preset"]["confidence_threshold"]),
         normalisation=about["preset"].get("normalisation", "paper"),
         vision=dict(about["vision"]),

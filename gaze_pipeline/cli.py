@@ -187,6 +187,7 @@ def cmd_extract(args: argparse.Namespace) -> int:
 
 
 def cmd_classify(args: argparse.Namespace) -> int:
+    from gaze_pipeline import glances as gm
     from gaze_pipeline.classify import classify_video, read_gaze_model, write_classification
     from gaze_pipeline.warehouse.drives import data_dir
 
@@ -205,24 +206,16 @@ def cmd_classify(args: argparse.Namespace) -> int:
         f"{flags.face_found.mean():.1%}, decisions on {flags.usable.mean():.1%} of frames, {kept} of "
         "them kept"
     )
-    if not m["coded_s"] > 0:
-        print("eyes off road: no glance (no frame with a face and both pupils)", file=sys.stderr)
+    if m["coded_s"] > 0:
+        print(
+            f"{gm.describe_eyes_off_road(m)} ({gm.DEFAULT_METHOD} glances; model trained on "
+            f"{len(model.drivers)} drivers)"
+        )
     else:
-        _print_eyes_off_road(m, len(model.drivers))
+        print(gm.describe_eyes_off_road(m), file=sys.stderr)
     for name, path in paths.items():
         print(f"  {name:<10} {path}")
     return 0
-
-
-def _print_eyes_off_road(m: dict, drivers: int) -> None:
-    from gaze_pipeline import glances as gm
-
-    print(
-        f"eyes off road: {m['eyes_off_road_share']:.1%} of {m['coded_s']:.1f} s in glances "
-        f"({m['eyes_off_road_s']:.1f} s); {m['long_off_road_glances']} off-road glance(s) over "
-        f"{gm.LONG_GLANCE_S:g} s, the longest {m['longest_off_road_s']:.1f} s ({gm.DEFAULT_METHOD} glances; "
-        f"model trained on {drivers} drivers)"
-    )
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
@@ -371,6 +364,11 @@ def _add_locate(sub) -> None:
     p.set_defaults(func=cmd_locate)
 
 
+def _video_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("video", type=Path, metavar="VIDEO", help="any video OpenCV can read (mp4, avi, mkv)")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+
+
 def _add_extract(sub) -> None:
     p = sub.add_parser(
         "extract",
@@ -378,8 +376,7 @@ def _add_extract(sub) -> None:
         description="Write DIR/landmarks.parquet, pupils.parquet, pruning_flags.parquet and features.parquet "
         "(columns documented in gaze_pipeline/warehouse/schema.py).",
     )
-    p.add_argument("video", type=Path, metavar="VIDEO", help="any video OpenCV can read (mp4, avi, mkv)")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    _video_args(p)
     p.add_argument(
         "--glances",
         type=Path,
@@ -412,8 +409,7 @@ def _add_classify(sub) -> None:
         "DIR/glances.parquet (region, start_s, end_s, duration_s; posterior decoding) and DIR/timeline.png, "
         "and prints the eyes-off-road summary.",
     )
-    p.add_argument("video", type=Path, metavar="VIDEO", help="any video OpenCV can read (mp4, avi, mkv)")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    _video_args(p)
     p.add_argument(
         "--model",
         type=Path,

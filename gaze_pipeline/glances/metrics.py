@@ -179,6 +179,18 @@ EYES_OFF_ROAD_COLUMNS = [
 ]  # fmt: skip
 
 
+def describe_eyes_off_road(m) -> str:
+    """One line for a person: ``m`` holds :data:`EYES_OFF_ROAD_COLUMNS` (a :func:`drive_metrics`
+    dict, or a row of :func:`eyes_off_road_table`)."""
+    if not m["coded_s"] > 0:
+        return "eyes off road: no glance (no frame with a face and both pupils)"
+    return (
+        f"eyes off road: {m['eyes_off_road_share']:.1%} of {m['coded_s']:.1f} s in glances "
+        f"({m['eyes_off_road_s']:.1f} s); {int(m['long_off_road_glances'])} off-road glance(s) over "
+        f"{LONG_GLANCE_S:g} s, the longest {m['longest_off_road_s']:.1f} s"
+    )
+
+
 def eyes_off_road_table(metrics: pd.DataFrame, method: str = "posterior") -> pd.DataFrame:
     """Per drive, the predicted eyes-off-road figures of one temporal model.
 
