@@ -1,0 +1,87 @@
+"""The benchmark scripts start and explain themselves, and their own arithmetic is right."""
+
+import importlib
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+SCRIPTS = sorted(p for p in BENCHMARKS.glob("*.py") if not p.name.startswith("_"))
+
+
+@pytest.fixture(scope="module")
+def bench():
+    """A benchmark script as a module (they import ``_common`` from their own folder)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(BENCHMARKS))
+        yield importlib.import_module
+
+
+@pytest.mark.slow
+def test_every_benchmark_answers_help():
+    # All at once: each is mostly imports, and a broken import or argument table fails here.
+    procs = {
+        p.name: subprocess.Popen(
+            [sys.executable, str(p), "--help"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+        for p in SCRIPTS
+    }
+    failed = {}
+    for name, proc in procs.items():
+        out, err = proc.communicate(timeout=300)
+        if proc.returncode != 0 or b"usage:" not in out:
+            failed[name] = err.decode()[-500:]
+    assert not failed, failed
+    assert len(procs) >= 20
+
+
+def test_similarity_to_recovers_a_rotation_and_scale(bench):
+    similarity_to = bench("normalisation_variants").similarity_to
+    rng = np.random.default_rng(0)
+    shape = rng.normal(size=(68, 2))
+    angle = np.radians(12.0)
+    rotation = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
+    target = 0.7 * shape @ rotation + [3.0, -1.0]
+    scale, found = similarity_to(shape, target)
+    assert scale == pytest.approx(0.7)
+    np.testing.assert_allclose(found, rotation, atol=1e-12)
+    # A mirror image is not a rotation: the best proper rotation is returned, not the reflection.
+    _, proper = similarity_to(shape, shape * [-1.0, 1.0])
+    assert np.linalg.det(proper) == pytest.approx(1.0)
+
+
+def test_procrustes_maps_each_driver_onto_the_mean_shape(bench):
+    nv = bench("normalisation_variants")
+    from gaze_pipeline.features import HEAD_FEATURES
+
+    rng = np.random.default_rng(1)
+    base = rng.normal(size=(68, 2))
+    rows = []
+    for driver, scale in (("a", 1.0), ("b", 2.0)):
+        for _ in range(5):
+            frame = scale * (base + rng.normal(scale=0.01, size=base.shape))
+            rows.append(dict(zip(HEAD_FEATURES, frame.ravel(), strict=True)) | {"driver": driver})
+    aligned = nv.procrustes(pd.DataFrame(rows))
+    medians = aligned.groupby("driver")[list(HEAD_FEATURES)].median()
+    # Both drivers end at one size: the mean shape's, 1.5 times the base.
+    np.testing.assert_allclose(medians.loc["a"], medians.loc["b"], atol=0.05)
+    assert np.std(medians.loc["a"].to_numpy()) == pytest.approx(
+        1.5 * np.std(base - base.mean(0), axis=None), rel=0.05
+    )
+
+
+def test_identity_share_separates_a_driver_offset_from_gaze(bench):
+    identity_share = bench("identity_sources").identity_share
+    rng = np.random.default_rng(2)
+    drivers = np.repeat(np.array(list("abcdefgh")), 200)
+    road = np.tile(np.arange(200) < 150, 8)
+    gaze = np.where(road, 0.0, rng.choice([-1.0, 1.0], size=len(road)))
+    offset = pd.Series(rng.normal(scale=3.0, size=8), index=list("abcdefgh"))[drivers].to_numpy()
+    values = pd.DataFrame({"identity": offset + 0.01 * gaze, "gaze": gaze + 0.01 * offset})
+    share = identity_share(values, drivers, road)
+    assert share["identity"] > 0.8
+    assert share["gaze"] < 0.05
