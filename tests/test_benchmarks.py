@@ -85,3 +85,10 @@ def test_identity_share_separates_a_driver_offset_from_gaze(bench):
     share = identity_share(values, drivers, road)
     assert share["identity"] > 0.8
     assert share["gaze"] < 0.05
+
+
+def test_the_readme_lists_every_benchmark():
+    readme = (BENCHMARKS.parent / "README.md").read_text()
+    block = readme.split("## Benchmarks", 1)[1].split("```", 2)[1]
+    missing = [p.name for p in SCRIPTS if f"python benchmarks/{p.name}" not in block]
+    assert not missing, f"add these to the README's Benchmarks list: {missing}"
