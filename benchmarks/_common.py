@@ -1,6 +1,6 @@
 """What the benchmarks share, through the library's public API: a warehouse's eligible drivers and
-features, a child process whose peak memory is its own, and the stopping rule's constants from the
-``paper_stop`` preset.
+features, leave-one-driver-out means per driver and their summary, a child process whose peak memory
+is its own, and the stopping rule's constants from the ``paper_stop`` preset.
 
 A script in ``benchmarks/`` imports it as ``from _common import ...``: Python puts the script's
 folder first on ``sys.path``.
@@ -14,13 +14,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from gaze_pipeline.learning import PRESETS
+from gaze_pipeline.learning import PRESETS, loso_fold
 from gaze_pipeline.warehouse import eligible_drivers
 
 __all__ = [
     "MIN_REPEATS",
     "REPEATS",
     "STOP_SE",
+    "driver_summary",
+    "loso_means",
     "peak_mb",
     "run_child",
     "warehouse_eligible",
@@ -46,6 +48,30 @@ def warehouse_features(warehouse: Path) -> pd.DataFrame:
         [pd.read_parquet(p).assign(driver=p.parent.name.removeprefix("driver="))
          for p in sorted((Path(warehouse) / "features").glob("driver=*/data.parquet"))],
         ignore_index=True,
+    )  # fmt: skip
+
+
+def loso_means(features, eligible, preset, frames_total, feature_sets=None) -> pd.DataFrame:
+    """Leave-one-driver-out over ``eligible``: per driver and feature set, the means over the repeats
+    of every-decision accuracy (``accuracy_all``), kept accuracy and kept share. ``frames_total``
+    maps each driver to its video's frames."""
+    rows = []
+    for driver in eligible:
+        r = loso_fold(
+            features, driver, eligible, preset, int(frames_total[driver]), feature_sets=feature_sets
+        )
+        means = r.groupby("features")[["accuracy_all", "accuracy", "kept_share"]].mean().reset_index()
+        rows.append(means.assign(driver=driver))
+    return pd.concat(rows, ignore_index=True)
+
+
+def driver_summary(table: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    """:func:`loso_means` rows summarised over drivers per ``keys``: every-decision mean, sd and
+    minimum, mean kept accuracy and kept share."""
+    return table.groupby(keys, sort=False).agg(
+        every_decision=("accuracy_all", "mean"), every_sd=("accuracy_all", "std"),
+        every_min=("accuracy_all", "min"), kept_accuracy=("accuracy", "mean"),
+        kept_share=("kept_share", "mean"),
     )  # fmt: skip
 
 

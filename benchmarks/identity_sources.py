@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from _common import warehouse_eligible, warehouse_features
+from _common import driver_summary, loso_means, warehouse_eligible, warehouse_features
 
 from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES, extract_features
-from gaze_pipeline.learning import PRESETS, loso_fold
+from gaze_pipeline.learning import PRESETS
 from gaze_pipeline.markup import N_LANDMARKS
 
 COLUMNS = [*HEAD_FEATURES, *EYE_FEATURES]
@@ -62,6 +62,7 @@ def main() -> int:
     drives = args.warehouse.parent / "drives"
     eligible = warehouse_eligible(args.warehouse)
     detected = warehouse_features(args.warehouse)
+    frames_total = detected.groupby("driver").frame.max() + 1
     detected = detected[detected.driver.isin(eligible) & detected.region.notna()].reset_index(drop=True)
     parts = [true_features(drives / d, g.frame.to_numpy()) for d, g in detected.groupby("driver", sort=False)]
     true = detected.copy()
@@ -86,22 +87,15 @@ def main() -> int:
           f"features: {(bias / spread)[list(HEAD_FEATURES)].median():.3f}, eye: "
           f"{(bias / spread)[list(EYE_FEATURES)].median():.3f}\n")  # fmt: skip
 
-    rows = []
-    frames_total = warehouse_features(args.warehouse).groupby("driver").frame.max() + 1
+    parts = []
     for source, table in (("true", true), ("detected", detected)):
         for normalisation in ("paper", "driver_median"):
             start = time.perf_counter()
             preset = replace(PRESETS["quick"], repeats=args.repeats, normalisation=normalisation)
-            for driver in eligible:
-                r = loso_fold(table, driver, eligible, preset, frames_total=int(frames_total[driver]))
-                for fs, g in r.groupby("features"):
-                    means = g[["accuracy_all", "accuracy", "kept_share"]].mean().to_dict()
-                    rows.append({"source": source, "normalisation": normalisation, "features": fs} | means)
+            means = loso_means(table, eligible, preset, frames_total)
+            parts.append(means.assign(source=source, normalisation=normalisation))
             print(f"{source}, {normalisation}: {len(eligible)} folds in {time.perf_counter() - start:.0f} s")
-    summary = pd.DataFrame(rows).groupby(["source", "normalisation", "features"], sort=False).agg(
-        every_decision=("accuracy_all", "mean"), every_min=("accuracy_all", "min"),
-        kept_accuracy=("accuracy", "mean"), kept_share=("kept_share", "mean"),
-    )  # fmt: skip
+    summary = driver_summary(pd.concat(parts), ["source", "normalisation", "features"])
     print(f"\nleave-one-driver-out, quick forests, {args.repeats} repeat(s), means over drivers\n")
     print(summary.to_markdown(floatfmt=".3f"))
     return 0

@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from _common import warehouse_eligible, warehouse_features
+from _common import driver_summary, loso_means, warehouse_eligible, warehouse_features
 
 from gaze_pipeline.features import HEAD_FEATURES, HEAD_POSE_FEATURES
-from gaze_pipeline.learning import FEATURE_SETS, PRESETS, loso_fold, normalise
+from gaze_pipeline.learning import FEATURE_SETS, PRESETS, normalise
 from gaze_pipeline.markup import N_LANDMARKS
 from gaze_pipeline.vision.head_pose import head_pose_table
 
@@ -92,7 +92,7 @@ def main() -> int:
     args = parser.parse_args()
     # The variants centre here, so the protocol runs with the paper's normalisation (none more).
     preset = replace(PRESETS["quick"], repeats=args.repeats, normalisation="paper")
-    rows = []
+    parts = []
     for warehouse in map(Path, args.warehouse.split(",")):
         features = warehouse_features(warehouse)
         eligible = warehouse_eligible(warehouse)
@@ -100,24 +100,13 @@ def main() -> int:
         for name in args.variants.split(","):
             start = time.perf_counter()
             data, sets = variant_data(name, features, warehouse)
-            for driver in eligible:
-                r = loso_fold(
-                    data, driver, eligible, preset, frames_total=int(frames[driver]), feature_sets=sets
-                )
-                key = {"warehouse": str(warehouse), "variant": name, "driver": driver}
-                for fs, g in r.groupby("features"):
-                    means = g[["accuracy_all", "accuracy", "kept_share"]].mean().to_dict()
-                    rows.append(key | {"features": fs} | means)
+            means = loso_means(data, eligible, preset, frames, feature_sets=sets)
+            parts.append(means.assign(warehouse=str(warehouse), variant=name))
             print(
                 f"{warehouse}: {name}, {len(eligible)} folds in {time.perf_counter() - start:.0f} s",
                 flush=True,
             )
-    table = pd.DataFrame(rows)
-    summary = table.groupby(["warehouse", "variant", "features"], sort=False).agg(
-        every_decision=("accuracy_all", "mean"), every_sd=("accuracy_all", "std"),
-        every_min=("accuracy_all", "min"), kept_accuracy=("accuracy", "mean"),
-        kept_share=("kept_share", "mean"),
-    )  # fmt: skip
+    summary = driver_summary(pd.concat(parts), ["warehouse", "variant", "features"])
     print(f"\nquick forests, {args.repeats} repeat(s); means over drivers\n")
     print(summary.to_markdown(floatfmt=".3f"))
     return 0
