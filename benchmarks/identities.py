@@ -13,9 +13,10 @@ forests grown and their hours.
     python benchmarks/identities.py                         # 16 drivers x 60 s, seed 0, quick
     python benchmarks/identities.py --seed 1 --faces ../shared/realdata/pexels_pupils_test
     # the paper's size: 2000-tree forests with the stopping rule, one fold at a time on 2 cores,
-    # resumable (--keep: folds already grown with the same settings are not grown again)
+    # resumable (--keep: folds already grown with the same settings are not grown again); with
+    # --record in the repository and --hours, across sessions and machines
     python benchmarks/identities.py --drivers 29 --faces F --preset paper_stop --engine onedal_hist \
-        --normalisations driver_median --jobs 1 --forest-jobs 2 --keep K
+        --normalisations driver_median --jobs 1 --forest-jobs 2 --keep K --record R --hours 2
 """
 
 import argparse
@@ -26,14 +27,14 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline.features import NORMALISATIONS
+from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES, NORMALISATIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FACES = ROOT.parent / "shared" / "realdata" / "pexels_pupils_dev"
@@ -63,43 +64,146 @@ def _fold(spec: tuple[str, str, dict]) -> tuple[str, bool, float]:
     return driver, result.success, time.perf_counter() - start
 
 
-def evaluate(warehouse: Path, drivers: list[str], settings: dict, jobs: int) -> dict[str, float]:
-    """loso_folds of every driver, then the combining assets, through Dagster with ``settings``.
+def fingerprint(warehouse: Path, drivers: list[str]) -> dict[str, list[float]]:
+    """Per driver: frames with features, labelled frames, and the sums of the head and eye feature
+    values and of their squares. A record of folds is resumed only on the population it was grown
+    on; a population rendered again (another machine, another session) is that one when these agree
+    to 1e-6 relative (another CPU may round the vision's floats differently)."""
+    from gaze_pipeline.warehouse.partitions import read_partitions
 
-    Each fold grown is recorded with its wall seconds in ``warehouse/identities_folds.json``; a
-    rerun with the same settings grows only the folds missing there (a long run can be resumed),
-    and other settings start afresh. Returns the seconds of every fold.
+    columns = list(HEAD_FEATURES + EYE_FEATURES)
+    df = read_partitions(warehouse, "features", drivers, columns=[*columns, "region"])
+    out = {}
+    for driver, g in df.groupby("driver", sort=True):
+        values = g[columns].to_numpy(float)
+        out[str(driver)] = [len(g), int(g.region.notna().sum()), float(np.nansum(values)),
+                            float(np.nansum(values**2))]  # fmt: skip
+    return out
+
+
+def same_population(a: dict[str, list[float]], b: dict[str, list[float]]) -> bool:
+    return a.keys() == b.keys() and all(np.allclose(a[d], b[d], rtol=1e-6, atol=0) for d in a)
+
+
+def load_record(folder: Path, settings: dict, population: dict) -> tuple[dict, pd.DataFrame]:
+    """The folds already grown with ``settings`` on ``population`` (their seconds, and their
+    loso_folds rows), from ``folder/identities_folds_<normalisation>.{json,parquet}``; none if the
+    record is absent.
+
+    Raises
+    ------
+    ValueError
+        If the record was grown with other settings or on another population: hours of folds are
+        never overwritten silently.
+    """
+    meta_path, rows_path = record_paths(folder, settings)
+    none = pd.DataFrame(columns=["driver"])
+    if not meta_path.is_file():
+        return {"settings": settings, "population": population, "seconds": {}}, none
+    meta = json.loads(meta_path.read_text())
+    if meta["settings"] != settings:
+        raise ValueError(
+            f"{meta_path}: its folds were grown with {meta['settings']}, not {settings}; "
+            "give another --record folder, or remove this one to start afresh"
+        )
+    if not same_population(meta["population"], population):
+        raise ValueError(
+            f"{meta_path}: its folds were grown on another population (drivers, frames or features "
+            "differ); render the same population (--drivers, --seconds, --seed, --faces) or give "
+            "another --record folder"
+        )
+    rows = pd.read_parquet(rows_path) if rows_path.is_file() else none
+    # A crash between the two writes leaves rows of a fold the json does not list: not kept.
+    return meta, rows[rows.driver.astype(str).isin(meta["seconds"])].reset_index(drop=True)
+
+
+def record_paths(folder: Path, settings: dict) -> tuple[Path, Path]:
+    stem = f"identities_folds_{settings['normalisation']}"
+    return folder / f"{stem}.json", folder / f"{stem}.parquet"
+
+
+def save_record(folder: Path, meta: dict, rows: pd.DataFrame) -> None:
+    """Rows first, then the json that lists their folds, each through a temporary file and a rename."""
+    from gaze_pipeline.warehouse.atomic import write_atomic, write_parquet_atomic
+
+    meta_path, rows_path = record_paths(folder, meta["settings"])
+    write_parquet_atomic(rows, rows_path)
+    write_atomic(meta_path, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
+
+
+def evaluate(
+    warehouse: Path, drivers: list[str], settings: dict, jobs: int, record: Path, hours: float | None
+) -> tuple[dict[str, float], pd.DataFrame]:
+    """loso_folds of every driver through Dagster with ``settings``, then, once every fold is
+    grown, the combining assets.
+
+    Each fold grown is recorded in ``record`` (:func:`load_record`) with its wall seconds and its
+    rows, so a run can be resumed, also on another machine after rendering the same population
+    again: recorded folds are written back into the warehouse and not grown again. With ``hours``,
+    no fold is started after that many hours of this run. Returns the seconds of every fold grown
+    and their rows.
     """
     import dagster as dg
 
     from assets.evaluation import EvaluationSettings, loso_results, owl_lizard_groups, owlness_asset
     from assets.resources import Warehouse, warehouse_resources
+    from gaze_pipeline.warehouse.partitions import read_partitions
 
-    record = warehouse / "identities_folds.json"
-    done = json.loads(record.read_text()) if record.is_file() else {}
-    if done.get("settings") != settings or set(done.get("seconds", {})) - set(drivers):
-        done = {"settings": settings, "seconds": {}}
-    todo = [d for d in drivers if d not in done["seconds"]]
+    meta, rows = load_record(record, settings, fingerprint(warehouse, drivers))
+    store = Warehouse(base_dir=str(warehouse))
+    for driver, fold in rows.groupby("driver"):
+        store.write_table("loso_folds", fold.drop(columns="driver"), str(driver))
+    todo = [d for d in drivers if d not in meta["seconds"]]
     if len(todo) < len(drivers):
-        print(f"{len(drivers) - len(todo)} folds already grown with these settings; growing {len(todo)}")
-    failed = []
+        print(f"{len(drivers) - len(todo)} folds already grown with these settings ({record}); "
+              f"growing {len(todo)}")  # fmt: skip
+    start, failed = time.perf_counter(), []
     with ProcessPoolExecutor(jobs) as pool:
-        for driver, ok, seconds in pool.map(_fold, [(d, str(warehouse), settings) for d in todo]):
-            if not ok:
-                failed.append(driver)
-                continue
-            done["seconds"][driver] = seconds
-            record.write_text(json.dumps(done, indent=1))
-            print(f"  fold {driver}: {seconds:.0f} s ({len(done['seconds'])} of {len(drivers)})", flush=True)
+        running = set()
+
+        def in_hours() -> bool:
+            return hours is None or time.perf_counter() - start < hours * 3600
+
+        while todo or running:
+            while todo and len(running) < jobs and in_hours():
+                running.add(pool.submit(_fold, (todo.pop(0), str(warehouse), settings)))
+            if not running:
+                break  # out of hours
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                driver, ok, seconds = future.result()
+                if not ok:
+                    failed.append(driver)
+                    continue
+                fold = read_partitions(warehouse, "loso_folds", [driver])
+                rows = pd.concat([rows, fold], ignore_index=True)
+                meta["seconds"][driver] = seconds
+                save_record(record, meta, rows)
+                grown = len(meta["seconds"])
+                print(f"  fold {driver}: {seconds:.0f} s ({grown} of {len(drivers)})", flush=True)
     if failed:
         raise RuntimeError(f"loso_folds failed for {failed}")
-    resources = warehouse_resources(Warehouse(base_dir=str(warehouse))) | {
-        "evaluation": EvaluationSettings(**settings)
-    }
-    assert dg.materialize(
-        [loso_results, owlness_asset, owl_lizard_groups], resources=resources, run_config=QUIET
-    ).success
-    return done["seconds"]
+    if len(meta["seconds"]) == len(drivers):
+        resources = warehouse_resources(store) | {"evaluation": EvaluationSettings(**settings)}
+        assert dg.materialize(
+            [loso_results, owlness_asset, owl_lizard_groups], resources=resources, run_config=QUIET
+        ).success
+    return meta["seconds"], rows
+
+
+def fold_table(rows: pd.DataFrame, seconds: dict[str, float]) -> pd.DataFrame:
+    """Per fold grown: per feature set the repeats, and the means over repeats of kept accuracy,
+    kept share and every-decision accuracy; the fold's seconds and seconds per forest."""
+    statistics = {"repeats": ("repeat", "nunique"), "kept_accuracy": ("accuracy", "mean"),
+                  "kept_share": ("kept_share", "mean"),
+                  "every_decision": ("accuracy_all", "mean")}  # fmt: skip
+    per = rows.groupby(["driver", "features"]).agg(**statistics).unstack("features")
+    per = per.swaplevel(axis=1)[[(fs, name) for fs in ("head", "head_eye") for name in statistics]]
+    per.columns = [f"{fs} {name}" for fs, name in per.columns]
+    per = per.astype({f"{fs} repeats": "Int64" for fs in ("head", "head_eye")})
+    per["seconds"] = pd.Series(seconds)
+    per["s per forest"] = per.seconds / rows.groupby("driver").size()
+    return per
 
 
 def paper_table(warehouse: Path) -> dict[str, float]:
@@ -156,6 +260,16 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2, help="folds at once (default 2)")
     parser.add_argument("--forest-jobs", type=int, default=1, help="cores per forest (default 1)")
     parser.add_argument("--keep", type=Path, help="work in this folder and keep it")
+    parser.add_argument(
+        "--record", type=Path,
+        help="folder of the record of folds grown (default: the warehouse); a record kept elsewhere, e.g. "
+        "in the repository, lets a run go on on another machine after rendering the same population",
+    )  # fmt: skip
+    parser.add_argument(
+        "--hours", type=float,
+        help="start no fold after this many hours of this run; the table waits for every fold, the "
+        "folds grown so far are printed, and the same command goes on",
+    )  # fmt: skip
     args = parser.parse_args()
     if not args.faces.is_dir():
         print(f"{args.faces}: not a folder of face photos (pass --faces)", file=sys.stderr)
@@ -193,22 +307,36 @@ def main() -> int:
     eligible = sorted(roster.driver[roster.eligible].astype(str))
     print(f"{len(eligible)} of {len(roster)} drivers eligible")
 
-    columns = {}
+    columns, complete = {}, True
     os.environ["GAZE_DATA_DIR"] = str(data)
     for normalisation in normalisations:
-        if normalisation == "paper" and args.preset == "quick" and args.engine is None and \
-                not (warehouse / "identities_folds.json").is_file():  # fmt: skip
-            columns[normalisation] = paper_table(warehouse)  # demo's own evaluation
-            continue
         settings = {"preset": args.preset, "normalisation": normalisation, "n_jobs": args.forest_jobs}
         if args.engine:
             settings["engine"] = args.engine
+        record = args.record or warehouse
+        if normalisation == "paper" and args.preset == "quick" and args.engine is None and \
+                not record_paths(record, settings)[0].is_file():  # fmt: skip
+            columns[normalisation] = paper_table(warehouse)  # demo's own evaluation
+            continue
+        record.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
-        seconds = evaluate(warehouse, eligible, settings, args.jobs)
+        try:
+            seconds, rows = evaluate(warehouse, eligible, settings, args.jobs, record, args.hours)
+        except ValueError as err:
+            print(err, file=sys.stderr)
+            return 2
         hours = sum(seconds.values()) / 3600
-        print(f"{normalisation}: {len(eligible)} folds through Dagster, {time.perf_counter() - start:.0f} s "
-              f"this run; the folds took {hours:.2f} h in all")  # fmt: skip
+        print(f"{normalisation}: {len(seconds)} of {len(eligible)} folds grown through Dagster, "
+              f"{time.perf_counter() - start:.0f} s this run; they took {hours:.2f} h in all")  # fmt: skip
+        print(f"\nfolds grown, {normalisation}\n\n{fold_table(rows, seconds).to_markdown(floatfmt='.3f')}\n")
+        if len(seconds) < len(eligible):
+            complete = False
+            print(f"{len(eligible) - len(seconds)} folds to grow: run the same command again "
+                  f"(the record is in {record})")  # fmt: skip
+            continue
         columns[normalisation] = paper_table(warehouse) | {"fold hours": hours}
+    if not complete and not columns:
+        return 0
     table = pd.DataFrame(columns)
     engine = f", engine {args.engine}" if args.engine else ""
     print(f"\n{args.preset} preset{engine}, {len(eligible)} drivers from {args.faces.name}, "

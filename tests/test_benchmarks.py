@@ -92,3 +92,36 @@ def test_the_readme_lists_every_benchmark():
     block = readme.split("## Benchmarks", 1)[1].split("```", 2)[1]
     missing = [p.name for p in SCRIPTS if f"python benchmarks/{p.name}" not in block]
     assert not missing, f"add these to the README's Benchmarks list: {missing}"
+
+
+def _fold_rows(drivers):
+    return pd.DataFrame(
+        [{"driver": d, "repeat": r, "features": fs, "accuracy": 0.9, "kept_share": 0.2, "accuracy_all": 0.7}
+         for d in drivers for r in range(2) for fs in ("head", "head_eye")]
+    )  # fmt: skip
+
+
+def test_the_fold_record_resumes_only_what_it_was_grown_on(bench, tmp_path):
+    ids = bench("identities")
+    settings = {"preset": "paper_stop", "normalisation": "driver_median", "n_jobs": 2}
+    population = {"d001": [1800, 1500, 123.456, 789.0], "d002": [1700, 1400, -5.0, 99.0]}
+    meta = {"settings": settings, "population": population, "seconds": {"d001": 600.0}}
+    # d002's rows as a crash between the two writes would leave them: not listed in the json.
+    ids.save_record(tmp_path, meta, _fold_rows(["d001", "d002"]))
+
+    again = {d: [v * (1 + 1e-9) for v in values] for d, values in population.items()}
+    loaded, rows = ids.load_record(tmp_path, settings, again)  # another CPU's rounding
+    assert loaded["seconds"] == {"d001": 600.0}
+    assert set(rows.driver) == {"d001"} and len(rows) == 4
+    table = ids.fold_table(rows, loaded["seconds"])
+    assert table.loc["d001", "head repeats"] == 2 and table.loc["d001", "s per forest"] == 150.0
+
+    with pytest.raises(ValueError, match="identities_folds_driver_median.json.*grown with"):
+        ids.load_record(tmp_path, settings | {"n_jobs": 1}, population)
+    moved = population | {"d002": [1700, 1400, -5.01, 99.0]}
+    with pytest.raises(ValueError, match="another population"):
+        ids.load_record(tmp_path, settings, moved)
+    with pytest.raises(ValueError, match="another population"):
+        ids.load_record(tmp_path, settings, {"d001": population["d001"]})
+    fresh, none = ids.load_record(tmp_path, settings | {"normalisation": "paper"}, population)
+    assert fresh["seconds"] == {} and none.empty
