@@ -40,6 +40,9 @@ def _materialize_driver(driver: str, job_name: str = "process_driver") -> tuple[
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--jobs", type=int, default=2, help="drivers processed at once (default 2)")
+    parser.add_argument(
+        "--vision-only", action="store_true", help="stop after the per-driver vision assets and the roster"
+    )
     args = parser.parse_args(argv)
     instance = dg.DagsterInstance.get()
     warehouse = Warehouse()  # the code location's, as its runs here see it (no base_dir in their config)
@@ -67,6 +70,9 @@ def main(argv: list[str] | None = None) -> int:
         f"driver_roster: {len(eligible)} of {len(roster)} drivers eligible (annotated, enough usable frames "
         f"per region)" + (f"; {len(unannotated)} unannotated, gaze from the model" if unannotated else "")
     )
+    if args.vision_only:
+        print(f"warehouse: {warehouse.root}")
+        return 1 if failed else 0
     if len(eligible) < MIN_ELIGIBLE:
         print("fewer than 2 eligible drivers: skipping the evaluation (render more or longer drives)")
         return 1 if failed else 0

@@ -2,8 +2,8 @@
 
 Renders ``--drivers`` drives from the photos in ``--faces`` (one identity per photo, in turn), runs
 the vision pass, features and the roster through Dagster (``gaze-pipeline demo --preset quick
---normalisation paper``, whose evaluation is the ``paper`` column when the preset is ``quick``),
-then materializes ``loso_folds`` for every eligible driver and ``loso_results``, ``owlness`` and
+--normalisation paper``, whose evaluation is the ``paper`` column when the preset is ``quick``;
+with ``--vision-only`` when that column is not asked for), then materializes ``loso_folds`` for every eligible driver and ``loso_results``, ``owlness`` and
 ``owl_lizard_groups`` through Dagster for each normalisation asked for
 (``EvaluationSettings(preset=..., engine=..., normalisation=...)``), and prints the paper's table
 for each side by side: kept accuracy and share, every-decision accuracy, decision rates, r(owlness,
@@ -293,12 +293,18 @@ def main() -> int:
         print(f"rendered {args.drivers} drives of {args.seconds:g} s from {args.faces} in "
               f"{time.perf_counter() - start:.0f} s")  # fmt: skip
     warehouse = data / "warehouse"
-    if not (warehouse / "driver_roster.parquet").is_file():
+    # demo's own evaluation is the paper column of a quick run, on the run that called demo (a later
+    # run's loso_results may be another normalisation's); any other run evaluates by itself.
+    demo_column = "paper" in normalisations and args.preset == "quick" and args.engine is None
+    if (warehouse / "driver_roster.parquet").is_file():
+        demo_column = False
+    else:
         start = time.perf_counter()
         demo_cmd = [sys.executable, "-m", "gaze_pipeline.cli", "demo", "--quiet", "--preset", "quick",
-                    "--normalisation", "paper"]  # fmt: skip
+                    "--normalisation", "paper"] + ([] if demo_column else ["--vision-only"])  # fmt: skip
         demo = subprocess.run(demo_cmd, env=env, capture_output=True, text=True)
-        print(f"demo (vision, features, roster, quick evaluation with paper): exit {demo.returncode} in "
+        did = "quick evaluation with paper" if demo_column else "no evaluation"
+        print(f"demo (vision, features, roster, {did}): exit {demo.returncode} in "
               f"{time.perf_counter() - start:.0f} s")  # fmt: skip
         if demo.returncode != 0:
             print(demo.stdout[-3000:], demo.stderr[-3000:], sep="\n")
@@ -314,8 +320,7 @@ def main() -> int:
         if args.engine:
             settings["engine"] = args.engine
         record = args.record or warehouse
-        if normalisation == "paper" and args.preset == "quick" and args.engine is None and \
-                not record_paths(record, settings)[0].is_file():  # fmt: skip
+        if normalisation == "paper" and demo_column:
             columns[normalisation] = paper_table(warehouse)  # demo's own evaluation
             continue
         record.mkdir(parents=True, exist_ok=True)

@@ -290,6 +290,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     env["GAZE_NORMALISATION"] = args.normalisation
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
+    cmd += ["--vision-only"] if args.vision_only else []
     status = subprocess.run(cmd, env=env, cwd=Path(__file__).resolve().parents[1]).returncode
     print(f"demo finished in {time.perf_counter() - start:.0f} s; browse the runs with: gaze-pipeline dev")
     return status
@@ -514,6 +515,12 @@ def _add_demo(sub) -> None:
         "exactly)",
     )
     p.add_argument("--jobs", type=POSITIVE_INT, default=2, help="drivers processed at once (default 2)")
+    p.add_argument(
+        "--vision-only",
+        action="store_true",
+        help="stop after the vision pass, the features and the roster: no forests, decisions or report "
+        "(to look at the vision on new drives, or for a benchmark that runs its own evaluation)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_demo)
 

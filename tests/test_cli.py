@@ -71,3 +71,17 @@ def test_demo_help_describes_every_preset_from_its_fields(capsys):
     text = " ".join(capsys.readouterr().out.split())
     for name, preset in PRESETS.items():
         assert f"{name}: {preset.n_estimators} trees of depth {preset.max_depth}" in text
+
+
+def test_demo_vision_only_stops_at_the_roster(data, monkeypatch, capfd):
+    monkeypatch.delenv("DAGSTER_HOME", raising=False)
+    assert cli.main(["demo", "--vision-only", "--quiet"]) == 0
+    out = capfd.readouterr().out
+    # These 2 s drives are too short to be eligible; without the flag demo would say it skips the
+    # evaluation for that reason, with it the evaluation is never considered.
+    assert "driver_roster: 0 of 2 drivers eligible" in out and "evaluation" not in out
+    warehouse = data / "warehouse"
+    drivers = sorted(p.name for p in (data / "drives").iterdir())
+    assert sorted(p.name for p in (warehouse / "features").iterdir()) == [f"driver={d}" for d in drivers]
+    assert (warehouse / "driver_roster.parquet").is_file()
+    assert not (warehouse / "loso_folds").exists() and not (warehouse / "gaze_report").exists()
