@@ -32,6 +32,10 @@ pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)"
 )
 expect = sync_api.expect
+# Playwright's assertions wait 5 s by default; a 2-core machine busy with other work took longer to
+# load the overview (CI, 2026-12-21: the first visit's dialog not yet shown after 5 s). The wait
+# ends as soon as the page shows what is expected.
+expect.set_options(timeout=60_000)
 
 ROOT = Path(__file__).resolve().parents[1]
 DRIVERS = ["d001", "d002", "d003"]
