@@ -3,12 +3,12 @@
 Renders ``--drivers`` drives from the photos in ``--faces`` (one identity per photo, in turn), runs
 the vision pass, features and the roster through Dagster (``gaze-pipeline demo --preset quick
 --normalisation paper``, whose evaluation is the ``paper`` column when the preset is ``quick``;
-with ``--vision-only`` when that column is not asked for), then materializes ``loso_folds`` for every eligible driver and ``loso_results``, ``owlness`` and
-``owl_lizard_groups`` through Dagster for each normalisation asked for
-(``EvaluationSettings(preset=..., engine=..., normalisation=...)``), and prints the paper's table
-for each side by side: kept accuracy and share, every-decision accuracy, decision rates, r(owlness,
-increase) over kept and over every decision, the groups' increases, the per-driver spread, and the
-forests grown and their hours.
+with ``--vision-only`` when that column is not asked for), then materializes ``loso_folds`` for
+every eligible driver and ``loso_results``, ``owlness`` and ``owl_lizard_groups`` through Dagster
+for each normalisation asked for (``EvaluationSettings(preset=..., engine=..., normalisation=...)``),
+and prints the paper's table for each side by side: kept accuracy and share, every-decision
+accuracy, decision rates, r(owlness, increase) over kept and over every decision, the groups'
+increases, the per-driver spread, and the forests grown and their hours.
 
     python benchmarks/identities.py                         # 16 drivers x 60 s, seed 0, quick
     python benchmarks/identities.py --seed 1 --faces ../shared/realdata/pexels_pupils_test
