@@ -22,6 +22,7 @@ increases, the per-driver spread, and the forests grown and their hours.
 import argparse
 import json
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -133,15 +134,15 @@ def save_record(folder: Path, meta: dict, rows: pd.DataFrame) -> None:
 
 def evaluate(
     warehouse: Path, drivers: list[str], settings: dict, jobs: int, record: Path, hours: float | None
-) -> tuple[dict[str, float], pd.DataFrame]:
+) -> tuple[dict, pd.DataFrame]:
     """loso_folds of every driver through Dagster with ``settings``, then, once every fold is
     grown, the combining assets.
 
     Each fold grown is recorded in ``record`` (:func:`load_record`) with its wall seconds and its
     rows, so a run can be resumed, also on another machine after rendering the same population
     again: recorded folds are written back into the warehouse and not grown again. With ``hours``,
-    no fold is started after that many hours of this run. Returns the seconds of every fold grown
-    and their rows.
+    no fold is started after that many hours of this run. Returns the record (``seconds`` of every
+    fold grown, ``load_15min`` and ``cpu`` at its end) and the folds' rows.
     """
     import dagster as dg
 
@@ -178,6 +179,9 @@ def evaluate(
                 fold = read_partitions(warehouse, "loso_folds", [driver])
                 rows = pd.concat([rows, fold], ignore_index=True)
                 meta["seconds"][driver] = seconds
+                # Whether the fold had the machine to itself: 2 with both cores on the forest alone.
+                meta.setdefault("load_15min", {})[driver] = round(os.getloadavg()[2], 2)
+                meta.setdefault("cpu", {})[driver] = cpu_model()
                 save_record(record, meta, rows)
                 grown = len(meta["seconds"])
                 print(f"  fold {driver}: {seconds:.0f} s ({grown} of {len(drivers)})", flush=True)
@@ -188,12 +192,20 @@ def evaluate(
         assert dg.materialize(
             [loso_results, owlness_asset, owl_lizard_groups], resources=resources, run_config=QUIET
         ).success
-    return meta["seconds"], rows
+    return meta, rows
 
 
-def fold_table(rows: pd.DataFrame, seconds: dict[str, float]) -> pd.DataFrame:
+def cpu_model() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines() if Path("/proc/cpuinfo").is_file() else []:
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def fold_table(rows: pd.DataFrame, meta: dict) -> pd.DataFrame:
     """Per fold grown: per feature set the repeats, and the means over repeats of kept accuracy,
-    kept share and every-decision accuracy; the fold's seconds and seconds per forest."""
+    kept share and every-decision accuracy; the fold's seconds, seconds per forest, and the
+    machine's 15-minute load average when it ended (recorded from 2026-12-21's second fold run)."""
     statistics = {"repeats": ("repeat", "nunique"), "kept_accuracy": ("accuracy", "mean"),
                   "kept_share": ("kept_share", "mean"),
                   "every_decision": ("accuracy_all", "mean")}  # fmt: skip
@@ -201,8 +213,9 @@ def fold_table(rows: pd.DataFrame, seconds: dict[str, float]) -> pd.DataFrame:
     per = per.swaplevel(axis=1)[[(fs, name) for fs in ("head", "head_eye") for name in statistics]]
     per.columns = [f"{fs} {name}" for fs, name in per.columns]
     per = per.astype({f"{fs} repeats": "Int64" for fs in ("head", "head_eye")})
-    per["seconds"] = pd.Series(seconds)
+    per["seconds"] = pd.Series(meta["seconds"])
     per["s per forest"] = per.seconds / rows.groupby("driver").size()
+    per["load, 15 min"] = pd.Series(meta.get("load_15min", {}), dtype=float)
     return per
 
 
@@ -326,14 +339,15 @@ def main() -> int:
         record.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
         try:
-            seconds, rows = evaluate(warehouse, eligible, settings, args.jobs, record, args.hours)
+            meta, rows = evaluate(warehouse, eligible, settings, args.jobs, record, args.hours)
         except ValueError as err:
             print(err, file=sys.stderr)
             return 2
+        seconds = meta["seconds"]
         hours = sum(seconds.values()) / 3600
         print(f"{normalisation}: {len(seconds)} of {len(eligible)} folds grown through Dagster, "
               f"{time.perf_counter() - start:.0f} s this run; they took {hours:.2f} h in all")  # fmt: skip
-        print(f"\nfolds grown, {normalisation}\n\n{fold_table(rows, seconds).to_markdown(floatfmt='.3f')}\n")
+        print(f"\nfolds grown, {normalisation}\n\n{fold_table(rows, meta).to_markdown(floatfmt='.3f')}\n")
         if len(seconds) < len(eligible):
             complete = False
             print(f"{len(eligible) - len(seconds)} folds to grow: run the same command again "

@@ -113,8 +113,9 @@ def test_the_fold_record_resumes_only_what_it_was_grown_on(bench, tmp_path):
     loaded, rows = ids.load_record(tmp_path, settings, again)  # another CPU's rounding
     assert loaded["seconds"] == {"d001": 600.0}
     assert set(rows.driver) == {"d001"} and len(rows) == 4
-    table = ids.fold_table(rows, loaded["seconds"])
+    table = ids.fold_table(rows, loaded)
     assert table.loc["d001", "head repeats"] == 2 and table.loc["d001", "s per forest"] == 150.0
+    assert table["load, 15 min"].isna().all()  # not recorded for this fold
 
     with pytest.raises(ValueError, match="identities_folds_driver_median.json.*grown with"):
         ids.load_record(tmp_path, settings | {"n_jobs": 1}, population)
