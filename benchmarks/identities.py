@@ -148,7 +148,6 @@ def evaluate(
 
     from assets.evaluation import EvaluationSettings, loso_results, owl_lizard_groups, owlness_asset
     from assets.resources import Warehouse, warehouse_resources
-    from gaze_pipeline.warehouse.partitions import read_partitions
 
     meta, rows = load_record(record, settings, fingerprint(warehouse, drivers))
     store = Warehouse(base_dir=str(warehouse))
@@ -158,7 +157,7 @@ def evaluate(
     if len(todo) < len(drivers):
         print(f"{len(drivers) - len(todo)} folds already grown with these settings ({record}); "
               f"growing {len(todo)}")  # fmt: skip
-    start, failed = time.perf_counter(), []
+    start, failed, cpu = time.perf_counter(), [], cpu_model()
     with ProcessPoolExecutor(jobs) as pool:
         running = set()
 
@@ -176,12 +175,12 @@ def evaluate(
                 if not ok:
                     failed.append(driver)
                     continue
-                fold = read_partitions(warehouse, "loso_folds", [driver])
+                fold = store.read_partitions("loso_folds", [driver])
                 rows = pd.concat([rows, fold], ignore_index=True)
                 meta["seconds"][driver] = seconds
                 # Whether the fold had the machine to itself: 2 with both cores on the forest alone.
                 meta.setdefault("load_15min", {})[driver] = round(os.getloadavg()[2], 2)
-                meta.setdefault("cpu", {})[driver] = cpu_model()
+                meta.setdefault("cpu", {})[driver] = cpu
                 save_record(record, meta, rows)
                 grown = len(meta["seconds"])
                 print(f"  fold {driver}: {seconds:.0f} s ({grown} of {len(drivers)})", flush=True)
@@ -196,10 +195,12 @@ def evaluate(
 
 
 def cpu_model() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines() if Path("/proc/cpuinfo").is_file() else []:
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown"
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        lines = []
+    names = [line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")]
+    return names[0] if names else platform.processor() or "unknown"
 
 
 def fold_table(rows: pd.DataFrame, meta: dict) -> pd.DataFrame:
@@ -308,10 +309,9 @@ def main() -> int:
     warehouse = data / "warehouse"
     # demo's own evaluation is the paper column of a quick run, on the run that called demo (a later
     # run's loso_results may be another normalisation's); any other run evaluates by itself.
-    demo_column = "paper" in normalisations and args.preset == "quick" and args.engine is None
-    if (warehouse / "driver_roster.parquet").is_file():
-        demo_column = False
-    else:
+    fresh = not (warehouse / "driver_roster.parquet").is_file()
+    demo_column = fresh and "paper" in normalisations and args.preset == "quick" and args.engine is None
+    if fresh:
         start = time.perf_counter()
         demo_cmd = [sys.executable, "-m", "gaze_pipeline.cli", "demo", "--quiet", "--preset", "quick",
                     "--normalisation", "paper"] + ([] if demo_column else ["--vision-only"])  # fmt: skip
@@ -326,7 +326,7 @@ def main() -> int:
     eligible = sorted(roster.driver[roster.eligible].astype(str))
     print(f"{len(eligible)} of {len(roster)} drivers eligible")
 
-    columns, complete = {}, True
+    columns = {}
     os.environ["GAZE_DATA_DIR"] = str(data)
     for normalisation in normalisations:
         settings = {"preset": args.preset, "normalisation": normalisation, "n_jobs": args.forest_jobs}
@@ -349,13 +349,12 @@ def main() -> int:
               f"{time.perf_counter() - start:.0f} s this run; they took {hours:.2f} h in all")  # fmt: skip
         print(f"\nfolds grown, {normalisation}\n\n{fold_table(rows, meta).to_markdown(floatfmt='.3f')}\n")
         if len(seconds) < len(eligible):
-            complete = False
             print(f"{len(eligible) - len(seconds)} folds to grow: run the same command again "
                   f"(the record is in {record})")  # fmt: skip
             continue
         columns[normalisation] = paper_table(warehouse) | {"fold hours": hours}
-    if not complete and not columns:
-        return 0
+    if not columns:
+        return 0  # no normalisation has every fold yet
     table = pd.DataFrame(columns)
     engine = f", engine {args.engine}" if args.engine else ""
     print(f"\n{args.preset} preset{engine}, {len(eligible)} drivers from {args.faces.name}, "
