@@ -12,6 +12,7 @@ from typing import Literal
 import cv2
 import dagster as dg
 import numpy as np
+import pandas as pd
 import pydantic
 from pydantic import Field, model_validator
 
@@ -28,8 +29,10 @@ from gaze_pipeline.learning import (
     combine_folds,
     decisions_for_driver,
     empty_results,
+    fold_key,
     frame_rate,
     loso_fold,
+    standard_errors,
     train_on_drivers,
 )
 from gaze_pipeline.learning.forest_store import save_forest
@@ -146,6 +149,12 @@ def _video(warehouse: Warehouse, driver: str) -> tuple[int, float]:
     return warehouse.row_count("pruning_flags", driver), frame_rate(flags.frame, flags.timestamp_s)
 
 
+def repeats_key(feature_rows: pd.DataFrame, eligible: list[str], preset: Preset) -> dict:
+    """The key a fold's saved repeats are kept under (``Warehouse.save_repeats``): its inputs
+    (``fold_key``) and this code's version of loso_folds."""
+    return fold_key(feature_rows, eligible, preset) | {"code_version": CODE_VERSIONS["loso_folds"]}
+
+
 @dg.asset(
     io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
@@ -170,10 +179,22 @@ def loso_folds(
     start = time.perf_counter()
     eligible = _eligible(warehouse)
     frames_total, fps = _video(warehouse, driver)
+    feature_rows = warehouse.read_partitions("features", eligible)
+    # A fold of the paper's size runs for hours: each repeat is saved, and a run stopped part-way
+    # (killed, a node lost) goes on from its last repeat on the same preset, drivers and features.
+    key = repeats_key(feature_rows, eligible, preset)
+    done = warehouse.saved_repeats(driver, key)
+
+    def save(rows: pd.DataFrame) -> None:
+        warehouse.save_repeats(driver, rows, key)
+        errors = ", ".join(f"{fs} {100 * se:.2f}" for fs, se in standard_errors(rows).items())
+        context.log.info(f"{driver}: {len(rows)} forests grown; standard errors (points): {errors}")
+
     results = loso_fold(
-        warehouse.read_partitions("features", eligible), driver, eligible, preset, frames_total, fps,
-        n_jobs=evaluation.n_jobs,
+        feature_rows, driver, eligible, preset, frames_total, fps, n_jobs=evaluation.n_jobs, done=done,
+        on_repeat=save,
     )  # fmt: skip
+    warehouse.drop_saved_repeats(driver)
     means = results.groupby("features").accuracy.mean()
     return dg.Output(
         results,
@@ -182,6 +203,7 @@ def loso_folds(
             "accuracy_head": float(means.get("head", np.nan)),
             "accuracy_head_eye": float(means.get("head_eye", np.nan)),
             "seconds": time.perf_counter() - start,
+            "forests_resumed": 0 if done is None else len(done),
             # Per feature set: the stopping rule ends each on its own.
             **{f"repeats_{fs}": int(n) for fs, n in results.groupby("features").repeat.nunique().items()},
             "fps": fps,

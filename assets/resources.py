@@ -1,6 +1,7 @@
 """The warehouse: one resource that owns its paths, its reads and its atomic writes, and the IO
 manager that stores asset outputs through it (hive layout, one set per drive)."""
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -111,6 +112,26 @@ class Warehouse(dg.ConfigurableResource):
                 f"{name}: a file beside {table}'s partitions must start with '_' (hive readers skip those)"
             )
         return write_atomic(self.folder(table, driver) / name, write)
+
+    # -- a fold's repeats so far ---------------------------------------------------------------------
+
+    def saved_repeats(self, driver: str, key: dict) -> pd.DataFrame | None:
+        """The loso_folds rows a stopped run of ``driver``'s fold saved, if it saved them under
+        ``key`` (the same preset, drivers and features); else ``None``."""
+        path = self.repeats_path(driver)
+        if not path.is_file() or read_stamp(path) != json.loads(json.dumps(key)):
+            return None
+        return pd.read_parquet(path)
+
+    def save_repeats(self, driver: str, rows: pd.DataFrame, key: dict) -> Path:
+        """A fold's rows so far, beside its partition (``_repeats.parquet``: hive readers skip it)."""
+        return write_parquet_atomic(rows, self.repeats_path(driver), stamp=key)
+
+    def drop_saved_repeats(self, driver: str) -> None:
+        self.repeats_path(driver).unlink(missing_ok=True)
+
+    def repeats_path(self, driver: str) -> Path:
+        return self.folder("loso_folds", driver) / "_repeats.parquet"
 
 
 class WarehouseIOManager(dg.ConfigurableIOManager):

@@ -13,8 +13,10 @@ increases, the per-driver spread, and the forests grown and their hours.
     python benchmarks/identities.py                         # 16 drivers x 60 s, seed 0, quick
     python benchmarks/identities.py --seed 1 --faces ../shared/realdata/pexels_pupils_test
     # the paper's size: 2000-tree forests with the stopping rule, one fold at a time on 2 cores,
-    # resumable (--keep: folds already grown with the same settings are not grown again); with
-    # --record in the repository and --hours, across sessions and machines
+    # resumable (--keep: folds already grown with the same settings are not grown again, and a fold
+    # stopped part-way goes on from its last repeat); with --record in the repository and --hours,
+    # across sessions and machines (a run stopped part-way loses the repeat it was on; on another
+    # machine, the repeats since the record's last look, every POLL_S seconds)
     python benchmarks/identities.py --drivers 29 --faces F --preset paper_stop --engine onedal_hist \
         --normalisations driver_median --jobs 1 --forest-jobs 2 --keep K --record R --hours 2
 """
@@ -39,6 +41,8 @@ from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES, NORMALISATIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FACES = ROOT.parent / "shared" / "realdata" / "pexels_pupils_dev"
+#: Seconds between looks at the repeats a running fold has saved.
+POLL_S = 300
 #: Keep Dagster's console to warnings: a line per event would bury the table.
 QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
 
@@ -86,10 +90,11 @@ def same_population(a: dict[str, list[float]], b: dict[str, list[float]]) -> boo
     return a.keys() == b.keys() and all(np.allclose(a[d], b[d], rtol=1e-6, atol=0) for d in a)
 
 
-def load_record(folder: Path, settings: dict, population: dict) -> tuple[dict, pd.DataFrame]:
+def load_record(folder: Path, settings: dict, population: dict) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
     """The folds already grown with ``settings`` on ``population`` (their seconds, and their
-    loso_folds rows), from ``folder/identities_folds_<normalisation>.{json,parquet}``; none if the
-    record is absent.
+    loso_folds rows), from ``folder/identities_folds_<normalisation>.{json,parquet}``, and the
+    repeats grown so far of folds that did not end (``identities_repeats_<normalisation>.parquet``);
+    none if the record is absent.
 
     Raises
     ------
@@ -97,10 +102,10 @@ def load_record(folder: Path, settings: dict, population: dict) -> tuple[dict, p
         If the record was grown with other settings or on another population: hours of folds are
         never overwritten silently.
     """
-    meta_path, rows_path = record_paths(folder, settings)
+    meta_path, rows_path, repeats_path = record_paths(folder, settings)
     none = pd.DataFrame(columns=["driver"])
     if not meta_path.is_file():
-        return {"settings": settings, "population": population, "seconds": {}}, none
+        return {"settings": settings, "population": population, "seconds": {}}, none, none
     meta = json.loads(meta_path.read_text())
     if meta["settings"] != settings:
         raise ValueError(
@@ -114,21 +119,34 @@ def load_record(folder: Path, settings: dict, population: dict) -> tuple[dict, p
             "another --record folder"
         )
     rows = pd.read_parquet(rows_path) if rows_path.is_file() else none
+    repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else none
     # A crash between the two writes leaves rows of a fold the json does not list: not kept.
-    return meta, rows[rows.driver.astype(str).isin(meta["seconds"])].reset_index(drop=True)
+    grown = rows.driver.astype(str).isin(meta["seconds"])
+    return (meta, rows[grown].reset_index(drop=True),
+            repeats[~repeats.driver.astype(str).isin(meta["seconds"])].reset_index(drop=True))  # fmt: skip
 
 
-def record_paths(folder: Path, settings: dict) -> tuple[Path, Path]:
-    stem = f"identities_folds_{settings['normalisation']}"
-    return folder / f"{stem}.json", folder / f"{stem}.parquet"
+def record_paths(folder: Path, settings: dict) -> tuple[Path, Path, Path]:
+    name = settings["normalisation"]
+    folds = f"identities_folds_{name}"
+    return (
+        folder / f"{folds}.json",
+        folder / f"{folds}.parquet",
+        folder / f"identities_repeats_{name}.parquet",
+    )
 
 
-def save_record(folder: Path, meta: dict, rows: pd.DataFrame) -> None:
-    """Rows first, then the json that lists their folds, each through a temporary file and a rename."""
+def save_record(folder: Path, meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame) -> None:
+    """Rows and the repeats of folds not ended first, then the json that lists the folds (and says
+    what they were grown with), each through a temporary file and a rename."""
     from gaze_pipeline.warehouse.atomic import write_atomic, write_parquet_atomic
 
-    meta_path, rows_path = record_paths(folder, meta["settings"])
+    meta_path, rows_path, repeats_path = record_paths(folder, meta["settings"])
     write_parquet_atomic(rows, rows_path)
+    if repeats.empty:
+        repeats_path.unlink(missing_ok=True)
+    else:
+        write_parquet_atomic(repeats, repeats_path)
     write_atomic(meta_path, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
 
 
@@ -140,50 +158,88 @@ def evaluate(
 
     Each fold grown is recorded in ``record`` (:func:`load_record`) with its wall seconds and its
     rows, so a run can be resumed, also on another machine after rendering the same population
-    again: recorded folds are written back into the warehouse and not grown again. With ``hours``,
-    no fold is started after that many hours of this run. Returns the record (``seconds`` of every
-    fold grown, ``load_15min`` and ``cpu`` at its end) and the folds' rows.
+    again: recorded folds are written back into the warehouse and not grown again. The repeats a
+    fold saves as it goes are recorded every ``POLL_S`` seconds, with the seconds they took, and
+    printed with their standard errors; a stopped fold goes on from them (the asset's saved
+    repeats), and its seconds are the sum over runs up to each run's last recorded repeat. With
+    ``hours``, no fold is started after that many hours of this run. Returns the record
+    (``seconds`` of every fold grown, ``load_15min`` and ``cpu`` at its end) and the folds' rows.
     """
     import dagster as dg
 
-    from assets.evaluation import EvaluationSettings, loso_results, owl_lizard_groups, owlness_asset
+    from assets.evaluation import (
+        EvaluationSettings,
+        loso_results,
+        owl_lizard_groups,
+        owlness_asset,
+        repeats_key,
+    )
     from assets.resources import Warehouse, warehouse_resources
+    from gaze_pipeline.learning import standard_errors
 
-    meta, rows = load_record(record, settings, fingerprint(warehouse, drivers))
+    meta, rows, repeats = load_record(record, settings, fingerprint(warehouse, drivers))
     store = Warehouse(base_dir=str(warehouse))
     for driver, fold in rows.groupby("driver"):
         store.write_table("loso_folds", fold.drop(columns="driver"), str(driver))
+    # Saved under this warehouse's key: the population is the recorded one (checked above), and a
+    # render on another CPU may round a feature's last digit otherwise.
+    preset = EvaluationSettings(**settings).resolve()
+    key = repeats_key(store.read_partitions("features", drivers), drivers, preset)
+    before = dict(meta.setdefault("repeat_seconds", {}))  # of the runs before this one
+    for driver, part in repeats.groupby("driver"):
+        driver = str(driver)
+        here = store.saved_repeats(driver, key)
+        if here is None or len(here) < len(part):  # this warehouse may hold later repeats than the record
+            store.save_repeats(driver, part, key)
+        print(f"fold {driver} goes on from {max(len(part), 0 if here is None else len(here))} forests")
     todo = [d for d in drivers if d not in meta["seconds"]]
     if len(todo) < len(drivers):
         print(f"{len(drivers) - len(todo)} folds already grown with these settings ({record}); "
               f"growing {len(todo)}")  # fmt: skip
     start, failed, cpu = time.perf_counter(), [], cpu_model()
     with ProcessPoolExecutor(jobs) as pool:
-        running = set()
+        running = {}  # future: (driver, wall time it started)
 
         def in_hours() -> bool:
             return hours is None or time.perf_counter() - start < hours * 3600
 
         while todo or running:
             while todo and len(running) < jobs and in_hours():
-                running.add(pool.submit(_fold, (todo.pop(0), str(warehouse), settings)))
+                driver = todo.pop(0)
+                running[pool.submit(_fold, (driver, str(warehouse), settings))] = (driver, time.time())
             if not running:
                 break  # out of hours
-            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            finished, _ = wait(running, timeout=POLL_S, return_when=FIRST_COMPLETED)
             for future in finished:
                 driver, ok, seconds = future.result()
+                del running[future]
                 if not ok:
                     failed.append(driver)
                     continue
                 fold = store.read_partitions("loso_folds", [driver])
                 rows = pd.concat([rows, fold], ignore_index=True)
-                meta["seconds"][driver] = seconds
+                meta["seconds"][driver] = seconds + before.get(driver, 0.0)
+                meta["repeat_seconds"].pop(driver, None)
                 # Whether the fold had the machine to itself: 2 with both cores on the forest alone.
                 meta.setdefault("load_15min", {})[driver] = round(os.getloadavg()[2], 2)
                 meta.setdefault("cpu", {})[driver] = cpu
-                save_record(record, meta, rows)
-                grown = len(meta["seconds"])
-                print(f"  fold {driver}: {seconds:.0f} s ({grown} of {len(drivers)})", flush=True)
+                repeats = repeats[repeats.driver.astype(str) != driver]
+                save_record(record, meta, rows, repeats)
+                grown, took = len(meta["seconds"]), meta["seconds"][driver]
+                print(f"  fold {driver}: {took:.0f} s ({grown} of {len(drivers)})", flush=True)
+            for driver, started in running.values():
+                part = store.saved_repeats(driver, key)
+                mine = repeats.driver.astype(str) == driver
+                if part is None or len(part) <= mine.sum():
+                    continue
+                # Up to the last saved repeat, on top of the runs before this one.
+                took = store.repeats_path(driver).stat().st_mtime - started
+                meta["repeat_seconds"][driver] = before.get(driver, 0.0) + took
+                repeats = pd.concat([repeats[~mine], part], ignore_index=True)
+                save_record(record, meta, rows, repeats)
+                errors = ", ".join(f"{fs} {100 * se:.2f}" for fs, se in standard_errors(part).items())
+                print(f"  fold {driver}: {len(part)} forests in {meta['repeat_seconds'][driver]:.0f} s, "
+                      f"standard errors {errors} points", flush=True)  # fmt: skip
     if failed:
         raise RuntimeError(f"loso_folds failed for {failed}")
     if len(meta["seconds"]) == len(drivers):

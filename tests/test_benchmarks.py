@@ -106,13 +106,15 @@ def test_the_fold_record_resumes_only_what_it_was_grown_on(bench, tmp_path):
     settings = {"preset": "paper_stop", "normalisation": "driver_median", "n_jobs": 2}
     population = {"d001": [1800, 1500, 123.456, 789.0], "d002": [1700, 1400, -5.0, 99.0]}
     meta = {"settings": settings, "population": population, "seconds": {"d001": 600.0}}
-    # d002's rows as a crash between the two writes would leave them: not listed in the json.
-    ids.save_record(tmp_path, meta, _fold_rows(["d001", "d002"]))
+    # d002's rows as a crash between the two writes would leave them: not listed in the json. The
+    # repeats of folds not ended: d003's part-way, and d001's from before it ended (not kept).
+    ids.save_record(tmp_path, meta, _fold_rows(["d001", "d002"]), _fold_rows(["d001", "d003"]))
 
     again = {d: [v * (1 + 1e-9) for v in values] for d, values in population.items()}
-    loaded, rows = ids.load_record(tmp_path, settings, again)  # another CPU's rounding
+    loaded, rows, repeats = ids.load_record(tmp_path, settings, again)  # another CPU's rounding
     assert loaded["seconds"] == {"d001": 600.0}
     assert set(rows.driver) == {"d001"} and len(rows) == 4
+    assert set(repeats.driver) == {"d003"} and len(repeats) == 4
     table = ids.fold_table(rows, loaded)
     assert table.loc["d001", "head repeats"] == 2 and table.loc["d001", "s per forest"] == 150.0
     assert table["load, 15 min"].isna().all()  # not recorded for this fold
@@ -124,5 +126,8 @@ def test_the_fold_record_resumes_only_what_it_was_grown_on(bench, tmp_path):
         ids.load_record(tmp_path, settings, moved)
     with pytest.raises(ValueError, match="another population"):
         ids.load_record(tmp_path, settings, {"d001": population["d001"]})
-    fresh, none = ids.load_record(tmp_path, settings | {"normalisation": "paper"}, population)
-    assert fresh["seconds"] == {} and none.empty
+    fresh, none, no_repeats = ids.load_record(tmp_path, settings | {"normalisation": "paper"}, population)
+    assert fresh["seconds"] == {} and none.empty and no_repeats.empty
+    ids.save_record(tmp_path, meta, _fold_rows(["d001"]), _fold_rows([]))  # every fold ended
+    assert not (tmp_path / "identities_repeats_driver_median.parquet").exists()
+    assert ids.load_record(tmp_path, settings, population)[2].empty

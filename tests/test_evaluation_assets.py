@@ -15,6 +15,7 @@ from assets.evaluation import (
     gaze_decisions,
     loso_folds,
     loso_results,
+    repeats_key,
 )
 from assets.glances import glance_tables, predicted_glances
 from assets.resources import Warehouse, warehouse_resources
@@ -75,6 +76,20 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
                 instance=instance,
                 resources=resources,
             ).success
+        assert not list((warehouse / "loso_folds").rglob("_repeats.parquet"))  # dropped as each fold ends
+
+        # d001's fold stopped after its first repeat: a run goes on from it, only under the same key.
+        store = Warehouse(base_dir=str(warehouse))
+        grown = pd.read_parquet(warehouse / "loso_folds" / "driver=d001" / "data.parquet")
+        preset = resources["evaluation"].resolve()
+        key = repeats_key(store.read_partitions("features", DRIVERS), DRIVERS, preset)
+        for saved_under, resumed in ((key, 2), (key | {"code_version": "0"}, 0)):
+            store.save_repeats("d001", grown[grown.repeat == 0].assign(driver="d001"), saved_under)
+            again = dg.materialize([loso_folds], partition_key="d001", instance=instance, resources=resources)
+            (event,) = again.asset_materializations_for_node("loso_folds")
+            assert event.metadata["forests_resumed"].value == resumed
+            pd.testing.assert_frame_equal(pd.read_parquet(store.path("loso_folds", "d001")), grown)
+            assert not store.repeats_path("d001").exists()
         assert dg.materialize(list(EVALUATE), instance=instance, resources=resources).success
 
     results = pd.read_parquet(warehouse / "loso_results.parquet")

@@ -10,6 +10,7 @@ from gaze_pipeline.learning import (
     FEATURE_SETS,
     Preset,
     YdfForest,
+    fold_key,
     forest_votes,
     frame_rate,
     loso_fold,
@@ -148,6 +149,23 @@ def test_a_fold_goes_on_from_its_saved_repeats(fold_runs):
         fold(stop, done=full[full.repeat == 1])
     with pytest.raises(ValueError, match="not repeats 0..k-1"):
         fold(stop, driver=eligible[1], done=first)
+
+
+def test_a_fold_stopped_after_any_repeat_goes_on_from_what_it_saved(fold_runs):
+    fold, _, _, stop, early, eligible = fold_runs
+    saved = []
+    pd.testing.assert_frame_equal(fold(stop, on_repeat=saved.append), early)
+    # One snapshot per repeat that grew a forest, each the rows so far in a whole run's order.
+    assert [len(s) for s in saved] == sorted({len(s) for s in saved}) and len(saved[-1]) == len(early)
+    assert len(saved) == early.repeat.nunique()
+    for snapshot in saved[:-1]:
+        pd.testing.assert_frame_equal(fold(stop, done=snapshot), early)
+    features = _population(per_region=20)
+    key = fold_key(features, eligible, stop)
+    assert key == fold_key(features.sample(frac=1, random_state=0), eligible[::-1], stop)  # any order
+    moved = features.assign(x30=features.x30 + 1e-9)
+    assert fold_key(moved, eligible, stop)["features"] != key["features"]
+    assert fold_key(features, eligible, Preset(**(stop.as_dict() | {"stop_se": 0.02}))) != key
 
 
 def test_decision_rates_use_the_videos_frame_rate():

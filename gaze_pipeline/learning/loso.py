@@ -3,7 +3,9 @@ trains on every other eligible driver with the classes balanced by random sub-sa
 tested on the held-out driver with the classes balanced by super-sampling; the protocol repeats with
 fresh randomness, for head features alone and for head and eye features."""
 
+import hashlib
 import zlib
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -248,6 +250,19 @@ def repeat_draws(
     return train_idx, test_idx, int(rng.integers(2**31 - 1))
 
 
+def fold_key(features: pd.DataFrame, eligible: list[str], preset: Preset) -> dict:
+    """What one fold's results depend on besides the held-out driver, as JSON: the preset, the
+    eligible drivers and a hash of every value of ``features``. Repeats saved by a stopped run
+    (``loso_fold``'s ``on_repeat``) are taken up again (``done``) only under the same key."""
+    # One hash per row, sorted: the same rows in another order (another read) are the same fold.
+    values = np.sort(pd.util.hash_pandas_object(features.sort_index(axis=1), index=False).to_numpy())
+    return {
+        "preset": preset.as_dict(),
+        "eligible": sorted(eligible),
+        "features": hashlib.sha256(values.tobytes()).hexdigest()[:16],
+    }
+
+
 def loso_fold(
     features: pd.DataFrame,
     held_out: str,
@@ -258,6 +273,7 @@ def loso_fold(
     n_jobs: int = 1,
     feature_sets: dict[str, list[str]] | None = None,
     done: pd.DataFrame | None = None,
+    on_repeat: Callable[[pd.DataFrame], object] | None = None,
 ) -> pd.DataFrame:
     """Every repeat and feature set of one held-out driver.
 
@@ -284,6 +300,10 @@ def loso_fold(
         This fold's results for its first repeats (each feature set's ``0 .. k-1``, as this function
         returned them, e.g. saved by a run that stopped): each set goes on from its repeat ``k``
         with the same draws, the stopping rule counts them, and the result includes them.
+    on_repeat : callable, optional
+        Called after each repeat that grew a forest, with this fold's rows so far (as ``done``
+        takes them), e.g. to save them: a fold of the paper's size can run for hours, and a run
+        stopped part-way then goes on from its last repeat instead of from the start.
 
     Returns
     -------
@@ -346,8 +366,14 @@ def loso_fold(
                 score_repeat(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps)
             )
             grown[name] += 1
+        if on_repeat is not None:
+            on_repeat(_as_results(rows, sets))
+    return _as_results(rows, sets)
+
+
+def _as_results(rows: list[dict], sets: dict) -> pd.DataFrame:
     order = list(sets)
-    rows.sort(key=lambda r: (r["repeat"], order.index(r["features"])))  # as a run from repeat 0
+    rows = sorted(rows, key=lambda r: (r["repeat"], order.index(r["features"])))  # as a run from repeat 0
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
