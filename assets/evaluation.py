@@ -102,7 +102,11 @@ class EvaluationSettings(dg.ConfigurableResource):
     stop_se: float | None = Field(
         default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."
     )
-    n_jobs: int = Field(default=1, ge=1, description="Cores per forest (the results do not depend on it).")
+    n_jobs: int = Field(
+        default=1,
+        ge=1,
+        description="Cores per forest (scikit-learn's forests do not depend on it; oneDAL's do).",
+    )
     normalisation: Literal[NORMALISATIONS] = Field(
         default=DEFAULT_NORMALISATION,
         description="How features are made comparable across drivers: driver_median (the default, beyond the "

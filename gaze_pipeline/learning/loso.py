@@ -295,7 +295,8 @@ def loso_fold(
         Feature set name to columns; default ``compared_features(preset.eyelids)`` (``head`` and
         ``head_eye``).
     n_jobs : int, default 1
-        Cores per forest (the results do not depend on it).
+        Cores per forest. scikit-learn's forests do not depend on it; oneDAL's do (another thread
+        count grows other trees: ``benchmarks/forest_threads.py``).
     done : DataFrame, optional
         This fold's results for its first repeats (each feature set's ``0 .. k-1``, as this function
         returned them, e.g. saved by a run that stopped): each set goes on from its repeat ``k``
