@@ -25,6 +25,7 @@ __all__ = [
     "loso_means",
     "peak_mb",
     "run_child",
+    "run_children",
     "warehouse_eligible",
     "warehouse_features",
 ]
@@ -84,9 +85,25 @@ def peak_mb(field: str = "VmHWM") -> float:
 def run_child(script: str, spec: dict) -> dict:
     """Run ``script --child SPEC`` in a fresh process, so its peak memory is its own; the JSON of its
     last line of output. RuntimeError with the end of its stderr if it fails."""
-    out = subprocess.run(
-        [sys.executable, script, "--child", json.dumps(spec)], capture_output=True, text=True
-    )
-    if out.returncode:
-        raise RuntimeError(out.stderr[-3000:])
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    (out,) = run_children(script, [spec])
+    return out
+
+
+def run_children(script: str, specs: list[dict]) -> list[dict]:
+    """:func:`run_child` of every spec, all started together (to measure them sharing the machine)."""
+    procs = [
+        subprocess.Popen(
+            [sys.executable, script, "--child", json.dumps(spec)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        for spec in specs
+    ]
+    outs = []
+    for proc in procs:
+        stdout, stderr = proc.communicate()
+        if proc.returncode:
+            raise RuntimeError(stderr[-3000:])
+        outs.append(json.loads(stdout.strip().splitlines()[-1]))
+    return outs

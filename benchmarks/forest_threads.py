@@ -18,14 +18,13 @@ measure the paper's 2000.
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from _common import warehouse_eligible, warehouse_features
+from _common import run_children, warehouse_eligible, warehouse_features
 
 
 def grow(spec: dict) -> dict:
@@ -44,25 +43,6 @@ def grow(spec: dict) -> dict:
     _, proba = forest_votes(X, y, test[columns].to_numpy(), preset, seed, spec["n_jobs"])
     end = time.time()
     return {"start": start, "end": end, "frames": len(train_idx), "votes": proba.tolist()}
-
-
-def children(spec: dict, n_jobs: int, at_once: int) -> list[dict]:
-    procs = [
-        subprocess.Popen(
-            [sys.executable, __file__, "--child", json.dumps(spec | {"n_jobs": n_jobs})],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for _ in range(at_once)
-    ]
-    out = []
-    for proc in procs:
-        stdout, stderr = proc.communicate()
-        if proc.returncode:
-            raise RuntimeError(stderr[-3000:])
-        out.append(json.loads(stdout.strip().splitlines()[-1]))
-    return out
 
 
 def main() -> int:
@@ -86,8 +66,8 @@ def main() -> int:
         return 2
     driver = args.driver or warehouse_eligible(args.warehouse)[0]
     spec = {"warehouse": str(args.warehouse), "driver": driver, "trees": args.trees, "engine": args.engine}
-    (two_threads,) = children(spec, 2, 1)
-    pair = children(spec, 1, 2)
+    (two_threads,) = run_children(__file__, [spec | {"n_jobs": 2}])
+    pair = run_children(__file__, [spec | {"n_jobs": 1}] * 2)
     one = two_threads["end"] - two_threads["start"]
     both = max(c["end"] for c in pair) - min(c["start"] for c in pair)
     each = [c["end"] - c["start"] for c in pair]
