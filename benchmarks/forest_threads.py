@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from _common import run_children, warehouse_eligible, warehouse_features
+from _common import run_child, run_children, warehouse_eligible, warehouse_features
 
 
 def grow(spec: dict) -> dict:
@@ -66,7 +66,7 @@ def main() -> int:
         return 2
     driver = args.driver or warehouse_eligible(args.warehouse)[0]
     spec = {"warehouse": str(args.warehouse), "driver": driver, "trees": args.trees, "engine": args.engine}
-    (two_threads,) = run_children(__file__, [spec | {"n_jobs": 2}])
+    two_threads = run_child(__file__, spec | {"n_jobs": 2})
     pair = run_children(__file__, [spec | {"n_jobs": 1}] * 2)
     one = two_threads["end"] - two_threads["start"]
     both = max(c["end"] for c in pair) - min(c["start"] for c in pair)
