@@ -1,0 +1,181 @@
+"""Rewrite the tables of ``docs/results/2026-12-21-paper-size.md`` from the record in this folder.
+
+Everything from its "## Folds grown so far" heading to the end, and the first sentence under "## How
+far it is", come from ``identities_folds_driver_median.{json,parquet}`` and
+``identities_repeats_driver_median.parquet`` (written by ``benchmarks/identities.py --record``); the
+rest of the document is prose and is left as it is. Run from the project root after a session's
+folds, then read the diff:
+
+    python docs/results/paper-size/tables.py
+"""
+
+import json
+import re
+import textwrap
+from pathlib import Path
+
+import pandas as pd
+
+from gaze_pipeline import evaluation as ev
+from gaze_pipeline.learning import standard_errors
+from gaze_pipeline.learning.presets import PRESETS
+
+HERE = Path(__file__).resolve().parent
+DOC = HERE.parent / "2026-12-21-paper-size.md"
+SETS = (("head", "head"), ("head_eye", "head + eye"))
+#: Folds grown before the record kept the machine's load (b8501e8), as the runs' logs told.
+MACHINE = {
+    "d002": "shared: two `demo` workers left running by mistake, then the CI simulation",
+    "d003": "alone",
+    "d004": "alone (a 1-minute test run beside it)",
+    "d005": "alone (the fast test tier, 1 minute, beside it)",
+}
+TOTAL_FOLDS = 26  # the population's eligible drivers (benchmarks/identities.py prints them)
+
+
+def machine(meta: dict, driver: str) -> str:
+    if driver in MACHINE:
+        return MACHINE[driver]
+    load = meta.get("load_15min", {}).get(driver)
+    # 2 is both cores on the forest; more means something else ran beside the fold.
+    return f"alone, load {load:.2f}" if load is not None and load <= 2.1 else f"shared, load {load}"
+
+
+def listed(items: list[str]) -> str:
+    """a, b, and c."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + ", and " + items[-1]
+
+
+def set_cell(rows: pd.DataFrame, se: bool = False) -> str:
+    """repeats / kept accuracy / kept share / every decision (/ SE), means over repeats."""
+    cells = [
+        str(rows.repeat.nunique()),
+        f"{100 * rows.accuracy.mean():.1f}%",
+        f"{100 * rows.kept_share.mean():.1f}%",
+        f"{100 * rows.accuracy_all.mean():.1f}%",
+    ]
+    if se:
+        (se_,) = standard_errors(rows[["features", "accuracy"]].to_dict("records")).values()
+        cells.append(f"{100 * se_:.2f}")
+    return " / ".join(cells)
+
+
+def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: int) -> str:
+    folds = sorted(meta["seconds"])
+    n_repeats = rows.groupby(["driver", "features"]).repeat.nunique()
+    minimum = int(n_repeats.min())
+    longer = [(d, fs, int(n)) for (d, fs), n in n_repeats.items() if n > minimum]
+    capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head"})
+    said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if n < cap]
+    if capped:
+        said.append(" and ".join(f"{d}'s" for d in capped) + f" head sets ran to the {cap}-repeat cap")
+    partway = sorted(repeats.driver.astype(str).unique())
+    lines = [
+        "## Folds grown so far",
+        "",
+        f"Every fold but {len({d for d, _, _ in longer})} stopped at the stopping rule's minimum of "
+        f"{minimum} repeats per feature set (standard errors far under 0.5 points); {listed(said)}."
+        + (f" {listed(partway)} {'is' if len(partway) == 1 else 'are'} part-way (below)." if partway else ""),
+        "",
+        "| fold | head: repeats / kept accuracy / kept share / every decision | head + eye | seconds "
+        "| s per forest | machine |",
+        "|:--|:--|:--|--:|--:|:--|",
+    ]
+    alone, per_forest = [], {}
+    for d in folds:
+        fold = rows[rows.driver == d]
+        seconds = meta["seconds"][d]
+        per_forest[d] = seconds / len(fold)
+        where = machine(meta, d)
+        if where.startswith("alone"):
+            alone.append(d)
+        cells = [set_cell(fold[fold.features == fs]) for fs, _ in SETS]
+        lines.append(f"| {d} | {cells[0]} | {cells[1]} | {seconds:.0f} | {per_forest[d]:.0f} | {where} |")
+
+    t = ev.overall(rows).set_index("features")
+    per = ev.per_driver_accuracy(rows).set_index("driver")
+    every = {fs: 100 * per[f"accuracy_all_{fs}"] for fs, _ in SETS}
+
+    def row(label: str, cell, target: str = "") -> str:
+        return f"| {label} | {cell('head')} | {cell('head_eye')} |" + (f" {target} |" if target else " |")
+
+    hours = sum(meta["seconds"].values()) / 3600
+    lines += [
+        "",
+        f"Over these {len(folds)} folds (each driver weighing the same, as the paper's table):",
+        "",
+        "| | head | head + eye | target |",
+        "|:--|--:|--:|:--|",
+        row("kept accuracy", lambda fs: f"{100 * t.accuracy[fs]:.1f}%", "head >= 85%"),
+        row("kept share", lambda fs: f"{100 * t.kept_share[fs]:.1f}%", "head >= 5%"),
+        row(
+            "every decision", lambda fs: f"{100 * t.accuracy_all[fs]:.1f}%", "head >= 60%, head + eye >= 72%"
+        ),
+        row("decisions / s, frames with features", lambda fs: f"{t.decision_rate_detected_hz[fs]:.2f}"),
+        row("decisions / s, all frames", lambda fs: f"{t.decision_rate_all_hz[fs]:.2f}"),
+        row(
+            "every decision per driver: sd / min",
+            lambda fs: f"{every[fs].std(ddof=1):.1f} / {every[fs].min():.1f} points",
+        ),
+        "",
+        f"{len(rows)} forests, {hours:.2f} h of folds. r(owlness, increase) and the groups need every "
+        "fold (the groups' bounds are quantiles over all drivers), so they wait for the table.",
+        "",
+    ]
+    quick = [d for d in alone if d not in capped]
+    mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick)
+    cpu = sorted(set(meta.get("cpu", {}).values())) or ["unknown"]
+    left = TOTAL_FOLDS - len(folds)
+    fastest, slowest = min(per_forest[d] for d in alone), max(per_forest[d] for d in alone)
+    lines += [
+        f"This CPU ({', '.join(cpu)}, 2 cores, AVX-512) grows a 2000-tree forest in {fastest:.0f}-"
+        f"{slowest:.0f} s with both cores (folds grown alone), against 67 s on an earlier session's "
+        f"machine. Of the {left} folds left, one that stops within a few repeats a set takes about "
+        f"{mean_quick:.0f} s (the mean of the folds grown alone, {' and '.join(capped)} left out); one "
+        f"whose head set runs to the {cap}-repeat cap took "
+        + ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in capped)
+        + ". Written from the record by `python docs/results/paper-size/tables.py`; the run above prints "
+        "the per-fold table too (`fold_table` in `benchmarks/identities.py`).",
+    ]
+    if partway:
+        lines += [
+            "",
+            "### Folds part-way",
+            "",
+            "Means over the repeats so far; SE: standard error of kept accuracy, in points.",
+            "",
+            "| fold | head: repeats / kept accuracy / kept share / every decision / SE | head + eye "
+            "| forests | seconds |",
+            "|:--|:--|:--|--:|--:|",
+        ]
+        for d in partway:
+            part = repeats[repeats.driver.astype(str) == d]
+            cells = [set_cell(part[part.features == fs], se=True) for fs, _ in SETS]
+            lines.append(f"| {d} | {cells[0]} | {cells[1]} | {len(part)} | {meta['repeat_seconds'][d]:.0f} |")
+    # Prose lines wrapped as the rest of the document; table rows as they are.
+    return "\n".join(line if line.startswith("|") else textwrap.fill(line, 100) for line in lines) + "\n"
+
+
+def main() -> None:
+    meta = json.loads((HERE / "identities_folds_driver_median.json").read_text())
+    rows = pd.read_parquet(HERE / "identities_folds_driver_median.parquet")
+    repeats_path = HERE / "identities_repeats_driver_median.parquet"
+    repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else rows.iloc[:0]
+    cap = PRESETS[meta["settings"]["preset"]].repeats
+    doc = DOC.read_text()
+    head, _ = doc.split("## Folds grown so far", 1)
+    partway = sorted(repeats.driver.astype(str).unique())
+    grown = len(meta["seconds"])
+    status = (
+        f"Not finished: {grown} of {TOTAL_FOLDS} folds are grown"
+        + (f", and {listed(partway)} {'is' if len(partway) == 1 else 'are'} part-way." if partway else ".")
+        if grown < TOTAL_FOLDS
+        else f"Finished: all {TOTAL_FOLDS} folds are grown."
+    )
+    # The first sentence under the heading: "Not finished: ... part-way." or "Finished: ...".
+    head = re.sub(r"(## How far it is\n\n)[^.]*\.", lambda m: m.group(1) + status, head, count=1)
+    DOC.write_text(head + grown_section(meta, rows, repeats, cap))
+
+
+if __name__ == "__main__":
+    main()
