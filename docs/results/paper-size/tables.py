@@ -122,7 +122,10 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
         "fold (the groups' bounds are quantiles over all drivers), so they wait for the table.",
         "",
     ]
-    quick = [d for d in alone if d not in capped]
+    # Folds whose head set ran to or near the cap (d012, d018, d022: lizards or drivers with few
+    # kept head decisions) take hours; the estimate for the others leaves them out.
+    long = sorted({d for d, fs, n in longer if n >= cap // 2})
+    quick = [d for d in alone if d not in long]
     mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick)
     cpu = sorted(set(meta.get("cpu", {}).values())) or ["unknown"]
     left = TOTAL_FOLDS - len(folds)
@@ -130,10 +133,10 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
     lines += [
         f"This CPU ({', '.join(cpu)}, 2 cores, AVX-512) grows a 2000-tree forest in {fastest:.0f}-"
         f"{slowest:.0f} s with both cores (folds grown alone), against 67 s on an earlier session's "
-        f"machine. Of the {left} folds left, one that stops within a few repeats a set takes about "
-        f"{mean_quick:.0f} s (the mean of the folds grown alone, {' and '.join(capped)} left out); one "
-        f"whose head set runs to the {cap}-repeat cap took "
-        + ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in capped)
+        f"machine. Of the {left} folds left, one whose sets stop within a few dozen repeats takes about "
+        f"{mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} left out); one whose "
+        f"head set runs to {cap // 2} repeats or more took "
+        + ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in long)
         + ". Written from the record by `python docs/results/paper-size/tables.py`; the run above prints "
         "the per-fold table too (`fold_table` in `benchmarks/identities.py`).",
     ]
