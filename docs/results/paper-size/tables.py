@@ -38,7 +38,9 @@ def machine(meta: dict, driver: str) -> str:
         return MACHINE[driver]
     load = meta.get("load_15min", {}).get(driver)
     # 2 is both cores on the forest; more means something else ran beside the fold.
-    return f"alone, load {load:.2f}" if load is not None and load <= 2.1 else f"shared, load {load}"
+    if load is None:
+        return "load not recorded"
+    return f"alone, load {load:.2f}" if load <= 2.1 else f"shared, load {load:.2f}"
 
 
 def listed(items: list[str]) -> str:
@@ -66,7 +68,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
     minimum = int(n_repeats.min())
     longer = [(d, fs, int(n)) for (d, fs), n in n_repeats.items() if n > minimum]
     capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head"})
-    said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if n < cap]
+    said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if d not in capped or fs != "head"]
     if capped:
         said.append(" and ".join(f"{d}'s" for d in capped) + f" head sets ran to the {cap}-repeat cap")
     partway = sorted(repeats.driver.astype(str).unique())
