@@ -179,6 +179,14 @@ def main() -> None:
     )
     # The first sentence under the heading: "Not finished: ... part-way." or "Finished: ...".
     head = re.sub(r"(## How far it is\n\n)[^.]*\.", lambda m: m.group(1) + status, head, count=1)
+    # ... and its paragraph wrapped again, as the status sentence's length changes.
+    head = re.sub(
+        r"(## How far it is\n\n)(.+?)\n\n",
+        lambda m: m.group(1) + textwrap.fill(" ".join(m.group(2).split()), 100) + "\n\n",
+        head,
+        count=1,
+        flags=re.S,
+    )
     DOC.write_text(head + grown_section(meta, rows, repeats, cap))
 
 
