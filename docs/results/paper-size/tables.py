@@ -11,6 +11,7 @@ folds, then read the diff:
 
 import json
 import re
+import sys
 import textwrap
 from pathlib import Path
 
@@ -21,6 +22,9 @@ from gaze_pipeline.learning import standard_errors
 from gaze_pipeline.learning.presets import PRESETS
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[2] / "benchmarks"))
+from identities import fold_table  # noqa: E402  (the per-fold means the run prints)
+
 DOC = HERE.parent / "2026-12-21-paper-size.md"
 SETS = (("head", "head"), ("head_eye", "head + eye"))
 #: Folds grown before the record kept the machine's load (b8501e8), as the runs' logs told.
@@ -30,16 +34,14 @@ MACHINE = {
     "d004": "alone (a 1-minute test run beside it)",
     "d005": "alone (the fast test tier, 1 minute, beside it)",
 }
-TOTAL_FOLDS = 26  # the population's eligible drivers (benchmarks/identities.py prints them)
 
 
-def machine(meta: dict, driver: str) -> str:
+def machine(driver: str, load: float) -> str:
     if driver in MACHINE:
         return MACHINE[driver]
-    load = meta.get("load_15min", {}).get(driver)
-    # 2 is both cores on the forest; more means something else ran beside the fold.
-    if load is None:
+    if pd.isna(load):
         return "load not recorded"
+    # 2 is both cores on the forest; more means something else ran beside the fold.
     return f"alone, load {load:.2f}" if load <= 2.1 else f"shared, load {load:.2f}"
 
 
@@ -48,22 +50,23 @@ def listed(items: list[str]) -> str:
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + ", and " + items[-1]
 
 
-def set_cell(rows: pd.DataFrame, se: bool = False) -> str:
-    """repeats / kept accuracy / kept share / every decision (/ SE), means over repeats."""
-    cells = [
-        str(rows.repeat.nunique()),
-        f"{100 * rows.accuracy.mean():.1f}%",
-        f"{100 * rows.kept_share.mean():.1f}%",
-        f"{100 * rows.accuracy_all.mean():.1f}%",
-    ]
-    if se:
-        (se_,) = standard_errors(rows[["features", "accuracy"]].to_dict("records")).values()
-        cells.append(f"{100 * se_:.2f}")
-    return " / ".join(cells)
+def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[str]:
+    """Per feature set, from a row of :func:`fold_table`: repeats / kept accuracy / kept share /
+    every decision (/ standard error of kept accuracy, in points)."""
+    cells = []
+    for fs, _ in SETS:
+        cell = [str(per[f"{fs} repeats"])] + [
+            f"{100 * per[f'{fs} {name}']:.1f}%" for name in ("kept_accuracy", "kept_share", "every_decision")
+        ]
+        if errors is not None:
+            cell.append(f"{100 * errors[fs]:.2f}")
+        cells.append(" / ".join(cell))
+    return cells
 
 
-def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: int) -> str:
-    folds = sorted(meta["seconds"])
+def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], cap: int) -> str:
+    table = fold_table(rows, meta)
+    folds = list(table.index)
     n_repeats = rows.groupby(["driver", "features"]).repeat.nunique()
     minimum = int(n_repeats.min())
     longer = [(d, fs, int(n)) for (d, fs), n in n_repeats.items() if n > minimum]
@@ -71,7 +74,6 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
     said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if d not in capped or fs != "head"]
     if capped:
         said.append(" and ".join(f"{d}'s" for d in capped) + f" head sets ran to the {cap}-repeat cap")
-    partway = sorted(repeats.driver.astype(str).unique())
     lines = [
         "## Folds grown so far",
         "",
@@ -83,16 +85,15 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
         "| s per forest | machine |",
         "|:--|:--|:--|--:|--:|:--|",
     ]
-    alone, per_forest = [], {}
-    for d in folds:
-        fold = rows[rows.driver == d]
-        seconds = meta["seconds"][d]
-        per_forest[d] = seconds / len(fold)
-        where = machine(meta, d)
+    alone = []
+    for d, per in table.iterrows():
+        where = machine(d, per["load, 15 min"])
         if where.startswith("alone"):
             alone.append(d)
-        cells = [set_cell(fold[fold.features == fs]) for fs, _ in SETS]
-        lines.append(f"| {d} | {cells[0]} | {cells[1]} | {seconds:.0f} | {per_forest[d]:.0f} | {where} |")
+        cells = set_cells(per)
+        lines.append(
+            f"| {d} | {cells[0]} | {cells[1]} | {per.seconds:.0f} | {per['s per forest']:.0f} | {where} |"
+        )
 
     t = ev.overall(rows).set_index("features")
     per = ev.per_driver_accuracy(rows).set_index("driver")
@@ -130,8 +131,8 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
     quick = [d for d in alone if d not in long]
     mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick)
     cpu = sorted(set(meta.get("cpu", {}).values())) or ["unknown"]
-    left = TOTAL_FOLDS - len(folds)
-    fastest, slowest = min(per_forest[d] for d in alone), max(per_forest[d] for d in alone)
+    left = len(meta["population"]) - len(folds)
+    fastest, slowest = table["s per forest"][alone].min(), table["s per forest"][alone].max()
     lines += [
         f"This CPU ({', '.join(cpu)}, 2 cores, AVX-512) grows a 2000-tree forest in {fastest:.0f}-"
         f"{slowest:.0f} s with both cores (folds grown alone), against 67 s on an earlier session's "
@@ -153,9 +154,9 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, cap: in
             "| forests | seconds |",
             "|:--|:--|:--|--:|--:|",
         ]
-        for d in partway:
+        for d, per in fold_table(repeats, meta).iterrows():
             part = repeats[repeats.driver.astype(str) == d]
-            cells = [set_cell(part[part.features == fs], se=True) for fs, _ in SETS]
+            cells = set_cells(per, standard_errors(part[["features", "accuracy"]].to_dict("records")))
             lines.append(f"| {d} | {cells[0]} | {cells[1]} | {len(part)} | {meta['repeat_seconds'][d]:.0f} |")
     # Prose lines wrapped as the rest of the document; table rows as they are.
     return "\n".join(line if line.startswith("|") else textwrap.fill(line, 100) for line in lines) + "\n"
@@ -170,24 +171,23 @@ def main() -> None:
     doc = DOC.read_text()
     head, _ = doc.split("## Folds grown so far", 1)
     partway = sorted(repeats.driver.astype(str).unique())
-    grown = len(meta["seconds"])
+    grown, total = len(meta["seconds"]), len(meta["population"])  # the population: eligible drivers
     status = (
-        f"Not finished: {grown} of {TOTAL_FOLDS} folds are grown"
+        f"Not finished: {grown} of {total} folds are grown"
         + (f", and {listed(partway)} {'is' if len(partway) == 1 else 'are'} part-way." if partway else ".")
-        if grown < TOTAL_FOLDS
-        else f"Finished: all {TOTAL_FOLDS} folds are grown."
+        if grown < total
+        else f"Finished: all {total} folds are grown."
     )
-    # The first sentence under the heading: "Not finished: ... part-way." or "Finished: ...".
-    head = re.sub(r"(## How far it is\n\n)[^.]*\.", lambda m: m.group(1) + status, head, count=1)
-    # ... and its paragraph wrapped again, as the status sentence's length changes.
+    # The first sentence under the heading ("Not finished: ..." or "Finished: ...") is the status,
+    # and the paragraph is wrapped again, as the status's length changes.
     head = re.sub(
-        r"(## How far it is\n\n)(.+?)\n\n",
-        lambda m: m.group(1) + textwrap.fill(" ".join(m.group(2).split()), 100) + "\n\n",
+        r"(## How far it is\n\n)[^.]*\.(.*?)\n\n",
+        lambda m: m.group(1) + textwrap.fill(" ".join((status + m.group(2)).split()), 100) + "\n\n",
         head,
         count=1,
         flags=re.S,
     )
-    DOC.write_text(head + grown_section(meta, rows, repeats, cap))
+    DOC.write_text(head + grown_section(meta, rows, repeats, partway, cap))
 
 
 if __name__ == "__main__":
