@@ -73,7 +73,9 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head"})
     said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if d not in capped or fs != "head"]
     if capped:
-        said.append(" and ".join(f"{d}'s" for d in capped) + f" head sets ran to the {cap}-repeat cap")
+        names = [f"{d}'s" for d in capped]
+        names = ", ".join(names[:-1]) + " and " + names[-1] if len(names) > 1 else names[0]
+        said.append(f"{names} head {'sets' if len(capped) > 1 else 'set'} ran to the {cap}-repeat cap")
     lines = [
         "## Folds grown so far",
         "",
