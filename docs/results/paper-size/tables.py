@@ -127,7 +127,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
         "fold (the groups' bounds are quantiles over all drivers), so they wait for the table.",
         "",
     ]
-    # Folds whose head set ran to or near the cap (d012, d018, d022: lizards or drivers with few
+    # Folds whose head set ran to or near the cap (lizards, or drivers with few
     # kept head decisions) take hours; the estimate for the others leaves them out.
     long = sorted({d for d, fs, n in longer if n >= cap // 2})
     quick = [d for d in alone if d not in long]
