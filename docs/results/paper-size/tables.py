@@ -46,8 +46,10 @@ def machine(driver: str, load: float) -> str:
 
 
 def listed(items: list[str]) -> str:
-    """a, b, and c."""
-    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + ", and " + items[-1]
+    """a; a and b; a, b, and c."""
+    if len(items) <= 2:
+        return " and ".join(items)
+    return ", ".join(items[:-1]) + ", and " + items[-1]
 
 
 def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[str]:
@@ -73,8 +75,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head"})
     said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if d not in capped or fs != "head"]
     if capped:
-        names = [f"{d}'s" for d in capped]
-        names = ", ".join(names[:-1]) + " and " + names[-1] if len(names) > 1 else names[0]
+        names = listed([f"{d}'s" for d in capped])
         said.append(f"{names} head {'sets' if len(capped) > 1 else 'set'} ran to the {cap}-repeat cap")
     lines = [
         "## Folds grown so far",
