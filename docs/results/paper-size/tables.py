@@ -52,13 +52,18 @@ def listed(items: list[str]) -> str:
     return ", ".join(items[:-1]) + ", and " + items[-1]
 
 
+def percent(value: float) -> str:
+    # Kept accuracy is undefined (NaN) where no repeat kept a decision.
+    return "none kept" if pd.isna(value) else f"{100 * value:.1f}%"
+
+
 def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[str]:
     """Per feature set, from a row of :func:`fold_table`: repeats / kept accuracy / kept share /
     every decision (/ standard error of kept accuracy, in points)."""
     cells = []
     for fs, _ in SETS:
         cell = [str(per[f"{fs} repeats"])] + [
-            f"{100 * per[f'{fs} {name}']:.1f}%" for name in ("kept_accuracy", "kept_share", "every_decision")
+            percent(per[f"{fs} {name}"]) for name in ("kept_accuracy", "kept_share", "every_decision")
         ]
         if errors is not None:
             cell.append(f"{100 * errors[fs]:.2f}")
