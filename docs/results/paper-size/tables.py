@@ -77,11 +77,23 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     n_repeats = rows.groupby(["driver", "features"]).repeat.nunique()
     minimum = int(n_repeats.min())
     longer = [(d, fs, int(n)) for (d, fs), n in n_repeats.items() if n > minimum]
-    capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head"})
-    said = [f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if d not in capped or fs != "head"]
+    # With no kept decision in any repeat, kept accuracy has no standard error: the rule never stops.
+    none_kept = {key for key, n in rows.groupby(["driver", "features"]).accuracy.count().items() if n == 0}
+    capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head" and (d, fs) not in none_kept})
+    said = [
+        f"{d}'s {dict(SETS)[fs]} set took {n}"
+        for d, fs, n in longer
+        if (d, fs) not in none_kept and (d not in capped or fs != "head")
+    ]
     if capped:
         names = listed([f"{d}'s" for d in capped])
         said.append(f"{names} head {'sets' if len(capped) > 1 else 'set'} ran to the {cap}-repeat cap")
+    for d, fs, n in longer:
+        if (d, fs) in none_kept:
+            said.append(
+                f"{d}'s {dict(SETS)[fs]} set kept no decision in any of its {n} repeats (so its kept "
+                "accuracy has no standard error, and only the cap stops it)"
+            )
     lines = [
         "## Folds grown so far",
         "",
