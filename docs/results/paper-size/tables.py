@@ -77,7 +77,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     n_repeats = rows.groupby(["driver", "features"]).repeat.nunique()
     minimum = int(n_repeats.min())
     longer = [(d, fs, int(n)) for (d, fs), n in n_repeats.items() if n > minimum]
-    # With no kept decision in any repeat, kept accuracy has no standard error: the rule never stops.
+    # With no kept decision in any repeat, kept accuracy has no standard error: only the cap stops.
     none_kept = {key for key, n in rows.groupby(["driver", "features"]).accuracy.count().items() if n == 0}
     capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head" and (d, fs) not in none_kept})
     said = [
@@ -123,6 +123,15 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
         return f"| {label} | {cell('head')} | {cell('head_eye')} |" + (f" {target} |" if target else " |")
 
     hours = sum(meta["seconds"].values()) / 3600
+    unkept = ""  # the mean of kept accuracy skips drivers that keep none
+    for fs, name in SETS:
+        drivers = sorted(d for d, f in none_kept if f == fs)
+        if drivers:
+            verb = "keep" if len(drivers) > 1 else "keeps"
+            unkept += (
+                f" {name.capitalize()} kept accuracy is over the drivers that keep a decision: "
+                f"{listed(drivers)} {verb} none."
+            )
     lines += [
         "",
         f"Over these {len(folds)} folds (each driver weighing the same, as the paper's table):",
@@ -141,8 +150,8 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
             lambda fs: f"{every[fs].std(ddof=1):.1f} / {every[fs].min():.1f} points",
         ),
         "",
-        f"{len(rows)} forests, {hours:.2f} h of folds. r(owlness, increase) and the groups need every "
-        "fold (the groups' bounds are quantiles over all drivers), so they wait for the table.",
+        f"{len(rows)} forests, {hours:.2f} h of folds.{unkept} r(owlness, increase) and the groups need "
+        "every fold (the groups' bounds are quantiles over all drivers), so they wait for the table.",
         "",
     ]
     # Folds whose head set ran to or near the cap (lizards, or drivers with few
