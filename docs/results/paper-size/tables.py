@@ -74,26 +74,28 @@ def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[st
 def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], cap: int) -> str:
     table = fold_table(rows, meta)
     folds = list(table.index)
-    n_repeats = rows.groupby(["driver", "features"]).repeat.nunique()
-    minimum = int(n_repeats.min())
-    longer = [(d, fs, int(n)) for (d, fs), n in n_repeats.items() if n > minimum]
+    per_set = rows.groupby(["driver", "features"]).agg(
+        repeats=("repeat", "nunique"), kept=("accuracy", "count")
+    )
+    minimum = int(per_set.repeats.min())
+    longer = [(d, fs, int(n)) for (d, fs), n in per_set.repeats.items() if n > minimum]
     # With no kept decision in any repeat, kept accuracy has no standard error: only the cap stops.
-    none_kept = {key for key, n in rows.groupby(["driver", "features"]).accuracy.count().items() if n == 0}
-    capped = sorted({d for d, fs, n in longer if n >= cap and fs == "head" and (d, fs) not in none_kept})
+    none_kept = set(per_set.index[per_set.kept == 0])
+    capped = sorted(d for d, fs, n in longer if fs == "head" and n >= cap and (d, fs) not in none_kept)
     said = [
         f"{d}'s {dict(SETS)[fs]} set took {n}"
         for d, fs, n in longer
-        if (d, fs) not in none_kept and (d not in capped or fs != "head")
+        if (d, fs) not in none_kept and not (fs == "head" and d in capped)
     ]
     if capped:
         names = listed([f"{d}'s" for d in capped])
         said.append(f"{names} head {'sets' if len(capped) > 1 else 'set'} ran to the {cap}-repeat cap")
-    for d, fs, n in longer:
-        if (d, fs) in none_kept:
-            said.append(
-                f"{d}'s {dict(SETS)[fs]} set kept no decision in any of its {n} repeats (so its kept "
-                "accuracy has no standard error, and only the cap stops it)"
-            )
+    said += [
+        f"{d}'s {dict(SETS)[fs]} set kept no decision in any of its {n} repeats (so its kept accuracy "
+        "has no standard error, and only the cap stops it)"
+        for d, fs, n in longer
+        if (d, fs) in none_kept
+    ]
     lines = [
         "## Folds grown so far",
         "",
