@@ -136,6 +136,12 @@ def record_paths(folder: Path, settings: dict) -> tuple[Path, Path, Path]:
     )
 
 
+def owlness_path(folder: Path) -> Path:
+    """The population's owlness (the ``owlness`` asset), recorded once every fold is grown, so that
+    the record alone gives the paper's table (``docs/results/paper-size/tables.py``)."""
+    return folder / "identities_owlness.parquet"
+
+
 def save_record(folder: Path, meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame) -> None:
     """Rows and the repeats of folds not ended first, then the json that lists the folds (and says
     what they were grown with), each through a temporary file and a rename."""
@@ -247,6 +253,9 @@ def evaluate(
         assert dg.materialize(
             [loso_results, owlness_asset, owl_lizard_groups], resources=resources, run_config=QUIET
         ).success
+        from gaze_pipeline.warehouse.atomic import write_parquet_atomic
+
+        write_parquet_atomic(store.read_table("owlness"), owlness_path(record))
     return meta, rows
 
 
@@ -276,16 +285,18 @@ def fold_table(rows: pd.DataFrame, meta: dict) -> pd.DataFrame:
     return per
 
 
-def paper_table(warehouse: Path) -> dict[str, float]:
-    """The paper's figures from a warehouse's loso_results, owlness and owl_lizard_groups."""
-    results = pd.read_parquet(warehouse / "loso_results.parquet")
-    groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
+def paper_table(
+    results: pd.DataFrame,
+    owl: pd.DataFrame,
+    lizard_below: float | None = None,
+    owl_above: float | None = None,
+) -> dict[str, float]:
+    """The paper's figures from ``loso_results`` (or a record's fold rows) and ``owlness``; the
+    groups' thresholds as :func:`~gaze_pipeline.evaluation.owl_lizard_groups` (unset: terciles, as
+    the ``owl_lizard_groups`` asset's default)."""
     t = ev.overall(results).set_index("features")
     per = ev.per_driver_accuracy(results)
-    _, summary = ev.owl_lizard_groups(
-        pd.read_parquet(warehouse / "owlness.parquet"), per, float(groups.lizard_below.iloc[0]),
-        float(groups.owl_above.iloc[0]),
-    )  # fmt: skip
+    groups, summary = ev.owl_lizard_groups(owl, per, lizard_below, owl_above)
     summary = summary.set_index("group")
     kept = results.groupby(["features", "driver"]).kept_decisions.sum().unstack(0)
     out = {}
@@ -311,6 +322,16 @@ def paper_table(warehouse: Path) -> dict[str, float]:
         out[f"repeats per fold, {name}: max"] = int(repeats.max())
     out["forests grown"] = len(results)
     return out
+
+
+def warehouse_table(warehouse: Path) -> dict[str, float]:
+    """:func:`paper_table` of a warehouse's ``loso_results`` and ``owlness``, with the thresholds its
+    ``owl_lizard_groups`` used."""
+    groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
+    return paper_table(
+        pd.read_parquet(warehouse / "loso_results.parquet"), pd.read_parquet(warehouse / "owlness.parquet"),
+        float(groups.lizard_below.iloc[0]), float(groups.owl_above.iloc[0]),
+    )  # fmt: skip
 
 
 def main() -> int:
@@ -390,7 +411,7 @@ def main() -> int:
             settings["engine"] = args.engine
         record = args.record or warehouse
         if normalisation == "paper" and demo_column:
-            columns[normalisation] = paper_table(warehouse)  # demo's own evaluation
+            columns[normalisation] = warehouse_table(warehouse)  # demo's own evaluation
             continue
         record.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
@@ -408,7 +429,7 @@ def main() -> int:
             print(f"{len(eligible) - len(seconds)} folds to grow: run the same command again "
                   f"(the record is in {record})")  # fmt: skip
             continue
-        columns[normalisation] = paper_table(warehouse) | {"fold hours": hours}
+        columns[normalisation] = warehouse_table(warehouse) | {"fold hours": hours}
     if not columns:
         return 0  # no normalisation has every fold yet
     table = pd.DataFrame(columns)

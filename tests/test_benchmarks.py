@@ -131,3 +131,39 @@ def test_the_fold_record_resumes_only_what_it_was_grown_on(bench, tmp_path):
     ids.save_record(tmp_path, meta, _fold_rows(["d001"]), _fold_rows([]))  # every fold ended
     assert not (tmp_path / "identities_repeats_driver_median.parquet").exists()
     assert ids.load_record(tmp_path, settings, population)[2].empty
+
+
+def test_the_paper_table_comes_from_a_records_rows_and_owlness(bench):
+    ids = bench("identities")
+    from gaze_pipeline.annotations import REGIONS
+
+    # Six drivers: the three lowest in owlness gain 30 points from eye pose, the others 5; d6 keeps
+    # no head decision, so its kept increase is undefined and the kept r is over the other five.
+    owlness = {"d1": 0.1, "d2": 0.15, "d3": 0.2, "d4": 0.5, "d5": 0.55, "d6": 0.6}
+    rows = []
+    for d, m in owlness.items():
+        gain = 0.3 if m < 0.3 else 0.05
+        for repeat in range(2):
+            for fs, every in (("head", 0.6), ("head_eye", 0.6 + gain)):
+                none = d == "d6" and fs == "head"
+                rows.append(
+                    {"driver": d, "repeat": repeat, "features": fs, "accuracy_all": every,
+                     "accuracy": np.nan if none else min(every + 0.1, 1.0),
+                     "kept_decisions": 0 if none else 40, "kept_share": 0.0 if none else 0.1,
+                     "natural_kept_share": 0.1,
+                     "decision_rate_detected_hz": 3.0, "decision_rate_all_hz": 2.5}
+                    | {f"accuracy_{r}": every for r in REGIONS}
+                )  # fmt: skip
+    owl = pd.DataFrame({"driver": list(owlness), "owlness": list(owlness.values())})
+    table = ids.paper_table(pd.DataFrame(rows), owl)
+    assert table["every decision, head"] == pytest.approx(0.6)
+    assert table["every decision, head + eye"] == pytest.approx(0.6 + (3 * 0.3 + 3 * 0.05) / 6)
+    assert table["drivers keeping no decision, head"] == 1
+    assert table["drivers keeping no decision, head + eye"] == 0
+    # Terciles: d1, d2 lizards; d5, d6 owls.
+    assert table["lizard increase, every decision"] == pytest.approx(0.3)
+    assert table["owl increase, every decision"] == pytest.approx(0.05)
+    assert table["r(owlness, increase), every decision"] < -0.9
+    assert table["r(owlness, increase), kept"] < -0.9  # d6 left out
+    assert table["repeats per fold, head: max"] == 2
+    assert table["forests grown"] == 24

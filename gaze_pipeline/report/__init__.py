@@ -2,7 +2,7 @@
 figures beside it (:mod:`.figures`: the glance timeline)."""
 
 from gaze_pipeline.report.figures import REGION_COLOURS, glance_timeline_figure
-from gaze_pipeline.report.report import BLANK, ReportInputs, markdown_table, write_report
+from gaze_pipeline.report.report import BLANK, ReportInputs, markdown_table, owlness_figure, write_report
 
 __all__ = [
     "BLANK",
@@ -10,5 +10,6 @@ __all__ = [
     "ReportInputs",
     "glance_timeline_figure",
     "markdown_table",
+    "owlness_figure",
     "write_report",
 ]

@@ -124,9 +124,23 @@ def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
     _save(fig, path)
 
 
-def _owlness_figure(
+def owlness_figure(
     groups: pd.DataFrame, r: dict[str, float], thresholds: tuple[float, float], threshold: float, path: Path
 ) -> None:
+    """Owlness against the accuracy increase from eye pose, kept decisions and every decision side by
+    side (the paper's per-user correlation figure), written to ``path`` as PNG.
+
+    Parameters
+    ----------
+    groups : DataFrame
+        :func:`~gaze_pipeline.evaluation.owl_lizard_groups`'s ``per_driver``.
+    r : dict
+        Pearson r per increase column (``increase``, ``increase_all``), for the titles.
+    thresholds : (float, float)
+        The groups' owlness bounds (lizard below, owl above), drawn as dashed lines.
+    threshold : float
+        The confidence threshold of the kept decisions, for the left title.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, sharey=True, layout="constrained")
     colors = {"lizard": "#55a868", "mixed": "#8172b2", "owl": "#c44e52"}
     for ax, column, what in (
@@ -273,7 +287,7 @@ def _write_figures(inputs: ReportInputs, out: Path) -> None:
     _region_increase_figure(inputs.overall, out / "region_increase.png")
     _per_driver_figure(inputs.accuracy, out / "per_driver_accuracy.png")
     r = {column: r for column, (r, _) in inputs.correlations.items()}
-    _owlness_figure(inputs.groups, r, inputs.thresholds, inputs.threshold, out / "owlness_increase.png")
+    owlness_figure(inputs.groups, r, inputs.thresholds, inputs.threshold, out / "owlness_increase.png")
     _tradeoff_figure(inputs.tradeoff, inputs.threshold, out / "confidence_tradeoff.png")
     _group_figure(inputs.group_summary, out / "groups.png")
     if inputs.timelines:

@@ -1,10 +1,11 @@
 """Rewrite the tables of ``docs/results/2026-12-21-paper-size.md`` from the record in this folder.
 
-Everything from its "## Folds grown so far" heading to the end, and the first sentence under "## How
-far it is", come from ``identities_folds_driver_median.{json,parquet}`` and
-``identities_repeats_driver_median.parquet`` (written by ``benchmarks/identities.py --record``); the
-rest of the document is prose and is left as it is. Run from the project root after a session's
-folds, then read the diff:
+Everything from its "## The paper's table" heading (once every fold is grown) or "## Folds grown so
+far" to the end, and the first sentence under "## How far it is", come from
+``identities_folds_driver_median.{json,parquet}``, ``identities_repeats_driver_median.parquet`` and,
+once every fold is grown, ``identities_owlness.parquet`` (all written by ``benchmarks/identities.py
+--record``), with the figure ``owlness_increase.png`` beside them; the rest of the document is prose
+and is left as it is. Run from the project root after a session's folds, then read the diff:
 
     python docs/results/paper-size/tables.py
 """
@@ -20,12 +21,16 @@ import pandas as pd
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline.learning import standard_errors
 from gaze_pipeline.learning.presets import PRESETS
+from gaze_pipeline.report import owlness_figure
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[2] / "benchmarks"))
-from identities import fold_table  # noqa: E402  (the per-fold means the run prints)
+from identities import fold_table, owlness_path, paper_table  # noqa: E402  (as the run prints them)
 
 DOC = HERE.parent / "2026-12-21-paper-size.md"
+FIGURE = HERE / "owlness_increase.png"
+#: The headings the generated part of the document starts at: the first one present.
+GENERATED = ("## The paper's table", "## Folds grown so far")
 SETS = (("head", "head"), ("head_eye", "head + eye"))
 #: Folds grown before the record kept the machine's load (b8501e8), as the runs' logs told.
 MACHINE = {
@@ -69,6 +74,117 @@ def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[st
             cell.append(f"{100 * errors[fs]:.2f}")
         cells.append(" / ".join(cell))
     return cells
+
+
+def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> str:
+    """The paper's table over every fold, the owl / lizard groups, each driver's owlness and
+    increase, and the figure of the two (written to :data:`FIGURE`)."""
+    f = paper_table(rows, owl)
+    per_driver, summary = ev.owl_lizard_groups(owl, ev.per_driver_accuracy(rows))
+    bounds = (float(per_driver.lizard_below.iloc[0]), float(per_driver.owl_above.iloc[0]))
+    r = {c: ev.owlness_increase_correlation(per_driver, c) for c in ("increase", "increase_all")}
+    owlness_figure(per_driver, {c: v for c, (v, _) in r.items()}, bounds, threshold, FIGURE)
+
+    def row(label: str, key: str, show, paper: str = "", target: str = "") -> str:
+        return (
+            f"| {label} | {show(f[f'{key}, head'])} | {show(f[f'{key}, head + eye'])} | {paper} | {target} |"
+        )
+
+    def pct(v: float) -> str:
+        return f"{100 * v:.1f}%"
+
+    sd, low = "every decision per driver, {}: sd", "every decision per driver, {}: min"
+    spread = {
+        name: f"{100 * f[sd.format(name)]:.1f} / {100 * f[low.format(name)]:.1f} points" for _, name in SETS
+    }
+    repeats = {
+        name: f"{f[f'repeats per fold, {name}: median']:.0f} / {f[f'repeats per fold, {name}: max']}"
+        for _, name in SETS
+    }
+    s = summary.set_index("group")
+    targets = [
+        (
+            f"head {pct(f['kept accuracy, head'])} on kept decisions with {pct(f['kept share, head'])} kept",
+            "head >= 85% with >= 5% kept",
+            f["kept accuracy, head"] >= 0.85 and f["kept share, head"] >= 0.05,
+        ),
+        (
+            f"every decision head {pct(f['every decision, head'])}",
+            "head >= 60%",
+            f["every decision, head"] >= 0.6,
+        ),
+        (
+            f"every decision head + eye {pct(f['every decision, head + eye'])}",
+            "head + eye >= 72%",
+            f["every decision, head + eye"] >= 0.72,
+        ),
+        (
+            f"lizards gain {100 * s.increase_all['lizard']:.1f} points over every decision, owls "
+            f"{100 * s.increase_all['owl']:.1f}",
+            "lizards gain more than owls",
+            s.increase_all["lizard"] > s.increase_all["owl"],
+        ),
+        (
+            f"r(owlness, increase) over every decision {r['increase_all'][0]:.2f}",
+            "<= -0.3",
+            r["increase_all"][0] <= -0.3,
+        ),
+    ]
+    left_out = r["increase"][1]
+    lines = [
+        "## The paper's table",
+        "",
+        f"Over all {rows.driver.nunique()} folds, each driver weighing the same, as the paper's table (its "
+        "figures: 40 real drivers, 100 repeats each, from its text):",
+        "",
+        "| | head | head + eye | the paper | target |",
+        "|:--|--:|--:|:--|:--|",
+        row("kept accuracy", "kept accuracy", pct, "89.2% / 94.6%", "head >= 85%"),
+        row("kept share", "kept share", pct, "7.1% (head + eye)", "head >= 5%"),
+        row("every decision", "every decision", pct, "", "head >= 60%, head + eye >= 72%"),
+        row(
+            "decisions / s, frames with features", "decisions/s detected", "{:.2f}".format, "2.3 (head + eye)"
+        ),
+        row("decisions / s, all frames", "decisions/s all frames", "{:.2f}".format, "1.3 (head + eye)"),
+        row("drivers keeping no decision", "drivers keeping no decision", str),
+        f"| every decision per driver: sd / min | {spread['head']} | {spread['head + eye']} | | |",
+        f"| repeats per fold: median / max | {repeats['head']} | {repeats['head + eye']} | 100 | |",
+        "",
+        "Targets (issue 26): "
+        + "; ".join(f"{what} ({target}): {'met' if ok else 'NOT met'}" for what, target, ok in targets)
+        + ".",
+        "",
+        f"r(owlness, increase) over kept decisions: {r['increase'][0]:.2f}"
+        + (f" ({listed(left_out)} left out: no kept head decision, so no increase)" if left_out else "")
+        + f"; over every decision: {r['increase_all'][0]:.2f}. Groups by owlness tercile (lizard below "
+        f"{bounds[0]:.3f}, owl above {bounds[1]:.3f}); increase: head + eye minus head, in points, mean "
+        "over the group's drivers:",
+        "",
+        "| group | drivers | owlness, mean | increase, kept: mean / sd | increase, every decision |",
+        "|:--|--:|--:|--:|--:|",
+    ]
+    for g, x in s.iterrows():
+        lines.append(
+            f"| {g} | {int(x.drivers)} | {x.owlness:.3f} | {100 * x.increase:.1f} / "
+            f"{100 * x.increase_std:.1f} | {100 * x.increase_all:.1f} |"
+        )
+    lines += [
+        "",
+        f"![owlness against the accuracy increase from eye pose](paper-size/{FIGURE.name})",
+        "",
+        "Each driver, by owlness (owlness: the paper's M over the driver's usable frames; accuracy: the "
+        "mean over repeats):",
+        "",
+        "| driver | owlness | group | every decision: head / head + eye / increase | kept: head / head + eye "
+        "/ increase |",
+        "|:--|--:|:--|:--|:--|",
+    ]
+    for _, d in per_driver.sort_values("owlness").iterrows():
+        every = f"{pct(d.accuracy_all_head)} / {pct(d.accuracy_all_head_eye)} / {100 * d.increase_all:.1f}"
+        increase = "none kept" if pd.isna(d.increase) else f"{100 * d.increase:.1f}"
+        kept = f"{percent(d.accuracy_head)} / {percent(d.accuracy_head_eye)} / {increase}"
+        lines.append(f"| {d.driver} | {d.owlness:.3f} | {d.group} | {every} | {kept} |")
+    return "\n".join(line if line.startswith("|") else textwrap.fill(line, 100) for line in lines) + "\n\n"
 
 
 def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], cap: int) -> str:
@@ -125,6 +241,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
         return f"| {label} | {cell('head')} | {cell('head_eye')} |" + (f" {target} |" if target else " |")
 
     hours = sum(meta["seconds"].values()) / 3600
+    left = len(meta["population"]) - len(folds)
     unkept = ""  # the mean of kept accuracy skips drivers that keep none
     for fs, name in SETS:
         drivers = sorted(d for d, f in none_kept if f == fs)
@@ -152,8 +269,13 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
             lambda fs: f"{every[fs].std(ddof=1):.1f} / {every[fs].min():.1f} points",
         ),
         "",
-        f"{len(rows)} forests, {hours:.2f} h of folds.{unkept} r(owlness, increase) and the groups need "
-        "every fold (the groups' bounds are quantiles over all drivers), so they wait for the table.",
+        f"{len(rows)} forests, {hours:.2f} h of folds.{unkept}"
+        + (
+            " r(owlness, increase) and the groups need every fold (the groups' bounds are quantiles over "
+            "all drivers), so they wait for the table."
+            if left
+            else ""
+        ),
         "",
     ]
     # Folds whose head set ran to or near the cap (lizards, or drivers with few
@@ -162,16 +284,22 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     quick = [d for d in alone if d not in long]
     mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick)
     cpu = sorted(set(meta.get("cpu", {}).values())) or ["unknown"]
-    left = len(meta["population"]) - len(folds)
     fastest, slowest = table["s per forest"][alone].min(), table["s per forest"][alone].max()
+    took = ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in long)
     lines += [
         f"This CPU ({', '.join(cpu)}, 2 cores, AVX-512) grows a 2000-tree forest in {fastest:.0f}-"
         f"{slowest:.0f} s with both cores (folds grown alone), against 67 s on an earlier session's "
-        f"machine. Of the {left} folds left, one whose sets stop within a few dozen repeats takes about "
-        f"{mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} left out); one whose "
-        f"head set runs to {cap // 2} repeats or more took "
-        + ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in long)
-        + ". Written from the record by `python docs/results/paper-size/tables.py`; the run above prints "
+        "machine. "
+        + (
+            f"Of the {left} folds left, one whose sets stop within a few dozen repeats takes about "
+            f"{mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} left out); one whose "
+            f"head set runs to {cap // 2} repeats or more took {took}."
+            if left
+            else f"A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average "
+            f"(the folds grown alone, {listed(long)} left out); one whose head set ran to {cap // 2} "
+            f"repeats or more took {took}."
+        )
+        + " Written from the record by `python docs/results/paper-size/tables.py`; the run above prints "
         "the per-fold table too (`fold_table` in `benchmarks/identities.py`).",
     ]
     if partway:
@@ -200,9 +328,16 @@ def main() -> None:
     repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else rows.iloc[:0]
     cap = PRESETS[meta["settings"]["preset"]].repeats
     doc = DOC.read_text()
-    head, _ = doc.split("## Folds grown so far", 1)
+    head = doc[: min(doc.index(h) for h in GENERATED if h in doc)]
     partway = sorted(repeats.driver.astype(str).unique())
     grown, total = len(meta["seconds"]), len(meta["population"])  # the population: eligible drivers
+    # The run records the population's owlness once every fold is grown (then the table, too).
+    owl = owlness_path(HERE)
+    paper = (
+        paper_section(rows, pd.read_parquet(owl), PRESETS[meta["settings"]["preset"]].confidence_threshold)
+        if grown == total and owl.is_file()
+        else ""
+    )
     status = (
         f"Not finished: {grown} of {total} folds are grown"
         + (f", and {listed(partway)} {'is' if len(partway) == 1 else 'are'} part-way." if partway else ".")
@@ -218,7 +353,7 @@ def main() -> None:
         count=1,
         flags=re.S,
     )
-    DOC.write_text(head + grown_section(meta, rows, repeats, partway, cap))
+    DOC.write_text(head + paper + grown_section(meta, rows, repeats, partway, cap))
 
 
 if __name__ == "__main__":
