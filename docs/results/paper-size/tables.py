@@ -79,11 +79,16 @@ def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[st
 def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> str:
     """The paper's table over every fold, the owl / lizard groups, each driver's owlness and
     increase, and the figure of the two (written to :data:`FIGURE`)."""
+    # The figures as the run prints them; the groups again only for what the dict leaves out (each
+    # driver's row, the groups' bounds, sizes and spread, the drivers the kept r leaves out).
     f = paper_table(rows, owl)
     per_driver, summary = ev.owl_lizard_groups(owl, ev.per_driver_accuracy(rows))
     bounds = (float(per_driver.lizard_below.iloc[0]), float(per_driver.owl_above.iloc[0]))
-    r = {c: ev.owlness_increase_correlation(per_driver, c) for c in ("increase", "increase_all")}
-    owlness_figure(per_driver, {c: v for c, (v, _) in r.items()}, bounds, threshold, FIGURE)
+    r = {
+        c: f[f"r(owlness, increase), {label}"]
+        for c, label in (("increase", "kept"), ("increase_all", "every decision"))
+    }
+    owlness_figure(per_driver, r, bounds, threshold, FIGURE)
 
     def row(label: str, key: str, show, paper: str = "", target: str = "") -> str:
         return (
@@ -119,18 +124,18 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
             f["every decision, head + eye"] >= 0.72,
         ),
         (
-            f"lizards gain {100 * s.increase_all['lizard']:.1f} points over every decision, owls "
-            f"{100 * s.increase_all['owl']:.1f}",
+            f"lizards gain {100 * f['lizard increase, every decision']:.1f} points over every decision, "
+            f"owls {100 * f['owl increase, every decision']:.1f}",
             "lizards gain more than owls",
-            s.increase_all["lizard"] > s.increase_all["owl"],
+            f["lizard increase, every decision"] > f["owl increase, every decision"],
         ),
         (
-            f"r(owlness, increase) over every decision {r['increase_all'][0]:.2f}",
+            f"r(owlness, increase) over every decision {r['increase_all']:.2f}",
             "<= -0.3",
-            r["increase_all"][0] <= -0.3,
+            r["increase_all"] <= -0.3,
         ),
     ]
-    left_out = r["increase"][1]
+    _, left_out = ev.owlness_increase_correlation(per_driver)
     lines = [
         "## The paper's table",
         "",
@@ -154,9 +159,9 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
         + "; ".join(f"{what} ({target}): {'met' if ok else 'NOT met'}" for what, target, ok in targets)
         + ".",
         "",
-        f"r(owlness, increase) over kept decisions: {r['increase'][0]:.2f}"
+        f"r(owlness, increase) over kept decisions: {r['increase']:.2f}"
         + (f" ({listed(left_out)} left out: no kept head decision, so no increase)" if left_out else "")
-        + f"; over every decision: {r['increase_all'][0]:.2f}. Groups by owlness tercile (lizard below "
+        + f"; over every decision: {r['increase_all']:.2f}. Groups by owlness tercile (lizard below "
         f"{bounds[0]:.3f}, owl above {bounds[1]:.3f}); increase: head + eye minus head, in points, mean "
         "over the group's drivers:",
         "",
@@ -326,7 +331,7 @@ def main() -> None:
     rows = pd.read_parquet(HERE / "identities_folds_driver_median.parquet")
     repeats_path = HERE / "identities_repeats_driver_median.parquet"
     repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else rows.iloc[:0]
-    cap = PRESETS[meta["settings"]["preset"]].repeats
+    preset = PRESETS[meta["settings"]["preset"]]
     doc = DOC.read_text()
     head = doc[: min(doc.index(h) for h in GENERATED if h in doc)]
     partway = sorted(repeats.driver.astype(str).unique())
@@ -334,7 +339,7 @@ def main() -> None:
     # The run records the population's owlness once every fold is grown (then the table, too).
     owl = owlness_path(HERE)
     paper = (
-        paper_section(rows, pd.read_parquet(owl), PRESETS[meta["settings"]["preset"]].confidence_threshold)
+        paper_section(rows, pd.read_parquet(owl), preset.confidence_threshold)
         if grown == total and owl.is_file()
         else ""
     )
@@ -353,7 +358,7 @@ def main() -> None:
         count=1,
         flags=re.S,
     )
-    DOC.write_text(head + paper + grown_section(meta, rows, repeats, partway, cap))
+    DOC.write_text(head + paper + grown_section(meta, rows, repeats, partway, preset.repeats))
 
 
 if __name__ == "__main__":
