@@ -1,5 +1,6 @@
 """The whole evaluation through Dagster on a tiny rendered population at a tiny preset."""
 
+import importlib
 import re
 import shutil
 from pathlib import Path
@@ -188,6 +189,25 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
         dg.materialize([loso_folds], partition_key=eligible[0], instance=instance, resources=resources)
     again = pd.read_parquet(warehouse / "loso_folds" / f"driver={eligible[0]}" / "data.parquet")
     pd.testing.assert_frame_equal(again, fold)
+
+    # benchmarks/identities.py on a record holding every fold: it grows none, combines them through
+    # Dagster and records the owlness beside them; the record alone then gives the warehouse's table.
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    ids = importlib.import_module("identities")
+    settings = resources["evaluation"].model_dump(
+        include={"preset", "n_estimators", "repeats", "confidence_threshold", "normalisation"}
+    )
+    record = tmp_path / "record"
+    record.mkdir()
+    folds = store.read_partitions("loso_folds", DRIVERS)
+    population = ids.fingerprint(warehouse, DRIVERS)
+    ids.save_record(record, {"settings": settings, "population": population,
+                             "seconds": dict.fromkeys(DRIVERS, 1.0)}, folds, pd.DataFrame())  # fmt: skip
+    meta, _ = ids.evaluate(warehouse, DRIVERS, settings, 1, record, hours=None)
+    assert meta["seconds"] == dict.fromkeys(DRIVERS, 1.0)  # nothing grown again
+    recorded = pd.read_parquet(ids.owlness_path(record))
+    pd.testing.assert_frame_equal(recorded, pd.read_parquet(warehouse / "owlness.parquet"))
+    assert ids.paper_table(folds, recorded) == pytest.approx(ids.warehouse_table(warehouse), nan_ok=True)
 
     # A fold written before accuracy_all existed: loso_results names it and says what to do.
     fold.drop(columns=["accuracy_all"]).to_parquet(
