@@ -206,7 +206,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
     meta, _ = ids.evaluate(warehouse, DRIVERS, settings, 1, record, hours=None)
     assert meta["seconds"] == dict.fromkeys(DRIVERS, 1.0)  # nothing grown again
     recorded = pd.read_parquet(ids.owlness_path(record))
-    pd.testing.assert_frame_equal(recorded, pd.read_parquet(warehouse / "owlness.parquet"))
+    pd.testing.assert_frame_equal(recorded, owl)  # as the EVALUATE job wrote it, above
     assert ids.paper_table(folds, recorded) == pytest.approx(ids.warehouse_table(warehouse), nan_ok=True)
 
     # A fold written before accuracy_all existed: loso_results names it and says what to do.
