@@ -1,3 +1,4 @@
+import importlib
 import os
 import signal
 import subprocess
@@ -9,6 +10,15 @@ import pytest
 import skimage.data
 
 REALDATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata"
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    """A benchmark script as a module (they import ``_common`` from their own folder)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(BENCHMARKS))
+        yield importlib.import_module
 
 
 @pytest.fixture(scope="session")

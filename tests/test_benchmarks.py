@@ -1,24 +1,15 @@
 """The benchmark scripts start and explain themselves, and their own arithmetic is right."""
 
-import importlib
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+from .conftest import BENCHMARKS
+
 SCRIPTS = sorted(p for p in BENCHMARKS.glob("*.py") if not p.name.startswith("_"))
-
-
-@pytest.fixture(scope="module")
-def bench():
-    """A benchmark script as a module (they import ``_common`` from their own folder)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(BENCHMARKS))
-        yield importlib.import_module
 
 
 @pytest.mark.slow

@@ -1,6 +1,5 @@
 """The whole evaluation through Dagster on a tiny rendered population at a tiny preset."""
 
-import importlib
 import re
 import shutil
 from pathlib import Path
@@ -41,7 +40,7 @@ def population(tmp_path_factory, face_model):
     return render_drives(tmp_path_factory.mktemp("population"), face_model, 4, 8.0, 9)
 
 
-def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
+def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
     shutil.copytree(population, tmp_path / "drives")
     (tmp_path / "drives" / "d004").rename(tmp_path / "drives" / UNANNOTATED)
     (tmp_path / "drives" / UNANNOTATED / "glances.csv").unlink()
@@ -192,16 +191,14 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch):
 
     # benchmarks/identities.py on a record holding every fold: it grows none, combines them through
     # Dagster and records the owlness beside them; the record alone then gives the warehouse's table.
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    ids = importlib.import_module("identities")
+    ids = bench("identities")
     settings = resources["evaluation"].model_dump(
         include={"preset", "n_estimators", "repeats", "confidence_threshold", "normalisation"}
     )
     record = tmp_path / "record"
     record.mkdir()
     folds = store.read_partitions("loso_folds", DRIVERS)
-    population = ids.fingerprint(warehouse, DRIVERS)
-    ids.save_record(record, {"settings": settings, "population": population,
+    ids.save_record(record, {"settings": settings, "population": ids.fingerprint(warehouse, DRIVERS),
                              "seconds": dict.fromkeys(DRIVERS, 1.0)}, folds, pd.DataFrame())  # fmt: skip
     meta, _ = ids.evaluate(warehouse, DRIVERS, settings, 1, record, hours=None)
     assert meta["seconds"] == dict.fromkeys(DRIVERS, 1.0)  # nothing grown again

@@ -1,6 +1,5 @@
 """Scores on real photos annotated by people (skipped without ../shared/realdata)."""
 
-import importlib
 from pathlib import Path
 
 import cv2
@@ -12,15 +11,11 @@ from gaze_pipeline.vision.pupil import DEFAULT_METHOD
 
 from .conftest import requires_realdata
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-
 
 @pytest.fixture(scope="module")
-def harness():
+def harness(bench):
     """benchmarks/pupil_cv.py and benchmarks/pupil_realdata.py as modules."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(BENCHMARKS))
-        return importlib.import_module("pupil_cv"), importlib.import_module("pupil_realdata")
+    return bench("pupil_cv"), bench("pupil_realdata")
 
 
 @pytest.fixture(scope="module")
