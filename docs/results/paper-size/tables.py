@@ -41,6 +41,12 @@ MACHINE = {
 }
 
 
+def fill(text: str) -> str:
+    """Wrap prose at 100 columns as the rest of the document, never between a number and its unit."""
+    bound = re.sub(r"(\d) (s|h)\b", "\\1\u00a0\\2", text)
+    return textwrap.fill(bound, 100, break_on_hyphens=False).replace("\u00a0", " ")
+
+
 def machine(driver: str, load: float) -> str:
     if driver in MACHINE:
         return MACHINE[driver]
@@ -189,7 +195,7 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
         increase = "none kept" if pd.isna(d.increase) else f"{100 * d.increase:.1f}"
         kept = f"{percent(d.accuracy_head)} / {percent(d.accuracy_head_eye)} / {increase}"
         lines.append(f"| {d.driver} | {d.owlness:.3f} | {d.group} | {every} | {kept} |")
-    return "\n".join(line if line.startswith("|") else textwrap.fill(line, 100) for line in lines) + "\n\n"
+    return "\n".join(line if line.startswith("|") else fill(line) for line in lines) + "\n\n"
 
 
 def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], cap: int) -> str:
@@ -296,8 +302,9 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
         f"{slowest:.0f} s with both cores (folds grown alone), against 67 s on an earlier session's "
         "machine. "
         + (
-            f"Of the {left} folds left, one whose sets stop within a few dozen repeats takes about "
-            f"{mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} left out); one whose "
+            f"{left} {'fold is' if left == 1 else 'folds are'} left: one whose sets stop within a few dozen "
+            f"repeats takes about {mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} "
+            "left out); one whose "
             f"head set runs to {cap // 2} repeats or more took {took}."
             if left
             else f"A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average "
@@ -323,7 +330,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
             cells = set_cells(per, standard_errors(part[["features", "accuracy"]].to_dict("records")))
             lines.append(f"| {d} | {cells[0]} | {cells[1]} | {len(part)} | {meta['repeat_seconds'][d]:.0f} |")
     # Prose lines wrapped as the rest of the document; table rows as they are.
-    return "\n".join(line if line.startswith("|") else textwrap.fill(line, 100) for line in lines) + "\n"
+    return "\n".join(line if line.startswith("|") else fill(line) for line in lines) + "\n"
 
 
 def main() -> None:
@@ -353,7 +360,7 @@ def main() -> None:
     # and the paragraph is wrapped again, as the status's length changes.
     head = re.sub(
         r"(## How far it is\n\n)[^.]*\.(.*?)\n\n",
-        lambda m: m.group(1) + textwrap.fill(" ".join((status + m.group(2)).split()), 100) + "\n\n",
+        lambda m: m.group(1) + fill(" ".join((status + m.group(2)).split())) + "\n\n",
         head,
         count=1,
         flags=re.S,
