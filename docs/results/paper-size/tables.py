@@ -208,15 +208,18 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     longer = [(d, fs, int(n)) for (d, fs), n in per_set.repeats.items() if n > minimum]
     # With no kept decision in any repeat, kept accuracy has no standard error: only the cap stops.
     none_kept = set(per_set.index[per_set.kept == 0])
-    capped = sorted(d for d, fs, n in longer if fs == "head" and n >= cap and (d, fs) not in none_kept)
+    capped = {(d, fs) for d, fs, n in longer if n >= cap and (d, fs) not in none_kept}
     said = [
-        f"{d}'s {dict(SETS)[fs]} set took {n}"
-        for d, fs, n in longer
-        if (d, fs) not in none_kept and not (fs == "head" and d in capped)
+        f"{d}'s {dict(SETS)[fs]} set took {n}" for d, fs, n in longer if (d, fs) not in none_kept | capped
     ]
     if capped:
-        names = listed([f"{d}'s" for d in capped])
-        said.append(f"{names} head {'sets' if len(capped) > 1 else 'set'} ran to the {cap}-repeat cap")
+        groups = []
+        for fs, name in SETS:
+            drivers = sorted(d for d, f in capped if f == fs)
+            if drivers:
+                owners = listed([f"{d}'s" for d in drivers])
+                groups.append(f"{owners} {name} {'sets' if len(drivers) > 1 else 'set'}")
+        said.append(f"{' and '.join(groups)} ran to the {cap}-repeat cap")
     said += [
         f"{d}'s {dict(SETS)[fs]} set kept no decision in any of its {n} repeats (so its kept accuracy "
         "has no standard error, and only the cap stops it)"
@@ -304,11 +307,10 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
         + (
             f"{left} {'fold is' if left == 1 else 'folds are'} left: one whose sets stop within a few dozen "
             f"repeats takes about {mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} "
-            "left out); one whose "
-            f"head set runs to {cap // 2} repeats or more took {took}."
+            f"left out); one with a set that runs to {cap // 2} repeats or more took {took}."
             if left
             else f"A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average "
-            f"(the folds grown alone, {listed(long)} left out); one whose head set ran to {cap // 2} "
+            f"(the folds grown alone, {listed(long)} left out); one with a set that ran to {cap // 2} "
             f"repeats or more took {took}."
         )
         + " Written from the record by `python docs/results/paper-size/tables.py`; the run above prints "
