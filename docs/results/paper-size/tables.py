@@ -47,6 +47,11 @@ def fill(text: str) -> str:
     return textwrap.fill(bound, 100, break_on_hyphens=False).replace("\u00a0", " ")
 
 
+def wrap_prose(lines: list[str]) -> str:
+    """Join a section's lines: prose wrapped by :func:`fill`, table rows as they are."""
+    return "\n".join(line if line.startswith("|") else fill(line) for line in lines)
+
+
 def machine(driver: str, load: float) -> str:
     if driver in MACHINE:
         return MACHINE[driver]
@@ -195,7 +200,7 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
         increase = "none kept" if pd.isna(d.increase) else f"{100 * d.increase:.1f}"
         kept = f"{percent(d.accuracy_head)} / {percent(d.accuracy_head_eye)} / {increase}"
         lines.append(f"| {d.driver} | {d.owlness:.3f} | {d.group} | {every} | {kept} |")
-    return "\n".join(line if line.startswith("|") else fill(line) for line in lines) + "\n\n"
+    return wrap_prose(lines) + "\n\n"
 
 
 def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], cap: int) -> str:
@@ -331,8 +336,7 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
             part = repeats[repeats.driver.astype(str) == d]
             cells = set_cells(per, standard_errors(part[["features", "accuracy"]].to_dict("records")))
             lines.append(f"| {d} | {cells[0]} | {cells[1]} | {len(part)} | {meta['repeat_seconds'][d]:.0f} |")
-    # Prose lines wrapped as the rest of the document; table rows as they are.
-    return "\n".join(line if line.startswith("|") else fill(line) for line in lines) + "\n"
+    return wrap_prose(lines) + "\n"
 
 
 def main() -> None:
