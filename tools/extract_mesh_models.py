@@ -59,7 +59,9 @@ def record_hashes(wheel: zipfile.ZipFile) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--wheel", type=Path, help="a downloaded mediapipe-0.10.21 wheel (default: pip downloads it)")
+    parser.add_argument(
+        "--wheel", type=Path, help="a downloaded mediapipe-0.10.21 wheel (default: pip downloads it)"
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         path = args.wheel or download_wheel(Path(tmp))
