@@ -14,6 +14,24 @@ from gaze_pipeline.vision.pupil import eye_openness
 
 
 @dataclass(frozen=True)
+class Iris:
+    """One eye from the iris model.
+
+    Attributes
+    ----------
+    centre : ndarray of shape (2,), frame pixels
+    radius : float
+        Mean distance of the four iris-edge points from the centre, frame pixels.
+    contour : ndarray of shape (71, 2), frame pixels
+        The model's eye-contour points (the first 16 are the lids).
+    """
+
+    centre: np.ndarray
+    radius: float
+    contour: np.ndarray
+
+
+@dataclass(frozen=True)
 class EyeVisibility:
     """Whether an eye can be seen, and why not.
 
@@ -51,8 +69,7 @@ def eye_visibility(
         The eye's six lid points in iBUG order (:data:`RIGHT_EYE_SIX`, :data:`LEFT_EYE_SIX`).
     lids : ndarray of shape (16, 2)
         The eye's lid contour (:data:`RIGHT_EYE_CONTOUR`, :data:`LEFT_EYE_CONTOUR`).
-    iris : gaze_pipeline.vision.mesh.Iris
-        Its ``centre`` (frame pixels) and ``radius`` are read.
+    iris : Iris
     closed_ratio : float, default 0.10
         The paper's rule: an eye whose height is below this share of its width is closed.
     min_contrast : float, default 0.10
@@ -77,8 +94,7 @@ def sclera_iris_contrast(gray: np.ndarray, lids: np.ndarray, iris: Iris) -> floa
     ----------
     gray : ndarray of shape (height, width), uint8
     lids : ndarray of shape (16, 2), frame pixels
-    iris : gaze_pipeline.vision.mesh.Iris
-        Its ``centre`` (frame pixels) and ``radius`` are read.
+    iris : Iris
     """
     x0, y0 = np.floor(lids.min(axis=0)).astype(int) - 1
     x1, y1 = np.ceil(lids.max(axis=0)).astype(int) + 2

@@ -38,8 +38,11 @@ import cv2
 import numpy as np
 
 from gaze_pipeline.errors import ModelNotFoundError
-from gaze_pipeline.vision.eye_visibility import eye_visibility
+from gaze_pipeline.vision.extract import FrameResult
+from gaze_pipeline.vision.eye_visibility import Iris, eye_visibility
 from gaze_pipeline.vision.face import FaceBox
+from gaze_pipeline.vision.mesh_markup import IBUG68_FROM_MESH
+from gaze_pipeline.vision.pupil import Pupil
 
 MODEL_DIR = Path(__file__).with_name("mesh_models")
 #: The three model files and their roles.
@@ -350,24 +353,6 @@ def fit_mesh(image: np.ndarray, roi: Roi) -> tuple[np.ndarray, float]:
 # -- step 3: the eyes ---------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Iris:
-    """One eye from the iris model.
-
-    Attributes
-    ----------
-    centre : ndarray of shape (2,), frame pixels
-    radius : float
-        Mean distance of the four iris-edge points from the centre, frame pixels.
-    contour : ndarray of shape (71, 2), frame pixels
-        The model's eye-contour points (the first 16 are the lids).
-    """
-
-    centre: np.ndarray
-    radius: float
-    contour: np.ndarray
-
-
 def fit_iris(image: np.ndarray, corner_a: np.ndarray, corner_b: np.ndarray, mirrored: bool) -> Iris:
     """The iris landmark model on one eye, cropped from its corners.
 
@@ -572,9 +557,7 @@ class MeshPath:
         """Forget the followed face (call between videos)."""
         self.tracker.reset()
 
-    def _pupil(self, gray, rgb, mesh, corners, six, contour, mirrored) -> "Pupil":
-        from gaze_pipeline.vision.pupil import Pupil
-
+    def _pupil(self, gray, rgb, mesh, corners, six, contour, mirrored) -> Pupil:
         iris = fit_iris(rgb, mesh[corners[0]], mesh[corners[1]], mirrored)
         seen = eye_visibility(
             gray, mesh[list(six)], mesh[list(contour)], iris,
@@ -597,10 +580,6 @@ class MeshPath:
         -------
         FrameResult
         """
-        from gaze_pipeline.vision.extract import FrameResult
-        from gaze_pipeline.vision.mesh_markup import IBUG68_FROM_MESH
-        from gaze_pipeline.vision.pupil import Pupil
-
         gray, rgb = _gray_and_rgb(image)
         if not self.follow:
             self.tracker.reset()
