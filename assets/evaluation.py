@@ -58,11 +58,12 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "3", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "6", "gaze_model": "4", "gaze_decisions": "3",
+    "correlation_screen": "1", "gaze_report": "7", "gaze_model": "5", "gaze_decisions": "3",
 }  # fmt: skip
 # loso_folds 3, gaze_decisions 3, gaze_model 4: features centred on each driver's median by default.
 # gaze_decisions 2: a driver outside the eligible set gets gaze_model's forest (DEPLOYED_SALT).
 # gaze_model 3: its header keeps the pupil method and the glance prior. gaze_report 6: unannotated drives.
+# gaze_model 5 and gaze_report 7: the header and the report say which front end (dlib or mesh) ran.
 
 #: A forest engine other than the preset's (``None``: the preset's own).
 Engine = enum.Enum("Engine", {e: e for e in ENGINES}, type=str)
@@ -428,7 +429,7 @@ def _vision_settings(warehouse: Warehouse, drivers: list[str]) -> dict:
         described = "; ".join(f"{k}: {', '.join(v)}" for k, v in sorted(found.items()))
         raise ValueError(
             f"the eligible drivers' features were built with different or unrecorded vision settings "
-            f"({described}): rematerialize process_driver for them with one pupil method"
+            f"({described}): rematerialize process_driver for them with one front end and pupil method"
         )
     return json.loads(next(iter(found)))
 
@@ -475,6 +476,7 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
             "path": dg.MetadataValue.path(str(path)),
             "training_frames": frames,
             "drivers": len(eligible),
+            "front_end": about["vision"].get("front_end", "dlib"),
             "pupil_method": about["vision"]["pupil_method"],
             "megabytes": path.stat().st_size / 1e6,
         }

@@ -1,6 +1,7 @@
 """Per-driver assets: one pass over the video gives landmarks, pupils and pruning flags; then the
 features with their glance regions; then the roster of drivers with enough data to train on."""
 
+import os
 from typing import Literal
 
 import cv2
@@ -19,7 +20,14 @@ from gaze_pipeline.annotations import (
     read_glances,
 )
 from gaze_pipeline.vision.draw import draw_landmarks
-from gaze_pipeline.vision.extract import VisionPath, build_features, extract_video
+from gaze_pipeline.vision.extract import (
+    DEFAULT_FRONT_END,
+    FRONT_ENDS,
+    build_features,
+    extract_video,
+    vision_path,
+    vision_settings,
+)
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.vision.video import probe_video
 from gaze_pipeline.warehouse.atomic import to_arrow
@@ -39,17 +47,25 @@ PER_DRIVER_TABLES = VISION_TABLES
 #: different tables (an algorithm, a default or a column changes), so the UI marks the partitions
 #: it wrote stale; not for a refactor.
 # vision_tables 2: dlib's threshold 0 and the tracker of issue 24 give other tables for the same drive.
+# vision_tables 3: the tables record their front end (dlib or mesh), so every set id changes.
 # driver_roster 2: the annotated column; usable_frames counts every usable frame, labelled or not.
-CODE_VERSIONS = {"vision_tables": "2", "features": "1", "driver_roster": "2"}
+CODE_VERSIONS = {"vision_tables": "3", "features": "1", "driver_roster": "2"}
 
 
 class VisionConfig(dg.Config):
     """Steps 1-3."""
 
+    vision: Literal[FRONT_ENDS] = Field(
+        default=os.environ.get("GAZE_VISION") or DEFAULT_FRONT_END,
+        description="The front end: dlib (the paper's: HOG face detection, dlib's 68-point fit, the pupil "
+        "method below) or mesh (MediaPipe's face mesh tracked from frame to frame, its iris centres as "
+        "pupils; finds turned heads HOG loses). GAZE_VISION sets the default for the code location.",
+    )
     pupil_method: Literal[METHODS] = Field(
         default=DEFAULT_METHOD,
-        description="Pupil detector (gaze_pipeline.vision.pupil.METHODS): vote (the default, chosen by "
-        "cross-validation on real photos), cdf (the paper's, as written), or another.",
+        description="Pupil detector of the dlib front end (gaze_pipeline.vision.pupil.METHODS): vote (the "
+        "default, chosen by cross-validation on real photos), cdf (the paper's, as written), or another; the "
+        "mesh front end reads its iris model instead.",
     )
     face_found_warning_floor: float = Field(
         default=0.5, ge=0, le=1, description="Share of frames with a face below which the check warns."
@@ -128,7 +144,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
             name,
             description=f"per-frame {name}; columns in gaze_pipeline.warehouse.schema",
             code_version=CODE_VERSIONS["vision_tables"],
-            kinds={"opencv", "dlib", "parquet"},
+            kinds={"opencv", "dlib", "litert", "parquet"},
             group_name="vision",
         ).with_io_manager_key("warehouse_io")
         for name in PER_DRIVER_TABLES
@@ -151,7 +167,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
     info = probe_video(drive.video)
     glances = read_glances(drive.glances) if drive.annotated else None
     content = drive.content_hash()
-    settings = {"pupil_method": config.pupil_method}
+    settings = vision_settings(config.vision, config.pupil_method)
     stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}
     stamp |= {"vision": settings, "annotated": drive.annotated}
     keep: list[tuple[np.ndarray, object]] = []
@@ -165,7 +181,7 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
     tables = extract_video(
         drive.video,
         glances,
-        vision=VisionPath(method=config.pupil_method),
+        vision=vision_path(config.vision, config.pupil_method),
         progress=False,
         on_frame=keep_some,
     )
@@ -175,6 +191,8 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         "face_found_rate": face_rate,
         "pupil_found_rate": pupil_rate,
         "frames_per_second": float(tables.frames_per_second),
+        "front_end": settings["front_end"],
+        "pupil_method": settings["pupil_method"],
         "annotated": drive.annotated,
         "content_hash": content,
         "set": stamp["set"],

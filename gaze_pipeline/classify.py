@@ -18,7 +18,7 @@ from gaze_pipeline import glances as gm
 from gaze_pipeline.errors import ForestFileError
 from gaze_pipeline.learning import decision_table, frame_rate, normalise
 from gaze_pipeline.learning.forest_store import load_forest, read_header
-from gaze_pipeline.vision.extract import VisionPath, VisionTables, extract_video
+from gaze_pipeline.vision.extract import VisionTables, extract_video, vision_path, vision_settings
 from gaze_pipeline.vision.video import probe_video
 
 #: The columns of ``glances.parquet``.
@@ -97,16 +97,24 @@ def read_gaze_model(path: str | Path) -> GazeModel:
 
 
 def check_compatible(
-    model: GazeModel, pupil_method: str, fps: float, video: str | Path = "the video"
+    model: GazeModel, pupil_method: str, fps: float, video: str | Path = "the video", front_end: str = "dlib"
 ) -> None:
     """Refuse a run whose features the model was not trained on, before the pass over the video.
 
     Raises
     ------
     ValueError
-        If the run's pupil method is not the model's, or the video's frame rate is not the one the
-        glance prior counts transitions at.
+        If the run's front end (``dlib`` or ``mesh``) or pupil method is not the model's, or the
+        video's frame rate is not the one the glance prior counts transitions at.
     """
+    trained_front = model_front_end(model)
+    if trained_front != front_end:
+        raise ValueError(
+            f"{model.path}: the model was trained on features from the {trained_front!r} front end, this run "
+            f"uses {front_end!r}; leave --vision out (the run then uses the model's, {trained_front!r}), or "
+            f"train a model on {front_end!r} features (materialize process_driver and gaze_model with "
+            f"vision: {front_end}, or run gaze-pipeline demo --vision {front_end})"
+        )
     trained = model.vision.get("pupil_method")
     if trained != pupil_method:
         raise ValueError(
@@ -120,6 +128,12 @@ def check_compatible(
             f"{model.prior.fps:g}; convert the video to {model.prior.fps:g} frames/s (ffmpeg -r), or train "
             "on drives recorded at its rate"
         )
+
+
+def model_front_end(model: GazeModel) -> str:
+    """The front end the model's features came from; models saved before there was a choice are
+    ``dlib``'s."""
+    return model.vision.get("front_end", "dlib")
 
 
 @dataclass(frozen=True)
@@ -158,6 +172,7 @@ def classify_video(
     model: GazeModel,
     pupil_method: str | None = None,
     *,
+    front_end: str | None = None,
     centre_first_s: float | None = None,
     progress: bool = True,
 ) -> Classification:
@@ -170,6 +185,8 @@ def classify_video(
         From :func:`read_gaze_model`.
     pupil_method : str, optional
         The run's pupil detector; default the model's. Another one is refused.
+    front_end : {"dlib", "mesh"}, optional
+        The run's front end; default the model's. Another one is refused.
     centre_first_s : float, optional
         With a ``driver_median`` model, centre on the video's first this many seconds only (as a
         system deciding during the drive must; ``benchmarks/centring_window.py`` measures what it
@@ -184,14 +201,15 @@ def classify_video(
     gaze_pipeline.vision.video.VideoError
         If the video cannot be opened or stops decoding early.
     """
-    method = pupil_method or model.vision.get("pupil_method")
-    check_compatible(model, method, probe_video(video).fps, video)
+    front_end = front_end or model_front_end(model)
+    method = pupil_method or vision_settings(front_end, model.vision.get("pupil_method"))["pupil_method"]
+    check_compatible(model, method, probe_video(video).fps, video, front_end)
     if centre_first_s is not None and model.normalisation != "driver_median":
         raise ValueError(
             f"{model.path}: the model's features are not centred (normalisation {model.normalisation!r}), "
             "so there is no centring window to choose; leave --centre-first-s out"
         )
-    tables = extract_video(video, None, vision=VisionPath(method=method), progress=progress)
+    tables = extract_video(video, None, vision=vision_path(front_end, method), progress=progress)
     flags = tables.pruning_flags
     # The drive is one driver: centred (if the model's features were) on its own median.
     feats = normalise(tables.features.assign(driver="video"), model.normalisation, centre_first_s)

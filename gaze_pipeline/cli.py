@@ -104,16 +104,31 @@ def _method(args: argparse.Namespace) -> str:
     return DEFAULT_METHOD if args.method == "default" else args.method
 
 
+def _vision_arg(parser: argparse.ArgumentParser, default: str | None = "dlib") -> None:
+    parser.add_argument(
+        "--vision",
+        choices=("dlib", "mesh"),
+        default=default,
+        help="front end: 'dlib' is the paper's (HOG face detection, the 68-point fit, --method for pupils); "
+        "'mesh' is MediaPipe's face mesh tracked from frame to frame with its iris model (finds the "
+        "turned heads HOG loses; --method does not apply)"
+        + (" (default: dlib)" if default else " (default: the model's)"),
+    )
+
+
 def cmd_locate(args: argparse.Namespace) -> int:
     from gaze_pipeline.vision.draw import draw_pupil_figure
-    from gaze_pipeline.vision.extract import VisionPath
+    from gaze_pipeline.vision.extract import VisionPath, vision_path
 
     detector = StillFaceDetector(
         FaceDetector(upsample=args.upsample, threshold=args.threshold), cnn_fallback=args.cnn
     )
     if args.draw:
         writable_folder(args.draw, "--draw")
-    vision = VisionPath(detector=detector, method=_method(args), follow=False)
+    if args.vision == "mesh":
+        vision = vision_path("mesh", follow=False)
+    else:
+        vision = VisionPath(detector=detector, method=_method(args), follow=False)
     if args.draw:
         args.draw.mkdir(parents=True, exist_ok=True)
     status = 0
@@ -148,7 +163,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 def cmd_extract(args: argparse.Namespace) -> int:
     from gaze_pipeline.annotations import coverage_problem
-    from gaze_pipeline.vision.extract import VisionPath, extract_video, write_tables
+    from gaze_pipeline.vision.extract import extract_video, vision_path, vision_settings, write_tables
     from gaze_pipeline.vision.video import probe_video
     from gaze_pipeline.warehouse.drives import content_hash
     from gaze_pipeline.warehouse.stamps import set_id
@@ -162,14 +177,15 @@ def cmd_extract(args: argparse.Namespace) -> int:
     if problem:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
     content = content_hash([args.video] + ([args.glances] if args.glances else []))
-    settings = {"pupil_method": _method(args)}
+    settings = vision_settings(args.vision, _method(args))
     if args.profile_every:  # only when on, so the default run's set id is what it was
         settings["profile_every"] = args.profile_every
     stamp = {"driver": None, "content_hash": content, "set": set_id(content, settings), "vision": settings}
+    profile = {"profile_every": args.profile_every} if args.vision == "dlib" else {}
     tables = extract_video(
         args.video,
         glances,
-        vision=VisionPath(method=_method(args), profile_every=args.profile_every),
+        vision=vision_path(args.vision, _method(args), **profile),
         progress=not args.quiet,
     )
     paths = write_tables(tables, args.out, stamp)
@@ -196,7 +212,12 @@ def cmd_classify(args: argparse.Namespace) -> int:
     model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
     method = None if args.method == "model" else args.method
     result = classify_video(
-        args.video, model, method, centre_first_s=args.centre_first_s, progress=not args.quiet
+        args.video,
+        model,
+        method,
+        front_end=args.vision,
+        centre_first_s=args.centre_first_s,
+        progress=not args.quiet,
     )
     paths = write_classification(result, args.out, Path(args.video).name)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
@@ -288,6 +309,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"using the drives already in {drives}")
     env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}
     env["GAZE_NORMALISATION"] = args.normalisation
+    env["GAZE_VISION"] = args.vision
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
     cmd += ["--vision-only"] if args.vision_only else []
@@ -349,6 +371,7 @@ def _add_locate(sub) -> None:
         metavar="DIR",
         help="write DIR/<image>.png with landmarks, pupils and the six pupil-detection steps",
     )
+    _vision_arg(p)
     _method_arg(p)
     p.add_argument(
         "--upsample",
@@ -384,6 +407,7 @@ def _add_extract(sub) -> None:
         metavar="CSV",
         help="glance annotations (start_s,end_s,label) to label the frames",
     )
+    _vision_arg(p)
     _method_arg(p)
     p.add_argument(
         "--profile-every",
@@ -426,6 +450,7 @@ def _add_classify(sub) -> None:
         "is refused before the pass (its features are not the ones the forest learned): name it only to "
         "check that a model was trained on it",
     )
+    _vision_arg(p, default=None)
     p.add_argument(
         "--centre-first-s",
         type=POSITIVE_FLOAT,
@@ -514,6 +539,7 @@ def _add_demo(sub) -> None:
         "each feature minus the driver's median over its drive) or paper (the paper's box normalisation, "
         "exactly)",
     )
+    _vision_arg(p)
     p.add_argument("--jobs", type=POSITIVE_INT, default=2, help="drivers processed at once (default 2)")
     p.add_argument(
         "--vision-only",

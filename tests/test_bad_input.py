@@ -242,6 +242,13 @@ def _bad_model(kind: str, model: Path, tmp_path: Path) -> tuple[list[str], str]:
     path = tmp_path / "model.forest"
     if kind == "another pupil method":
         return ["--model", str(model), "--method", "cdf"], "trained on features from pupil method 'vote'"
+    if kind == "another front end":
+        return ["--model", str(model), "--vision", "mesh"], "trained on features from the 'dlib' front end"
+    if kind == "a mesh model on the dlib front end":
+        header = read_header(model)
+        about = header["metadata"] | {"vision": {"front_end": "mesh", "pupil_method": "iris"}}
+        save_forest(path, load_forest(model), header["features"], about)
+        return ["--model", str(path), "--vision", "dlib"], "trained on features from the 'mesh' front end"
     if kind == "saved without its vision settings":
         header = read_header(model)
         about = {k: v for k, v in header["metadata"].items() if k != "vision"}
@@ -259,7 +266,8 @@ def _bad_model(kind: str, model: Path, tmp_path: Path) -> tuple[list[str], str]:
 
 
 MODEL_KINDS = [
-    "another pupil method", "saved without its vision settings", "truncated", "not a model",
+    "another pupil method", "another front end", "a mesh model on the dlib front end",
+    "saved without its vision settings", "truncated", "not a model",
     "a centring window for a model without centring",
 ]  # fmt: skip
 

@@ -108,6 +108,52 @@ class VisionPath:
         return FrameResult(face, landmarks, right, left)
 
 
+#: The front ends steps 1-3 can run on: ``dlib`` is the paper's (HOG, the 68-point fit, a pupil
+#: method of :data:`~gaze_pipeline.vision.pupil.METHODS`); ``mesh`` is MediaPipe's face mesh with its
+#: iris model (:mod:`gaze_pipeline.vision.mesh`).
+FRONT_ENDS = ("dlib", "mesh")
+DEFAULT_FRONT_END = "dlib"
+
+
+def vision_settings(front_end: str = DEFAULT_FRONT_END, method: str = DEFAULT_METHOD) -> dict:
+    """What the tables and a model record of the front end that made them (their set id hashes it).
+
+    Parameters
+    ----------
+    front_end : {"dlib", "mesh"}
+    method : str
+        The pupil method of the ``dlib`` front end; ``mesh`` has one, ``"iris"``.
+    """
+    if front_end not in FRONT_ENDS:
+        raise ValueError(f"vision must be one of {FRONT_ENDS}, got {front_end!r}")
+    return {"front_end": front_end, "pupil_method": method if front_end == "dlib" else "iris"}
+
+
+def vision_path(
+    front_end: str = DEFAULT_FRONT_END, method: str = DEFAULT_METHOD, *, follow: bool = True, **options
+):
+    """Steps 1-3 of ``front_end``: a :class:`VisionPath` (``dlib``) or a
+    :class:`~gaze_pipeline.vision.mesh.MeshPath` (``mesh``), both an image in and a
+    :class:`FrameResult` out.
+
+    Parameters
+    ----------
+    front_end : {"dlib", "mesh"}
+    method : str
+        The dlib front end's pupil method (ignored by ``mesh``, which reads the iris).
+    follow : bool, default True
+        Video (track from frame to frame) or stills.
+    **options
+        Passed on to the dlib path (``detector``, ``profile_every``).
+    """
+    vision_settings(front_end, method)  # refuses an unknown front end
+    if front_end == "mesh":
+        from gaze_pipeline.vision.mesh import MeshPath  # LiteRT loads only for this front end
+
+        return MeshPath(follow=follow)
+    return VisionPath(method=method, follow=follow, **options)
+
+
 @dataclass(frozen=True)
 class VisionTables:
     """The per-frame tables of one video (columns in :mod:`gaze_pipeline.warehouse.schema`).
@@ -300,8 +346,9 @@ def extract_video(
     video : path of the video
     glances : Glances, optional
         Annotations; they fill the ``label`` and ``region`` columns.
-    vision : VisionPath, optional
-        Defaults to the video path (:class:`VisionPath`); its face tracker is reset first.
+    vision : VisionPath or MeshPath, optional
+        The front end (:func:`vision_path`); defaults to the paper's video path (:class:`VisionPath`).
+        Its tracker is reset first.
     progress : bool, default True
         Show a progress bar with frames/s on stderr.
     on_frame : callable, optional

@@ -593,7 +593,18 @@ class MeshPath:
         return FrameResult(face.box, mesh[IBUG68_FROM_MESH], right, left)
 
 
+#: Frames smaller than this on a side are refused: the detector's 128-px letterbox and the 192-px
+#: landmark crop would be mostly padding, and no face the models can read fits in them.
+MIN_FRAME_PX = 32
+
+
 def _gray_and_rgb(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if image.ndim in (2, 3) and min(image.shape[:2]) < MIN_FRAME_PX:
+        h, w = image.shape[:2]
+        raise ValueError(
+            f"a {w} x {h} px frame is too small for the face mesh (at least {MIN_FRAME_PX} px a side); "
+            "give the video at its recorded size"
+        )
     if image.ndim == 2:
         return image, cv2.merge([image, image, image])
     if image.ndim == 3 and image.shape[2] == 3:
