@@ -403,6 +403,7 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
     inputs = ReportInputs(
         results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict(),
         *_glances(warehouse, sorted(accuracy.driver)), *_outside(warehouse),
+        vision=_vision_settings(warehouse, sorted(accuracy.driver)),
     )  # fmt: skip
     path = write_report(warehouse.folder("gaze_report"), inputs)
     table = inputs.overall.set_index("features")

@@ -250,6 +250,9 @@ class ReportInputs:
         on them.
     outside_timelines : dict, optional
         Their glance tables for a timeline figure, as ``timelines``.
+    vision : dict, optional
+        The vision settings the features came from (``front_end``, ``pupil_method``); the report says
+        which front end ran.
     """
 
     results: pd.DataFrame
@@ -263,6 +266,7 @@ class ReportInputs:
     timelines: dict | None = None
     outside: pd.DataFrame | None = None
     outside_timelines: dict | None = None
+    vision: dict | None = None
 
     @cached_property
     def overall(self) -> pd.DataFrame:
@@ -311,6 +315,18 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         "(normalisation: driver_median; no label, no calibration step)."
     )
 
+    vision = inputs.vision or {}
+    if vision.get("front_end", "dlib") == "mesh":
+        front_end = (
+            "Steps 1-3 ran on the mesh front end (beyond the paper: MediaPipe's face mesh tracked from frame "
+            "to frame, the 68 points taken from its 468, its iris centres as pupils)."
+        )
+    else:
+        method = vision.get("pupil_method")
+        front_end = "Steps 1-3 ran on the dlib front end (the paper's: HOG, dlib's 68-point fit" + (
+            f", pupil method {method})." if method else ")."
+        )
+
     def rate(fs: str, column: str) -> str:
         return BLANK if pd.isna(t.loc[fs, column]) else f"{t.loc[fs, column]:.2f} Hz"
 
@@ -328,7 +344,7 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
         f"{repeats}, random forests of {preset['n_estimators']} trees (depth "
         f"{preset['max_depth']}), confidence threshold {preset['confidence_threshold']:g}. "
-        f"{head_pose} {normalisation} "
+        f"{front_end} {head_pose} {normalisation} "
         "Accuracies are means over drivers and repeats of the accuracy of the kept decisions on the "
         "class-balanced test set; the confusion matrices pool every kept decision.",
         "",
