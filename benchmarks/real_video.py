@@ -1,12 +1,18 @@
-"""Face finding, pupils and speed of the vision path on real driver video, against the naive path.
+"""Face finding, pupils and speed of the vision paths on real driver video, against the naive path.
 
     python benchmarks/real_video.py [--videos DIR] [--clips NAME,...] [--out DIR] [--sunglasses NAME,...]
+        [--mediapipe-python PATH]
 
 The naive path is full-frame dlib HOG (upsample 0, dlib's threshold 0) on every frame with the
-68-point fit and both pupils, ``VisionPath(FaceDetector(threshold=0.0), follow=False)``; the
-project's path is ``VisionPath()``, the default. Both run through ``extract_video`` on each clip
-of ``--videos`` (default ``../shared/realdata/driver_video``, whose README describes the clips),
-one after the other in this process.
+68-point fit and both pupils, ``VisionPath(FaceDetector(threshold=0.0), follow=False)``. Beside it,
+in this process one after the other on each clip of ``--videos`` (default
+``../shared/realdata/driver_video``, whose README describes the clips), through ``extract_video``:
+
+- ``tracker``: the dlib front end's video path, ``VisionPath()`` (issue 24's HOG tracker);
+- ``mesh``: the face-mesh front end, ``MeshPath()`` (issue 45);
+- ``mediapipe``: the peer, MediaPipe Face Mesh itself, when ``--mediapipe-python`` names the
+  Python of a virtual environment with ``mediapipe==0.10.21`` (``benchmarks/mediapipe_peer.py``
+  runs there, in the same run, and its iris centres count as both pupils on every face frame).
 
 Per clip and overall it prints:
 
@@ -22,15 +28,20 @@ Contact sheets (PNG) go to ``--out`` (default ``data/benchmarks/real_video``), p
 ``<clip>_extra.png`` (the project's faces that naive does not report: look at them, they should
 all be the driver), ``<clip>_missed.png`` (naive's faces the project does not find on the same
 face) and ``<clip>_pupils.png`` (both eyes of frames spread over the clip, the pupils as red
-crosses, the reason where a pupil is not found). A table at the end checks the targets of issue
-24: the same face on >= 99 % of naive's frames on each clip with faces and overall; >= 4x naive's
-frames/s overall; both pupils on >= 85 % of the frames with a face on each clip, the clips in
-``--sunglasses`` (no pupil can be seen) aside, where the share with any pupil found is printed.
-A run over the four shared clips takes about 3 minutes on 2 cores.
+crosses, the reason where a pupil is not found). The sheets of a path other than
+``tracker`` carry its name (``<clip>_mesh_extra.png``: the frames only the mesh finds a face in).
+Tables at the end check the targets of issue 24 for ``tracker`` (the same face on >= 99 % of naive's
+frames on each clip and overall; >= 4x naive's frames/s overall; both pupils on >= 85 % of the frames
+with a face, the ``--sunglasses`` clips aside) and of issue 45 for ``mesh`` (a face on >= 99 % of
+every clip's frames; the same face on >= 99 % of naive's; >= 6x naive's frames/s overall; both pupils
+on >= 95 % of the face frames of the clips with clear eyes and on <= 10 % behind sunglasses). A run
+over the four shared clips takes about 4 minutes on 2 cores.
 """
 
 import argparse
+import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +52,8 @@ from gaze_pipeline.markup import N_LANDMARKS
 from gaze_pipeline.vision.draw import contact_sheet, draw_landmarks, label
 from gaze_pipeline.vision.extract import FrameResult, VisionPath, extract_video
 from gaze_pipeline.vision.face import FaceBox, FaceDetector
+from gaze_pipeline.vision.mesh import MeshPath
+from gaze_pipeline.vision.mesh_markup import IBUG68_FROM_MESH
 from gaze_pipeline.vision.pupil import Pupil
 from gaze_pipeline.vision.video import read_frames
 from gaze_pipeline.warehouse.drives import VIDEO_SUFFIXES
@@ -112,6 +125,30 @@ def run_path(video: Path, vision: VisionPath) -> Run:
         pupil_reason=np.stack([pupils[f"{e}_reason"].to_numpy(object) for e in eyes], axis=1),
         frames_per_second=tables.frames_per_second,
     )
+
+
+def read_peer(npz: Path) -> Run:
+    """MediaPipe's run over a clip (``benchmarks/mediapipe_peer.py video``), as a :class:`Run`: its
+    68 points from the mesh by the project's map, its iris centres as pupils wherever it has a face."""
+    peer = np.load(npz)
+    face = ~np.isnan(peer["box"][:, 0])
+    found = np.repeat(face[:, None], 2, axis=1)
+    return Run(
+        box=peer["box"].astype(float),
+        landmarks=peer["mesh"][:, IBUG68_FROM_MESH].astype(float),
+        pupil_xy=peer["iris"].astype(float),
+        pupil_found=found,
+        pupil_reason=np.where(found, None, "no_face").astype(object),
+        frames_per_second=float(peer["frames_per_second"]),
+    )
+
+
+def run_peer(python: str, videos: list[Path]) -> dict[str, Run]:
+    """MediaPipe over ``videos`` in its own environment, now: clip stem -> Run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        script = Path(__file__).with_name("mediapipe_peer.py")
+        subprocess.run([python, str(script), "video", "--out", tmp, *map(str, videos)], check=True)
+        return {v.stem: read_peer(Path(tmp) / f"{v.stem}.npz") for v in videos}
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -225,8 +262,11 @@ def eyes_tile(image: np.ndarray, i: int, run: Run) -> np.ndarray:
     return label(tile, f"frame {i}  R:{marks[0]}  L:{marks[1]}")
 
 
-def write_sheets(video: Path, out: Path, naive: Run, project: Run, result: Score) -> list[Path]:
-    """The clip's three contact sheets; returns their paths."""
+def write_sheets(
+    video: Path, out: Path, naive: Run, project: Run, result: Score, name: str = ""
+) -> list[Path]:
+    """The clip's three contact sheets of one path (``name`` goes into their file names); returns
+    their paths."""
     wanted = {
         "extra": _spread(result.extra),
         "missed": _spread(result.missed),
@@ -242,7 +282,7 @@ def write_sheets(video: Path, out: Path, naive: Run, project: Run, result: Score
         else:
             tiles = [face_tile(images[i], i, naive, project) for i in frames]
             columns, width = 6, 240
-        path = out / f"{video.stem}_{kind}.png"
+        path = out / f"{video.stem}{'_' + name if name else ''}_{kind}.png"
         if not cv2.imwrite(str(path), contact_sheet(tiles, columns, width)):
             raise OSError(f"{path}: could not write the contact sheet")
         paths.append(path)
@@ -251,10 +291,11 @@ def write_sheets(video: Path, out: Path, naive: Run, project: Run, result: Score
 
 def print_row(name: str, s: Score) -> None:
     print(
-        f"{name:38s} {s.frames:6d} {_share(s.naive_faces, s.frames)} {_share(s.found, s.naive_faces)} "
+        f"{name[:38]:38s} {s.frames:6d} {_share(s.naive_faces, s.frames)} {_share(s.found, s.naive_faces)} "
         f"{_share(s.same, s.naive_faces)} {len(s.extra):5d} {s.extra_near:5d} "
         f"{_share(s.naive_pupils, s.naive_faces)} {_share(s.project_pupils, s.project_faces)} "
-        f"{s.naive_fps:7.1f} {s.project_fps:7.1f} {s.project_fps / s.naive_fps:5.2f}x"
+        f"{s.naive_fps:7.1f} {s.project_fps:7.1f} {s.project_fps / s.naive_fps:5.2f}x "
+        f"{_share(s.project_faces, s.frames)}"
     )
 
 
@@ -282,8 +323,14 @@ def main(argv: list[str] | None = None) -> int:
         ),
         default=0,
         metavar="N",
-        help="the project's path with dlib's CNN detector on every N-th frame HOG finds no face in "
+        help="the tracker with dlib's CNN detector on every N-th frame HOG finds no face in "
         "(VisionPath(profile_every=N)); default 0, the default path",
+    )
+    parser.add_argument(
+        "--mediapipe-python",
+        metavar="PATH",
+        help="the Python of a virtual environment with mediapipe==0.10.21, to run MediaPipe Face Mesh itself "
+        "beside the project's paths in the same run (benchmarks/mediapipe_peer.py)",
     )
     args = parser.parse_args(argv)
     if not args.videos.is_dir():
@@ -302,82 +349,105 @@ def main(argv: list[str] | None = None) -> int:
 
     # dlib's own acceptance (threshold 0), whatever the project's detector defaults to.
     naive_path = VisionPath(FaceDetector(threshold=0.0), follow=False)
-    project_path = VisionPath(profile_every=args.profile_every)
-    results: dict[str, Score] = {}
-    header = (
-        f"{'clip':38s} {'frames':>6s} {'naive':>6s} {'found':>6s} {'same':>6s} {'extra':>5s} {'near':>5s} "
-        f"{'pupils':>6s} {'pupils':>6s} {'naive':>7s} {'project':>7s} {'ratio':>6s}"
-    )
+    paths = {"tracker": VisionPath(profile_every=args.profile_every), "mesh": MeshPath()}
+    peer = run_peer(args.mediapipe_python, videos) if args.mediapipe_python else {}
+    results: dict[str, dict[str, Score]] = {name: {} for name in [*paths, *(["mediapipe"] if peer else [])]}
     print(
-        f"{'':38s} {'':6s} {'faces':>6s} {'of naive':>13s} {'project':>12s} {'naive':>6s} {'project':>6s} "
+        f"{'':38s} {'':6s} {'naive':>6s} {'of naive':>13s} {'':11s} {'pupils':>6s} {'path':>6s} "
         f"{'frames/s':>15s}"
     )
-    print(header, flush=True)
+    print(
+        f"{'clip / path':38s} {'frames':>6s} {'faces':>6s} {'found':>6s} {'same':>6s} {'extra':>5s} "
+        f"{'near':>5s} {'naive':>6s} {'pupils':>6s} {'naive':>7s} {'path':>7s} {'ratio':>6s} {'faces':>6s}",
+        flush=True,
+    )
     for video in videos:
         naive = run_path(video, naive_path)
-        project = run_path(video, project_path)
-        results[video.stem] = s = score(naive, project, args.iou)
-        print_row(video.stem, s)
-        sheets = write_sheets(video, args.out, naive, project, s)
-        print(f"{'':38s} sheets: {', '.join(str(p) for p in sheets)}", flush=True)
+        runs = {name: run_path(video, path) for name, path in paths.items()}
+        if peer:
+            runs["mediapipe"] = peer[video.stem]
+        for name, run in runs.items():
+            results[name][video.stem] = s = score(naive, run, args.iou)
+            print_row(f"{video.stem} / {name}", s)
+            sheets = write_sheets(video, args.out, naive, run, s, "" if name == "tracker" else name)
+            print(f"{'':38s} sheets: {', '.join(str(p) for p in sheets)}", flush=True)
+    totals = {name: overall(by_clip) for name, by_clip in results.items()}
+    for name, total in totals.items():
+        print_row(f"overall / {name}", total)
 
-    total = Score(
-        frames=sum(s.frames for s in results.values()),
-        naive_faces=sum(s.naive_faces for s in results.values()),
-        found=sum(s.found for s in results.values()),
-        same=sum(s.same for s in results.values()),
-        extra=np.concatenate([s.extra for s in results.values()]),
-        extra_near=sum(s.extra_near for s in results.values()),
-        missed=np.concatenate([s.missed for s in results.values()]),
-        naive_pupils=sum(s.naive_pupils for s in results.values()),
-        project_faces=sum(s.project_faces for s in results.values()),
-        project_pupils=sum(s.project_pupils for s in results.values()),
-        project_any_pupil=sum(s.project_any_pupil for s in results.values()),
-        naive_fps=sum(s.frames for s in results.values())
-        / sum(s.frames / s.naive_fps for s in results.values()),
-        project_fps=sum(s.frames for s in results.values())
-        / sum(s.frames / s.project_fps for s in results.values()),
+    print("\ntargets (issue 24: the HOG tracker)")
+    report(targets(results["tracker"], totals["tracker"], sunglasses, face_floor=None, ratio=4, pupils=0.85))
+    print("\ntargets (issue 45: the mesh front end)")
+    report(targets(results["mesh"], totals["mesh"], sunglasses, face_floor=0.99, ratio=6, pupils=0.95))
+    if peer:
+        ratio = totals["mesh"].project_fps / totals["mediapipe"].project_fps
+        print(f"\nmesh against MediaPipe itself, frames/s overall in this run: {ratio:.2f}x")
+    return 0
+
+
+def overall(by_clip: dict[str, Score]) -> Score:
+    """One path's clips added up (frames/s over all frames)."""
+    scores = list(by_clip.values())
+    frames = sum(s.frames for s in scores)
+    return Score(
+        frames=frames,
+        naive_faces=sum(s.naive_faces for s in scores),
+        found=sum(s.found for s in scores),
+        same=sum(s.same for s in scores),
+        extra=np.concatenate([s.extra for s in scores]),
+        extra_near=sum(s.extra_near for s in scores),
+        missed=np.concatenate([s.missed for s in scores]),
+        naive_pupils=sum(s.naive_pupils for s in scores),
+        project_faces=sum(s.project_faces for s in scores),
+        project_pupils=sum(s.project_pupils for s in scores),
+        project_any_pupil=sum(s.project_any_pupil for s in scores),
+        naive_fps=frames / sum(s.frames / s.naive_fps for s in scores),
+        project_fps=frames / sum(s.frames / s.project_fps for s in scores),
     )
-    print_row("overall", total)
 
-    print("\ntargets (issue 24)")
+
+def targets(
+    results: dict[str, Score], total: Score, sunglasses: set[str], *, face_floor, ratio: float, pupils: float
+) -> list[tuple[str, bool, str]]:
+    """(what, met, figure) for one path: faces, the same face as naive, speed, pupils."""
     checks = []
     for name, s in results.items():
+        if face_floor is not None:
+            checks.append(
+                (f"{name}: a face on >= {face_floor:.0%} of frames", s.project_faces >= face_floor * s.frames,
+                 _share(s.project_faces, s.frames))
+            )  # fmt: skip
         if s.naive_faces:
             checks.append(
-                (
-                    f"{name}: same face >= 99% of naive's",
-                    s.same >= 0.99 * s.naive_faces,
-                    _share(s.same, s.naive_faces),
-                )
-            )
+                (f"{name}: same face >= 99% of naive's", s.same >= 0.99 * s.naive_faces,
+                 _share(s.same, s.naive_faces))
+            )  # fmt: skip
     if total.naive_faces:
         checks.append(
-            (
-                "overall: same face >= 99% of naive's",
-                total.same >= 0.99 * total.naive_faces,
-                _share(total.same, total.naive_faces),
-            )
-        )
-    ratio = total.project_fps / total.naive_fps
-    checks.append(("overall: >= 4x naive's frames/s", ratio >= 4, f"{ratio:.2f}x"))
+            ("overall: same face >= 99% of naive's", total.same >= 0.99 * total.naive_faces,
+             _share(total.same, total.naive_faces))
+        )  # fmt: skip
+    speed = total.project_fps / total.naive_fps
+    checks.append((f"overall: >= {ratio:g}x naive's frames/s", speed >= ratio, f"{speed:.2f}x"))
     for name, s in results.items():
+        if not s.project_faces:
+            continue
         if name in sunglasses:
-            print(
-                f"  {name}: sunglasses, any pupil found on {_share(s.project_any_pupil, s.project_faces)} "
-                "of the frames with a face (each is a reflection; look at the pupils sheet)"
-            )
-        elif s.project_faces:
             checks.append(
-                (
-                    f"{name}: both pupils >= 85% of frames with a face",
-                    s.project_pupils >= 0.85 * s.project_faces,
-                    _share(s.project_pupils, s.project_faces),
-                )
-            )
+                (f"{name} (sunglasses): both pupils on <= 10% of frames with a face",
+                 s.project_pupils <= 0.10 * s.project_faces, _share(s.project_pupils, s.project_faces))
+            )  # fmt: skip
+        else:
+            checks.append(
+                (f"{name}: both pupils >= {pupils:.0%} of frames with a face",
+                 s.project_pupils >= pupils * s.project_faces, _share(s.project_pupils, s.project_faces))
+            )  # fmt: skip
+    return checks
+
+
+def report(checks: list[tuple[str, bool, str]]) -> None:
     for what, ok, figure in checks:
         print(f"  {'met    ' if ok else 'NOT MET'} {what}: {figure}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -81,9 +81,11 @@ def test_the_detector_anchors_are_blazefaces():
 def test_the_68_point_map_is_a_map():
     assert IBUG68_FROM_MESH.shape == (68,) and len(set(IBUG68_FROM_MESH.tolist())) == 68
     assert IBUG68_FROM_MESH.min() >= 0 and IBUG68_FROM_MESH.max() < mesh.N_MESH
-    # The eye points are the ones the eye-visibility test reads, in the same order.
-    assert tuple(IBUG68_FROM_MESH[36:42]) == mesh.RIGHT_EYE_SIX
-    assert tuple(IBUG68_FROM_MESH[42:48]) == mesh.LEFT_EYE_SIX
+    # Each eye's six points lie on its lid contour, its corners where the iris crop is cut from.
+    assert set(IBUG68_FROM_MESH[36:42]) <= set(mesh.RIGHT_EYE_CONTOUR)
+    assert set(IBUG68_FROM_MESH[42:48]) <= set(mesh.LEFT_EYE_CONTOUR)
+    assert (IBUG68_FROM_MESH[36], IBUG68_FROM_MESH[39]) == mesh.RIGHT_EYE_CORNERS
+    assert (IBUG68_FROM_MESH[42], IBUG68_FROM_MESH[45]) == mesh.LEFT_EYE_CORNERS
 
 
 def _dlib_fit(gray):

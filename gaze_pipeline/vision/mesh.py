@@ -65,9 +65,9 @@ LEFT_EYE_CORNERS = (362, 263)
 RIGHT_EYE_CONTOUR = (33, 7, 163, 144, 145, 153, 154, 155, 133, 173, 157, 158, 159, 160, 161, 246)
 LEFT_EYE_CONTOUR = (263, 249, 390, 373, 374, 380, 381, 382, 362, 398, 384, 385, 386, 387, 388, 466)
 #: The six lid points per eye in the iBUG order the paper's openness rule reads (corner, two upper,
-#: corner, two lower, left to right in the image).
-RIGHT_EYE_SIX = (33, 160, 158, 133, 153, 144)
-LEFT_EYE_SIX = (362, 385, 387, 263, 373, 380)
+#: corner, two lower, left to right in the image): the 68-point map's eye points.
+RIGHT_EYE_SIX = tuple(int(i) for i in IBUG68_FROM_MESH[36:42])
+LEFT_EYE_SIX = tuple(int(i) for i in IBUG68_FROM_MESH[42:48])
 
 N_MESH = 468
 
