@@ -3,7 +3,8 @@ virtual environment, writing what it finds to ``.npz`` files the project's bench
 
 ``mediapipe==0.10.21`` needs numpy < 2 and opencv-contrib-python, so it cannot live in the
 project's environment. This script imports only mediapipe, numpy, cv2 and the standard library,
-never ``gaze_pipeline``, and runs under the side venv's Python::
+never ``gaze_pipeline``, and runs under the side venv's Python (mediapipe is imported when a mode
+runs, so ``--help`` answers under any Python, and the project's venv gets a one-line error)::
 
     python3.11 -m venv /work/mpvenv
     /work/mpvenv/bin/pip install mediapipe==0.10.21
@@ -58,7 +59,6 @@ import time
 from pathlib import Path
 
 import cv2
-import mediapipe as mp
 import numpy as np
 
 #: The 468 face points of the canonical mesh; with ``refine_landmarks`` 10 iris points follow.
@@ -69,6 +69,19 @@ IRIS_CENTRES = (468, 473)
 #: Eye corners of the canonical mesh: the person's right eye (outer, inner), then the left eye's.
 RIGHT_EYE_CORNERS = (33, 133)
 LEFT_EYE_CORNERS = (362, 263)
+
+
+def _face_mesh(**options):
+    """``mp.solutions.face_mesh.FaceMesh(**options)``; mediapipe is imported here, so that
+    ``--help`` answers under any Python."""
+    try:
+        import mediapipe as mp
+    except ImportError as err:
+        raise SystemExit(
+            f"{sys.executable} has no mediapipe ({err}); run this script with the side venv's Python, "
+            "made with: python3.11 -m venv /work/mpvenv && /work/mpvenv/bin/pip install mediapipe==0.10.21"
+        ) from err
+    return mp.solutions.face_mesh.FaceMesh(**options)
 
 
 def _points(landmarks, width: int, height: int) -> np.ndarray:
@@ -94,7 +107,7 @@ def run_video(path: Path, out: Path) -> dict:
         raise SystemExit(f"{path}: OpenCV cannot open this video")
     boxes, meshes = [], []
     nan_mesh = np.full((N_REFINED_POINTS, 2), np.nan, dtype=np.float32)
-    with mp.solutions.face_mesh.FaceMesh(
+    with _face_mesh(
         static_image_mode=False,
         max_num_faces=1,
         refine_landmarks=True,
@@ -139,7 +152,7 @@ def run_video(path: Path, out: Path) -> dict:
 def run_images(paths: list[Path], out: Path) -> None:
     """Face Mesh in still-image mode on each photo; writes one ``.npz``."""
     meshes, found = [], []
-    with mp.solutions.face_mesh.FaceMesh(
+    with _face_mesh(
         static_image_mode=True, max_num_faces=1, refine_landmarks=True, min_detection_confidence=0.5
     ) as face_mesh:
         for path in paths:
