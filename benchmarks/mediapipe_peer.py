@@ -41,8 +41,9 @@ Modes
       ``FaceMesh`` set-up excluded), as ``extract_video`` times the project's paths;
     - ``frames``: scalar, the number of frames decoded.
 
-    Prints one line per clip: frames, the share with a face, frames/s. The machine's other load
-    makes frames/s noisy: compare paths measured in the same run.
+    Prints the machine's load average, then one line per clip: frames, the share with a face,
+    frames/s. The machine's other load makes frames/s noisy: compare paths measured in the same
+    run.
 ``images``
     For each image (in the order given), ``FaceMesh(static_image_mode=True, max_num_faces=1,
     refine_landmarks=True, min_detection_confidence=0.5)``, a fresh detection per image. Writes one
@@ -54,6 +55,7 @@ Modes
 """
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -193,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         run_images(args.images, args.out)
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
+    # frames/s depend on what else the machine runs: say how busy it was
+    print("load average (1, 5, 15 min) at start: " + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
     print(f"{'clip':<40} {'frames':>7} {'face':>7} {'frames/s':>9}")
     total_frames, total_seconds, total_face = 0, 0.0, 0.0
     for clip in args.clips:

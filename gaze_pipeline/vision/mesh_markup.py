@@ -44,17 +44,25 @@ point     published             this map              dlib
 55 mouth  321: 0.058 / 0.037    405: 0.035 / 0.044    0.021 / 0.025
 ========  ====================  ====================  ====================
 
-The published map puts the jaw's lower corners one step too high on the face oval (its averages of
-two vertices hid that) and the brows' inner ends one step outward: iBUG's brow ends at the brow's
-head, the mesh's lower-inner brow vertices 55 and 285. Point 55 (lower lip) is held out worse
-(5 photos), better over all 13.
+For iBUG 3 and 4 the published map averages 132 with 58 and 58 with 172: the second vertex of
+each pair is the one that fits. Its 10 and 13 sit one step too high on the face oval, and its
+brows' inner ends one step outward: iBUG's brow ends at the brow's head, the mesh's lower-inner
+brow vertices 55 and 285. Point 55 (lower lip) is held out worse
+(5 photos), better over all 13. The same rule run the other way round (``--choose
+300w_indoor_sample``) agrees on 13, 19 and 21 and on the brows' inward shift, does not reach the
+jaw's 3, 4 and 10 (dlib errs more on those photos, so "twice dlib's" is not met), and would also
+move 14 (worse on the other photos) and 18 (63 -> 105) and 29 (5 -> 195), both better on both
+sets but not clearly off on the first: with so few photos the rule is a check, not a fit, and
+only clear errors were corrected.
 
-Limits, measured (``benchmarks/mesh_markup_check.py``): the jaw is the worst group by far, as
-expected: iBUG's jaw points lie on the face's visible outline, which moves over the face as the
-head turns, while a mesh vertex is a fixed place on the face's surface. The eye points (36-47)
-are as published: no eye point is clearly off. The eye corners are MediaPipe's own (33, 133 for
-the person's right eye, 362, 263 for the left; the ones its iris model's crop is built from), the
-lid points the vertices at a third and two thirds along each lid.
+Limits, measured (``benchmarks/mesh_markup_check.py``): the jaw is the worst group, as expected
+(for dlib too): iBUG's jaw points lie on the face's visible outline, which moves over the face as
+the head turns, while a mesh vertex is a fixed place on the face's surface. Held out, all 68
+points err by 0.047 of the inter-ocular distance (dlib 0.042), the eyes by 0.022 (dlib 0.020),
+the jaw by 0.086 (dlib 0.086). The eye points (36-47) are as published: none is clearly off.
+The eye corners are MediaPipe's own (33, 133 for the person's right eye, 362, 263 for the left:
+the ones its iris model's crops are built from); each lid's two points are the vertices either
+side of its middle one (upper lids 159 and 386, lower lids 145 and 374) on the 9-vertex lid line.
 """
 
 import numpy as np
