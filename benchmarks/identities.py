@@ -19,6 +19,12 @@ increases, the per-driver spread, and the forests grown and their hours.
     # machine, the repeats since the record's last look, every POLL_S seconds)
     python benchmarks/identities.py --drivers 29 --faces F --preset paper_stop --engine onedal_hist \
         --normalisations driver_median --jobs 1 --forest-jobs 2 --keep K --record R --hours 2
+    # the same population through each front end (issue 45): render once, then the vision pass and
+    # the evaluation per front end (--vision mesh works in K/data-mesh, on K/data's drives)
+    python benchmarks/identities.py --keep K --normalisations driver_median --vision dlib
+    python benchmarks/identities.py --keep K --normalisations driver_median --vision mesh
+
+The table's first row is the share of all frames with a face (the front end's, over every drive).
 """
 
 import argparse
@@ -324,11 +330,17 @@ def paper_table(
     return out
 
 
+def face_found(warehouse: Path) -> float:
+    """Share of all frames of every drive with a face (the vision pass's ``pruning_flags``)."""
+    flags = pd.read_parquet(warehouse / "pruning_flags", columns=["face_found"])
+    return float(flags.face_found.mean())
+
+
 def warehouse_table(warehouse: Path) -> dict[str, float]:
     """:func:`paper_table` of a warehouse's ``loso_results`` and ``owlness``, with the thresholds its
-    ``owl_lizard_groups`` used."""
+    ``owl_lizard_groups`` used, after the share of frames with a face."""
     groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
-    return paper_table(
+    return {"face found": face_found(warehouse)} | paper_table(
         pd.read_parquet(warehouse / "loso_results.parquet"), pd.read_parquet(warehouse / "owlness.parquet"),
         float(groups.lizard_below.iloc[0]), float(groups.owl_above.iloc[0]),
     )  # fmt: skip
@@ -347,6 +359,11 @@ def main() -> int:
     parser.add_argument(
         "--normalisations", default=",".join(NORMALISATIONS),
         help=f"comma-separated normalisations to evaluate (default {','.join(NORMALISATIONS)})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--vision", choices=("dlib", "mesh"), default="dlib",
+        help="the front end of the vision pass (default dlib); mesh works in KEEP/data-mesh on the drives "
+        "rendered in KEEP/data, so both front ends see the same population",
     )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="folds at once (default 2)")
     parser.add_argument("--forest-jobs", type=int, default=1, help="cores per forest (default 1)")
@@ -371,18 +388,23 @@ def main() -> int:
         return 2
 
     root = args.keep or Path(tempfile.mkdtemp(prefix="identities-"))
-    data = root / "data"
-    env = dict(os.environ, GAZE_DATA_DIR=str(data))
+    rendered = root / "data"
+    data = rendered if args.vision == "dlib" else root / f"data-{args.vision}"
+    env = dict(os.environ, GAZE_DATA_DIR=str(rendered))
     env.pop("DAGSTER_HOME", None)
-    if not (data / "drives").is_dir():
+    if not (rendered / "drives").is_dir():
         start = time.perf_counter()
         synth = [sys.executable, "-m", "gaze_pipeline.cli", "synth", "--drivers", str(args.drivers),
                  "--seconds", str(args.seconds), "--seed", str(args.seed), "--faces", str(args.faces),
-                 "--out", str(data / "drives"), "--quiet"]  # fmt: skip
+                 "--out", str(rendered / "drives"), "--quiet"]  # fmt: skip
         if subprocess.run(synth, env=env).returncode != 0:
             return 1  # synth said which photos cannot serve, and why
         print(f"rendered {args.drivers} drives of {args.seconds:g} s from {args.faces} in "
               f"{time.perf_counter() - start:.0f} s")  # fmt: skip
+    if data != rendered and not (data / "drives").exists():
+        data.mkdir(parents=True, exist_ok=True)
+        (data / "drives").symlink_to((rendered / "drives").resolve(), target_is_directory=True)
+    env["GAZE_DATA_DIR"] = str(data)
     warehouse = data / "warehouse"
     # demo's own evaluation is the paper column of a quick run, on the run that called demo (a later
     # run's loso_results may be another normalisation's); any other run evaluates by itself.
@@ -390,8 +412,20 @@ def main() -> int:
     demo_column = fresh and "paper" in normalisations and args.preset == "quick" and args.engine is None
     if fresh:
         start = time.perf_counter()
-        demo_cmd = [sys.executable, "-m", "gaze_pipeline.cli", "demo", "--quiet", "--preset", "quick",
-                    "--normalisation", "paper"] + ([] if demo_column else ["--vision-only"])  # fmt: skip
+        demo_cmd = [
+            sys.executable,
+            "-m",
+            "gaze_pipeline.cli",
+            "demo",
+            "--quiet",
+            "--preset",
+            "quick",
+            "--normalisation",
+            "paper",
+            "--vision",
+            args.vision,
+        ]
+        demo_cmd += [] if demo_column else ["--vision-only"]  # fmt: skip
         demo = subprocess.run(demo_cmd, env=env, capture_output=True, text=True)
         did = "quick evaluation with paper" if demo_column else "no evaluation"
         print(f"demo (vision, features, roster, {did}): exit {demo.returncode} in "
@@ -435,7 +469,7 @@ def main() -> int:
     table = pd.DataFrame(columns)
     engine = f", engine {args.engine}" if args.engine else ""
     print(f"\n{args.preset} preset{engine}, {len(eligible)} drivers from {args.faces.name}, "
-          f"seed {args.seed}\n")  # fmt: skip
+          f"seed {args.seed}, front end {args.vision}\n")  # fmt: skip
     print(table.to_markdown(floatfmt=".3f"))
     if not args.keep:
         shutil.rmtree(root)

@@ -17,6 +17,13 @@ per-fold gain over ``cdf`` at e <= 0.05 has a mean above its std (ddof 1) and it
 
 Faces and landmarks are found once per photo and kept in memory.
 
+Beside ``detect_pupil``'s methods, ``iris`` is the face-mesh front end's pupils (``vision="mesh"``):
+``MeshPath(follow=False)`` finds the face and its mesh on each photo itself (a photo it finds no
+face in is a miss, as for the others), and its iris model's centres are the pupils; an eye its
+visibility test rejects falls back to the centre of its six mesh eye points. It has no parameter to
+choose, so its per-fold shares are plain held-out scores. It is not a candidate for
+``detect_pupil``'s default (it needs the mesh), but is compared with it on the same folds.
+
     python benchmarks/pupil_cv.py [--data DIR] [--folds 5] [--seed 0]
 
 benchmarks/pupil_realdata.py prints the (uncross-validated) dev score of each and per-image errors.
@@ -35,7 +42,8 @@ import numpy as np
 
 from gaze_pipeline.markup import LEFT_EYE, RIGHT_EYE
 from gaze_pipeline.vision.face import LandmarkPredictor, StillFaceDetector
-from gaze_pipeline.vision.pupil import VOTERS, detect_pupil
+from gaze_pipeline.vision.mesh import MeshPath, fit_iris
+from gaze_pipeline.vision.pupil import METHODS, VOTERS, detect_pupil
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "pexels_pupils_dev"
 LEVELS = (0.05, 0.10, 0.25)
@@ -64,6 +72,7 @@ CANDIDATES = {
     "isophote": Candidate("isophote", {"sigma": (0.04, 0.025, 0.06)}),
     "timm": Candidate("timm", {"darkness_sigma": (0.05, 0.025, 0.1)}),
     "vote": Candidate("vote", {}),
+    "iris": Candidate("iris", {}),
     "vote-tuned": Candidate(
         "vote",
         {
@@ -86,12 +95,18 @@ class Photo:
         Clicked pupils, pixels: the person's right eye (image left), then the left eye.
     landmarks : ndarray of shape (68, 2) or None
         None when no face was found.
+    iris : ndarray of shape (2, 2) or None
+        The mesh front end's pupils (right, left); None when it found no face.
+    mesh_eyes : ndarray of shape (2, 2, 2) or None
+        The mesh front end's corners of each eye, for timing its iris model.
     """
 
     name: str
     gray: np.ndarray
     truth: np.ndarray
     landmarks: np.ndarray | None
+    iris: np.ndarray | None = None
+    mesh_eyes: np.ndarray | None = None
 
 
 def load_annotations(data: Path) -> list[tuple[Path, np.ndarray]]:
@@ -119,12 +134,27 @@ def face_landmarks(gray: np.ndarray, cnn: bool = False) -> np.ndarray | None:
     return None if face is None else predictor(gray, face)
 
 
+def mesh_pupils(mesh: MeshPath, gray: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The mesh front end's two pupils on a photo (a rejected eye at its mesh points' centre) and
+    its eye corners, or (None, None) without a face."""
+    result = mesh(gray)
+    if result.face is None:
+        return None, None
+    eyes = (result.landmarks[RIGHT_EYE], result.landmarks[LEFT_EYE])
+    pupils = np.array(
+        [[p.x, p.y] if p.found else e.mean(axis=0) for p, e in zip((result.right, result.left), eyes)]
+    )
+    corners = np.array([[e[0], e[3]] for e in eyes])
+    return pupils, corners
+
+
 def load_photos(data: Path, cnn: bool = False) -> list[Photo]:
-    """Every annotated photo of ``data`` with its landmarks."""
+    """Every annotated photo of ``data`` with its landmarks and the mesh front end's pupils."""
     photos = []
+    mesh = MeshPath(follow=False)
     for path, truth in load_annotations(data):
         gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        photos.append(Photo(path.name, gray, truth, face_landmarks(gray, cnn)))
+        photos.append(Photo(path.name, gray, truth, face_landmarks(gray, cnn), *mesh_pupils(mesh, gray)))
     return photos
 
 
@@ -138,6 +168,8 @@ def bioid_error(found: np.ndarray | None, truth: np.ndarray) -> float:
 
 def locate(photo: Photo, method: str | None, options: dict[str, float]) -> np.ndarray | None:
     """Both pupils of a photo, shape (2, 2) (pruned ones at their eye's landmark centre), or None."""
+    if method == "iris":
+        return photo.iris
     if photo.landmarks is None:
         return None
     eyes = (photo.landmarks[RIGHT_EYE], photo.landmarks[LEFT_EYE])
@@ -209,6 +241,17 @@ def eye_cost_ms(photos: list[Photo], method: str | None, options: dict[str, floa
     if method is None:
         return 0.0
     costs = []
+    if method == "iris":  # the iris model on each eye's crop (the mesh's own cost aside)
+        rgb = {p.name: cv2.merge([p.gray] * 3) for p in photos if p.mesh_eyes is not None}
+        for photo in (p for p in photos if p.mesh_eyes is not None):
+            for e, corners in enumerate(photo.mesh_eyes):
+                best = np.inf
+                for _ in range(repeat):
+                    t0 = time.perf_counter()
+                    fit_iris(rgb[photo.name], corners[0], corners[1], mirrored=e == 1)
+                    best = min(best, time.perf_counter() - t0)
+                costs.append(best)
+        return 1e3 * float(np.median(costs))
     for photo in photos:
         if photo.landmarks is None:
             continue
@@ -254,7 +297,7 @@ def choose_default(
     winners = [
         name
         for name, r in results.items()
-        if CANDIDATES[name].method is not None
+        if CANDIDATES[name].method in METHODS
         and name != reference
         and beats(r, results[reference])[0]
         and r.cost_ms <= max_cost_ms

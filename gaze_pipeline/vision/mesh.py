@@ -30,6 +30,10 @@ three equal channels.
 """
 
 import hashlib
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -115,8 +119,10 @@ class _Model:
 
         path = mesh_model_path(role)
         try:
-            self._it = Interpreter(model_path=str(path), num_threads=1)
-            self._it.allocate_tensors()
+            with _stderr_to(tempfile.TemporaryFile()):
+                # LiteRT's C++ prints "INFO: Created TensorFlow Lite XNNPACK delegate" on every load.
+                self._it = Interpreter(model_path=str(path), num_threads=1)
+                self._it.allocate_tensors()
         except (RuntimeError, ValueError) as err:
             raise ModelNotFoundError(
                 f"{path}: face-mesh {role} model does not load ({err}); {_RESTORE}"
@@ -129,6 +135,20 @@ class _Model:
         self._it.set_tensor(self._input, tensor[None])
         self._it.invoke()
         return [self._it.get_tensor(i)[0] for i in self._outputs]
+
+
+@contextmanager
+def _stderr_to(sink) -> None:
+    """File descriptor 2 (where C++ libraries log) into ``sink`` for the block."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    os.dup2(sink.fileno(), 2)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        sink.close()
 
 
 @lru_cache(maxsize=3)
