@@ -414,14 +414,26 @@ class MeshFace:
     presence: float
 
 
+def _squares_across(shape: tuple[int, ...]) -> list[Roi]:
+    """Overlapping squares of a wide frame's height that cover its width (none for a frame about as
+    wide as high). Letterboxed whole into the detector's 128 px, a 16:9 frame shrinks a face 1.8 times
+    more than its height's square does: a driver far from a wide camera falls under the detector's
+    reach (the night clip's first frames scored 0.34-0.48 whole, against its 0.5)."""
+    h, w = shape[:2]
+    if w < 1.25 * h:
+        return []
+    n = int(np.ceil(w / h)) + 1
+    return [Roi(x, h / 2 - 0.5, float(h)) for x in np.linspace(h / 2 - 0.5, w - h / 2 - 0.5, n)]
+
+
 class MeshTracker:
     """Steps 1 and 2 on video with the face mesh: find the driver's face and follow it.
 
     As MediaPipe's Face Mesh in tracking mode: while the landmark model says a face is present
     (``presence_threshold``), the points of one frame give the crop of the next, and the detector
-    does not run. When the face is lost, the detector looks on the same frame, over the whole frame
-    and around the last face seen (the short-range detector letterboxes the frame to 128 px, where a
-    driver far from a wide camera is small).
+    does not run. When the face is lost, the detector looks on the same frame, over the whole frame,
+    around the last face seen, and over squares of a wide frame's height (the short-range detector
+    letterboxes the frame to 128 px, where a driver far from a wide camera is small).
 
     **The driver, never a passenger**, by the HOG tracker's rule
     (:class:`~gaze_pipeline.vision.tracker.FaceTracker`): the detector's largest face is taken; once
@@ -480,12 +492,13 @@ class MeshTracker:
         return detection.width >= self.passenger_ratio * self._last_width
 
     def _detect(self, rgb: np.ndarray) -> Detection | None:
-        """The largest face the detector finds that may be the driver, over the frame and then
-        around the last face seen."""
+        """The largest face the detector finds that may be the driver: over the whole frame, then
+        around the last face seen, then (a wide frame) over squares of its height across it."""
         regions = [None]
         if self._last_roi is not None:
             last = self._last_roi
             regions.append(Roi(last.cx, last.cy, 2.0 * last.side))
+        regions += _squares_across(rgb.shape)
         for region in regions:
             found = [
                 d for d in detect_faces(rgb, self.min_detection_score, region=region) if self._is_driver(d)
