@@ -148,3 +148,23 @@ def test_the_mesh_keeps_the_driver_never_the_passenger(tmp_path):
     assert not (found & on(clip.passenger_box)).any(), "the mesh reported the passenger"
     assert (found == (found & on(clip.face_box))).all(), "a face reported off the driver"
     assert found[clip.face_visible].mean() >= 0.98
+
+
+def test_locate_with_the_mesh_prints_the_face_and_draws_both_eyes(tmp_path, capsys):
+    import json
+
+    import cv2
+    import skimage.data
+
+    from gaze_pipeline.cli import main
+
+    photo = tmp_path / "astronaut.png"
+    cv2.imwrite(str(photo), cv2.cvtColor(skimage.data.astronaut(), cv2.COLOR_RGB2BGR))
+    assert main(["locate", "--vision", "mesh", "--draw", str(tmp_path / "fig"), str(photo)]) == 0
+    (face,) = json.loads(capsys.readouterr().out)["faces"]
+    assert (
+        len(face["landmarks"]) == 68 and face["pupils"]["right"]["found"] and face["pupils"]["left"]["found"]
+    )
+    # The person's right eye is the image's left one.
+    assert face["pupils"]["right"]["x"] < face["pupils"]["left"]["x"]
+    assert cv2.imread(str(tmp_path / "fig" / "astronaut.png")).shape[1] == 720

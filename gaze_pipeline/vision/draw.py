@@ -69,7 +69,8 @@ def draw_pupil_figure(
     -------
     ndarray of shape (h, width, 3), uint8 BGR
         The face (cropped around it when found) with landmarks and pupils, then a row of the six
-        CDF steps for each eye: "right" is the person's right eye (landmarks 36-41).
+        CDF steps for each eye: "right" is the person's right eye (landmarks 36-41). For the mesh
+        front end's ``"iris"``, which has no CDF steps, a row of both eyes enlarged instead.
     """
     h, w = image.shape[:2]
     x0, y0, x1, y1 = 0, 0, w, h
@@ -83,7 +84,11 @@ def draw_pupil_figure(
         image[y0:y1, x0:x1], (width, int(round((y1 - y0) * scale))), interpolation=cv2.INTER_LINEAR
     )
     rows = [draw_landmarks(crop, result, (x0, y0), scale)]
-    if result.landmarks is not None:
+    if result.landmarks is not None and method == "iris":
+        rows.append(
+            np.hstack([_eye_closeup(image, result, eye, width // 2) for eye in (RIGHT_EYE, LEFT_EYE)])
+        )
+    elif result.landmarks is not None:
         tile_w = width // 6
         for name, eye, pupil in (("right eye", RIGHT_EYE, result.right), ("left eye", LEFT_EYE, result.left)):
             header = np.full((22, width, 3), 15, np.uint8)
@@ -94,6 +99,25 @@ def draw_pupil_figure(
             strip = _step_strip(image, result.landmarks[eye], pupil, tile_w, method)
             rows += [header, cv2.copyMakeBorder(strip, 0, 0, 0, width - strip.shape[1], cv2.BORDER_CONSTANT)]
     return np.vstack(rows)
+
+
+def _eye_closeup(image: np.ndarray, result: FrameResult, eye: slice, width: int) -> np.ndarray:
+    """One eye, twice its corner-to-corner width across, enlarged to ``width`` with the landmarks and
+    its pupil (or the reason there is none)."""
+    points = result.landmarks[eye]
+    centre, half = points.mean(axis=0), max(float(np.ptp(points[:, 0])), 4.0)
+    x0, y0 = int(max(0, centre[0] - half)), int(max(0, centre[1] - half / 2))
+    x1 = int(min(image.shape[1], centre[0] + half))
+    y1 = int(min(image.shape[0], centre[1] + half / 2))
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        return np.zeros((width // 2, width, 3), np.uint8)
+    scale = width / (x1 - x0)
+    crop = cv2.resize(
+        image[y0:y1, x0:x1], (width, int(round((y1 - y0) * scale))), interpolation=cv2.INTER_CUBIC
+    )
+    pupil = result.right if eye == RIGHT_EYE else result.left
+    tile = draw_landmarks(crop, result, (x0, y0), scale)
+    return label(tile, "iris" if pupil.found else f"no pupil: {pupil.reason}")
 
 
 def contact_sheet(tiles: list[np.ndarray], columns: int = 6, tile_width: int = 200) -> np.ndarray:
