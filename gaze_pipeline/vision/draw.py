@@ -116,7 +116,9 @@ def _eye_closeup(image: np.ndarray, result: FrameResult, eye: slice, width: int)
         image[y0:y1, x0:x1], (width, int(round((y1 - y0) * scale))), interpolation=cv2.INTER_CUBIC
     )
     pupil = result.right if eye == RIGHT_EYE else result.left
-    tile = draw_landmarks(crop, result, (x0, y0), scale)
+    tile = draw_landmarks(crop, result, (x0, y0), scale)[: width // 2]
+    # Both eyes' tiles the same height, where the frame's edge cut one.
+    tile = cv2.copyMakeBorder(tile, 0, width // 2 - tile.shape[0], 0, 0, cv2.BORDER_CONSTANT)
     return label(tile, "iris" if pupil.found else f"no pupil: {pupil.reason}")
 
 
