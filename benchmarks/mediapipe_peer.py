@@ -39,11 +39,14 @@ Modes
       ``iris = mesh[:, [468, 473]]``; ``images`` mode checks this on every photo (see below);
     - ``frames_per_second``: scalar, frames over the wall time of decode + mesh (the
       ``FaceMesh`` set-up excluded), as ``extract_video`` times the project's paths;
+    - ``cpu_frames_per_second``: scalar, frames per second of this process's CPU time (all its
+      threads) over the same loop: less at the mercy of other work on a shared machine, but
+      MediaPipe runs several threads, so it is not wall-clock speed;
     - ``frames``: scalar, the number of frames decoded.
 
     Prints the machine's load average, then one line per clip: frames, the share with a face,
-    frames/s. The machine's other load makes frames/s noisy: compare paths measured in the same
-    run.
+    frames/s, frames per CPU-second. The machine's other load makes frames/s noisy: compare paths
+    measured in the same run.
 ``images``
     For each image (in the order given), ``FaceMesh(static_image_mode=True, max_num_faces=1,
     refine_landmarks=True, min_detection_confidence=0.5)``, a fresh detection per image. Writes one
@@ -116,7 +119,7 @@ def run_video(path: Path, out: Path) -> dict:
         min_detection_confidence=0.5,
         min_tracking_confidence=0.5,
     ) as face_mesh:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         while True:
             ok, bgr = capture.read()
             if not ok:
@@ -131,7 +134,7 @@ def run_video(path: Path, out: Path) -> dict:
             else:
                 boxes.append([np.nan] * 4)
                 meshes.append(nan_mesh)
-        seconds = time.perf_counter() - start
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
     capture.release()
     n = len(meshes)
     if n == 0:
@@ -145,10 +148,11 @@ def run_video(path: Path, out: Path) -> dict:
         mesh=mesh,
         iris=mesh[:, list(IRIS_CENTRES)],
         frames_per_second=np.float64(fps),
+        cpu_frames_per_second=np.float64(n / cpu_seconds),
         frames=np.int64(n),
     )
     found = np.isfinite(box[:, 0])
-    return {"clip": path.stem, "frames": n, "face": float(found.mean()), "fps": fps}
+    return {"clip": path.stem, "frames": n, "face": float(found.mean()), "fps": fps, "cpu_s": cpu_seconds}
 
 
 def run_images(paths: list[Path], out: Path) -> None:
@@ -197,18 +201,23 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     # frames/s depend on what else the machine runs: say how busy it was
     print("load average (1, 5, 15 min) at start: " + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
-    print(f"{'clip':<40} {'frames':>7} {'face':>7} {'frames/s':>9}")
-    total_frames, total_seconds, total_face = 0, 0.0, 0.0
+    print(f"{'clip':<40} {'frames':>7} {'face':>7} {'frames/s':>9} {'per CPU-s':>9}")
+    total_frames, total_seconds, total_cpu, total_face = 0, 0.0, 0.0, 0.0
     for clip in args.clips:
         row = run_video(clip, args.out)
-        print(f"{row['clip']:<40} {row['frames']:>7} {row['face']:>7.1%} {row['fps']:>9.1f}", flush=True)
+        print(
+            f"{row['clip']:<40} {row['frames']:>7} {row['face']:>7.1%} {row['fps']:>9.1f} "
+            f"{row['frames'] / row['cpu_s']:>9.1f}",
+            flush=True,
+        )
         total_frames += row["frames"]
         total_seconds += row["frames"] / row["fps"]
+        total_cpu += row["cpu_s"]
         total_face += row["face"] * row["frames"]
     if len(args.clips) > 1:
         print(
             f"{'overall':<40} {total_frames:>7} {total_face / total_frames:>7.1%} "
-            f"{total_frames / total_seconds:>9.1f}"
+            f"{total_frames / total_seconds:>9.1f} {total_frames / total_cpu:>9.1f}"
         )
     return 0
 
