@@ -22,7 +22,8 @@ Per clip and overall it prints:
 - extra: frames where the project reports a face naive does not, and how many of them lie within
   a face width of the nearest face naive found (on the driver, not elsewhere in the cabin);
 - both pupils found, over the frames with a face, for each path;
-- frames/s of both paths (decode and steps 1-3, as ``extract_video`` measures it) and their ratio.
+- frames/s of both paths (decode and steps 1-3, as ``extract_video`` measures it) and their ratio,
+  and the ratio of their frames per CPU-second (``cpu``: the same on a machine busy with other work).
 
 Contact sheets (PNG) go to ``--out`` (default ``data/benchmarks/real_video``), per clip:
 ``<clip>_extra.png`` (the project's faces that naive does not report: look at them, they should
@@ -42,6 +43,7 @@ import argparse
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,6 +81,9 @@ class Run:
     pupil_found : ndarray of shape (n, 2), bool
     pupil_reason : ndarray of shape (n, 2), object
     frames_per_second : float
+    cpu_frames_per_second : float
+        Frames per second of this process's CPU time: what the path costs, whatever else the machine
+        is running (wall-clock frames/s follow the machine's load).
     """
 
     box: np.ndarray
@@ -87,6 +92,7 @@ class Run:
     pupil_found: np.ndarray
     pupil_reason: np.ndarray
     frames_per_second: float
+    cpu_frames_per_second: float
 
     @property
     def face(self) -> np.ndarray:
@@ -107,7 +113,9 @@ class Run:
 
 
 def run_path(video: Path, vision: VisionPath) -> Run:
+    cpu = time.process_time()
     tables = extract_video(video, vision=vision, progress=False)
+    cpu = time.process_time() - cpu
     lm, pupils = tables.landmarks, tables.pupils
     xy = np.stack(
         [
@@ -124,6 +132,7 @@ def run_path(video: Path, vision: VisionPath) -> Run:
         pupil_found=np.stack([pupils[f"{e}_found"].to_numpy(bool) for e in eyes], axis=1),
         pupil_reason=np.stack([pupils[f"{e}_reason"].to_numpy(object) for e in eyes], axis=1),
         frames_per_second=tables.frames_per_second,
+        cpu_frames_per_second=len(lm) / max(cpu, 1e-9),
     )
 
 
@@ -140,6 +149,7 @@ def read_peer(npz: Path) -> Run:
         pupil_found=found,
         pupil_reason=np.where(found, None, "no_face").astype(object),
         frames_per_second=float(peer["frames_per_second"]),
+        cpu_frames_per_second=float(peer["cpu_frames_per_second"]),
     )
 
 
@@ -190,6 +200,8 @@ class Score:
     project_any_pupil: int
     naive_fps: float
     project_fps: float
+    naive_cpu_fps: float
+    project_cpu_fps: float
 
 
 def score(naive: Run, project: Run, iou: float) -> Score:
@@ -209,6 +221,8 @@ def score(naive: Run, project: Run, iou: float) -> Score:
         project_any_pupil=int((project.face & project.pupil_found.any(axis=1)).sum()),
         naive_fps=naive.frames_per_second,
         project_fps=project.frames_per_second,
+        naive_cpu_fps=naive.cpu_frames_per_second,
+        project_cpu_fps=project.cpu_frames_per_second,
     )
 
 
@@ -295,7 +309,7 @@ def print_row(name: str, s: Score) -> None:
         f"{_share(s.same, s.naive_faces)} {len(s.extra):5d} {s.extra_near:5d} "
         f"{_share(s.naive_pupils, s.naive_faces)} {_share(s.project_pupils, s.project_faces)} "
         f"{s.naive_fps:7.1f} {s.project_fps:7.1f} {s.project_fps / s.naive_fps:5.2f}x "
-        f"{_share(s.project_faces, s.frames)}"
+        f"{_share(s.project_faces, s.frames)} {s.project_cpu_fps / s.naive_cpu_fps:5.2f}x"
     )
 
 
@@ -358,7 +372,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"{'clip / path':38s} {'frames':>6s} {'faces':>6s} {'found':>6s} {'same':>6s} {'extra':>5s} "
-        f"{'near':>5s} {'naive':>6s} {'pupils':>6s} {'naive':>7s} {'path':>7s} {'ratio':>6s} {'faces':>6s}",
+        f"{'near':>5s} {'naive':>6s} {'pupils':>6s} {'naive':>7s} {'path':>7s} {'ratio':>6s} {'faces':>6s} "
+        f"{'cpu':>6s}",
         flush=True,
     )
     for video in videos:
@@ -380,8 +395,11 @@ def main(argv: list[str] | None = None) -> int:
     print("\ntargets (issue 45: the mesh front end)")
     report(targets(results["mesh"], totals["mesh"], sunglasses, face_floor=0.99, ratio=6, pupils=0.95))
     if peer:
-        ratio = totals["mesh"].project_fps / totals["mediapipe"].project_fps
-        print(f"\nmesh against MediaPipe itself, frames/s overall in this run: {ratio:.2f}x")
+        mesh, mp = totals["mesh"], totals["mediapipe"]
+        print(
+            f"\nmesh against MediaPipe itself, overall in this run: {mesh.project_fps / mp.project_fps:.2f}x "
+            f"its frames/s, {mesh.project_cpu_fps / mp.project_cpu_fps:.2f}x its frames per CPU-second"
+        )
     return 0
 
 
@@ -403,6 +421,8 @@ def overall(by_clip: dict[str, Score]) -> Score:
         project_any_pupil=sum(s.project_any_pupil for s in scores),
         naive_fps=frames / sum(s.frames / s.naive_fps for s in scores),
         project_fps=frames / sum(s.frames / s.project_fps for s in scores),
+        naive_cpu_fps=frames / sum(s.frames / s.naive_cpu_fps for s in scores),
+        project_cpu_fps=frames / sum(s.frames / s.project_cpu_fps for s in scores),
     )
 
 
@@ -429,6 +449,8 @@ def targets(
         )  # fmt: skip
     speed = total.project_fps / total.naive_fps
     checks.append((f"overall: >= {ratio:g}x naive's frames/s", speed >= ratio, f"{speed:.2f}x"))
+    cpu = total.project_cpu_fps / total.naive_cpu_fps
+    checks.append((f"overall: >= {ratio:g}x naive's frames per CPU-second", cpu >= ratio, f"{cpu:.2f}x"))
     for name, s in results.items():
         if not s.project_faces:
             continue
