@@ -25,6 +25,7 @@ from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.cli import main
 from gaze_pipeline.learning import FEATURE_SETS
 from gaze_pipeline.learning.forest_store import load_forest, read_header
+from gaze_pipeline.vision.extract import DEFAULT_FRONT_END, vision_settings
 from gaze_pipeline.warehouse.drives import why_not_eligible
 
 from .conftest import render_drives
@@ -116,6 +117,7 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
     report = (warehouse / "gaze_report" / "report.md").read_text()
     assert "89.2%" in report and "owlness" in report.lower() and "every decision" in report
     assert "## Glances (beyond the paper)" in report and "![glance timelines](glance_timeline.png)" in report
+    assert f"Steps 1-3 ran on the {DEFAULT_FRONT_END} front end" in report
     summary = pd.read_parquet(warehouse / "glance_summary.parquet")
     assert list(summary.method) == list(gm.METHODS) and (summary.drivers == 3).all()
     glances = pd.read_parquet(warehouse / "predicted_glances")  # hive read: the picture beside is skipped
@@ -136,9 +138,8 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
     model = warehouse / "gaze_model" / "model.forest"
     header = read_header(model)
     assert header["features"] == FEATURE_SETS["head_eye"]
-    assert (
-        header["metadata"]["vision"] == {"pupil_method": "vote"} and header["metadata"]["drivers"] == DRIVERS
-    )
+    assert header["metadata"]["vision"] == vision_settings(DEFAULT_FRONT_END)
+    assert header["metadata"]["drivers"] == DRIVERS
     assert set(load_forest(model).classes_) <= set(REGIONS)
 
     # The unannotated drive: decisions from gaze_model's forest, glances, metrics, its report section.
