@@ -338,9 +338,9 @@ def face_found(warehouse: Path) -> float:
 
 def warehouse_table(warehouse: Path) -> dict[str, float]:
     """:func:`paper_table` of a warehouse's ``loso_results`` and ``owlness``, with the thresholds its
-    ``owl_lizard_groups`` used, after the share of frames with a face."""
+    ``owl_lizard_groups`` used."""
     groups = pd.read_parquet(warehouse / "owl_lizard_groups.parquet")
-    return {"face found": face_found(warehouse)} | paper_table(
+    return paper_table(
         pd.read_parquet(warehouse / "loso_results.parquet"), pd.read_parquet(warehouse / "owlness.parquet"),
         float(groups.lizard_below.iloc[0]), float(groups.owl_above.iloc[0]),
     )  # fmt: skip
@@ -445,7 +445,7 @@ def main() -> int:
             settings["engine"] = args.engine
         record = args.record or warehouse
         if normalisation == "paper" and demo_column:
-            columns[normalisation] = warehouse_table(warehouse)  # demo's own evaluation
+            columns[normalisation] = {"face found": face_found(warehouse)} | warehouse_table(warehouse)
             continue
         record.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
@@ -463,7 +463,8 @@ def main() -> int:
             print(f"{len(eligible) - len(seconds)} folds to grow: run the same command again "
                   f"(the record is in {record})")  # fmt: skip
             continue
-        columns[normalisation] = warehouse_table(warehouse) | {"fold hours": hours}
+        columns[normalisation] = {"face found": face_found(warehouse)} | warehouse_table(warehouse)
+        columns[normalisation] |= {"fold hours": hours}
     if not columns:
         return 0  # no normalisation has every fold yet
     table = pd.DataFrame(columns)
