@@ -5,7 +5,14 @@ import cv2
 import numpy as np
 import pytest
 
-from gaze_pipeline.vision.eye_visibility import MIN_LID_GAP, Iris, eye_visibility, lid_gap
+from gaze_pipeline.vision.eye_visibility import (
+    MIN_LID_GAP,
+    Iris,
+    eye_visibility,
+    lid_gap,
+    periocular_ratio,
+    skin_level,
+)
 from gaze_pipeline.vision.mesh import (
     LEFT_EYE_CORNERS,
     LEFT_EYE_SIX,
@@ -22,14 +29,23 @@ EYES = ((RIGHT_EYE_CORNERS, RIGHT_EYE_SIX, False), (LEFT_EYE_CORNERS, LEFT_EYE_S
 
 
 def _eye(centre_y: float, height: float = 8.0):
-    """A level eye 30 px wide from x=0 to 30, lids +-height/2 at the middle, iris radius 5 px at
-    x=15; the lower lid is 9 points corner to corner, as the iris model gives it."""
+    """A level eye 30 px wide from x=20 to 50 on y=20, lids +-height/2 at the middle, iris radius
+    5 px at x=35; the iris model's points as it orders them: lower lid (9, corner to corner), upper
+    lid (7), and its third ring around the eye (points 32-47) twice the lids' size."""
     h = height / 2
-    six = np.array([[0, 0], [10, -h], [20, -h], [30, 0], [20, h], [10, h]], float)
+    six = np.array([[0, 0], [10, -h], [20, -h], [30, 0], [20, h], [10, h]], float) + 20
     x = np.linspace(0, 30, 9)
-    lower = np.column_stack([x, h * np.sin(np.pi * x / 30)])
-    contour = np.vstack([lower, np.zeros((62, 2))])
-    return six, Iris(np.array([15.0, centre_y]), 5.0, contour)
+    bulge = h * np.sin(np.pi * x / 30)
+    lids = np.r_[np.c_[x, bulge], np.c_[x, -bulge][1:-1]]
+    contour = np.vstack([lids, np.zeros((16, 2)), 2 * lids - (15, 0), np.zeros((23, 2))]) + 20
+    return six, Iris(np.array([35.0, 20.0 + centre_y]), 5.0, contour)
+
+
+GREY = np.full((70, 70), 120, np.uint8)
+
+
+def _seen(six, iris, gray=GREY, skin=120.0):
+    return eye_visibility(gray, six, iris, skin=skin)
 
 
 def _moved(six, iris, angle_deg, scale, shift):
@@ -48,27 +64,42 @@ def test_the_lid_gap_is_in_iris_radii_whatever_the_eyes_roll_size_and_place():
 
 
 def test_an_iris_sunk_to_its_lower_lid_is_not_visible_and_a_closed_eye_is_closed():
-    assert eye_visibility(*_eye(centre_y=-1.0)).reason is None
-    sunk = eye_visibility(*_eye(centre_y=3.0))  # 0.2 radius above the lid
+    assert _seen(*_eye(centre_y=-1.0)).reason is None
+    sunk = _seen(*_eye(centre_y=3.0))  # 0.2 radius above the lid
     assert sunk.reason == "not_visible" and sunk.lid_gap == pytest.approx(0.2)
-    assert eye_visibility(*_eye(centre_y=5.0)).lid_gap < 0  # below it
-    closed = eye_visibility(*_eye(centre_y=0.0, height=2.0))
+    assert _seen(*_eye(centre_y=5.0)).lid_gap < 0  # below it
+    closed = _seen(*_eye(centre_y=0.0, height=2.0))
     assert closed.reason == "closed" and closed.openness < 0.10
 
 
 def test_an_iris_beyond_the_eyes_corners_is_not_visible():
     six, iris = _eye(centre_y=-1.0)
-    beyond = Iris(np.array([40.0, -1.0]), iris.radius, iris.contour)
-    seen = eye_visibility(six, beyond)
+    beyond = Iris(np.array([60.0, 19.0]), iris.radius, iris.contour)
+    seen = _seen(six, beyond)
     assert np.isnan(seen.lid_gap) and seen.reason == "not_visible"
 
 
+def test_lids_skin_as_dark_as_a_sunglass_lens_is_not_visible():
+    six, iris = _eye(centre_y=-1.0)
+    lens = GREY.copy()
+    lens[5:40, 2:68] = 18  # 15 % of the skin's 120 over the eye and its ring
+    seen = _seen(six, iris, gray=lens)
+    assert seen.periocular == pytest.approx(0.15) and seen.reason == "not_visible"
+    # in shadow, at a third of the nose tip's brightness, the lids are still skin
+    assert _seen(six, iris, gray=GREY // 3).reason is None
+    # nothing to compare with: the test cannot tell, and does not refuse
+    assert np.isnan(periocular_ratio(GREY, iris, float("nan")))
+    assert _seen(six, iris, skin=float("nan")).reason is None
+
+
 def _eyes_seen(face, gray):
+    """Both eyes' tests as MeshPath makes them."""
     rgb = cv2.merge([gray, gray, gray])
+    skin = skin_level(gray, face.mesh)
     out = []
     for corners, six, mirrored in EYES:
         iris = fit_iris(rgb, face.mesh[corners[0]], face.mesh[corners[1]], mirrored)
-        out.append(eye_visibility(face.mesh[list(six)], iris))
+        out.append(eye_visibility(gray, face.mesh[list(six)], iris, skin=skin))
     return out
 
 
@@ -78,6 +109,22 @@ def test_both_of_the_astronauts_eyes_can_be_seen(astronaut):
     for eye in _eyes_seen(face, astronaut):
         assert eye.reason is None
         assert 0.6 < eye.lid_gap < 1.4  # the lower lid at the iris's lower edge, about one radius
+
+
+def test_the_astronauts_eyes_behind_dark_lenses_cannot_be_seen(astronaut):
+    # The bare face's mesh is kept: what is tested is the eye's test, not the tracker on sunglasses.
+    face = MeshTracker()(cv2.merge([astronaut] * 3))
+    lensed = astronaut.astype(np.float32)
+    for corners, _, _ in EYES:
+        a, b = face.mesh[corners[0]], face.mesh[corners[1]]
+        (cx, cy), width = (a + b) / 2, float(np.linalg.norm(b - a))
+        mask = np.zeros(astronaut.shape, np.uint8)
+        cv2.ellipse(mask, ((float(cx), float(cy)), (2.2 * width, 1.5 * width), 0.0), 1, -1)
+        # a category-3 lens: 8 % of the light through, a little of the cabin reflected
+        lensed = np.where(mask > 0, 0.08 * lensed + 12.0, lensed)
+    lensed = np.clip(lensed + np.random.default_rng(0).normal(0, 2, lensed.shape), 0, 255).astype(np.uint8)
+    for eye in _eyes_seen(face, lensed):
+        assert eye.reason == "not_visible" and eye.periocular < 0.2
 
 
 def _both_share(clip, every: int, frames: int) -> float:
