@@ -17,10 +17,11 @@ Face Mesh (Apache-2.0, taken from the official ``mediapipe==0.10.21`` wheel, see
 3. **Pupils.** The iris landmark model on a 64 x 64 crop of each eye, 2.3 times its corner-to-corner
    width, rotated to the eye line (the model knows a left eye; the other eye's crop is mirrored).
    Its iris centre is the pupil. An iris model always answers, so an eye is first tested for being
-   visible (:func:`eye_visibility`): lids closed by the paper's rule (height below 10 % of width,
-   from the mesh's lid points), or no iris darker than the white of the eye (dark lenses, a turned
-   eye). An eye that is not visible has no pupil, so the frame keeps its head features and the
-   paper's pruning drops its eye features.
+   visible (:mod:`gaze_pipeline.vision.eye_visibility`): lids closed by the paper's rule (height
+   below 10 % of width, from the mesh's lid points), an iris that its own lids do not hold where an
+   eye's do (a lens, a turned eye), or lids' skin as dark as a sunglass lens. An eye that is not
+   visible has no pupil, so the frame keeps its head features and the paper's pruning drops its eye
+   features.
 
 The 68 points of the paper's features are taken from the mesh by
 :data:`gaze_pipeline.vision.mesh_markup.IBUG68_FROM_MESH`.
@@ -43,7 +44,13 @@ import numpy as np
 
 from gaze_pipeline.errors import ModelNotFoundError
 from gaze_pipeline.vision.extract import FrameResult
-from gaze_pipeline.vision.eye_visibility import Iris, eye_visibility
+from gaze_pipeline.vision.eye_visibility import (
+    MIN_LID_GAP,
+    MIN_PERIOCULAR,
+    Iris,
+    eye_visibility,
+    skin_level,
+)
 from gaze_pipeline.vision.face import FaceBox
 from gaze_pipeline.vision.mesh_markup import IBUG68_FROM_MESH
 from gaze_pipeline.vision.pupil import Pupil
@@ -566,8 +573,8 @@ class MeshPath:
     tracker : MeshTracker, optional
     follow : bool, default True
         Treat the images as a video; ``False`` detects afresh on every image (stills).
-    closed_ratio, min_contrast : float
-        :func:`eye_visibility`'s.
+    closed_ratio, min_lid_gap, min_periocular : float
+        :func:`~gaze_pipeline.vision.eye_visibility.eye_visibility`'s.
     """
 
     #: The pupil method this front end reports (recorded with the tables and the model).
@@ -579,23 +586,22 @@ class MeshPath:
         *,
         follow: bool = True,
         closed_ratio: float = 0.10,
-        min_contrast: float = 0.10,
+        min_lid_gap: float = MIN_LID_GAP,
+        min_periocular: float = MIN_PERIOCULAR,
     ) -> None:
         self.tracker = tracker or MeshTracker()
         self.follow = follow
-        self.closed_ratio = closed_ratio
-        self.min_contrast = min_contrast
+        self.visibility = {
+            "closed_ratio": closed_ratio, "min_lid_gap": min_lid_gap, "min_periocular": min_periocular,
+        }  # fmt: skip
 
     def reset(self) -> None:
         """Forget the followed face (call between videos)."""
         self.tracker.reset()
 
-    def _pupil(self, gray, rgb, mesh, corners, six, contour, mirrored) -> Pupil:
+    def _pupil(self, gray, rgb, mesh, corners, six, mirrored, skin) -> Pupil:
         iris = fit_iris(rgb, mesh[corners[0]], mesh[corners[1]], mirrored)
-        seen = eye_visibility(
-            gray, mesh[list(six)], mesh[list(contour)], iris,
-            closed_ratio=self.closed_ratio, min_contrast=self.min_contrast,
-        )  # fmt: skip
+        seen = eye_visibility(gray, mesh[list(six)], iris, skin=skin, **self.visibility)
         if seen.reason is not None:
             return Pupil.missing(seen.reason, seen.openness)
         area = float(np.pi * iris.radius**2)
@@ -621,8 +627,9 @@ class MeshPath:
             missing = Pupil.missing("no_face")
             return FrameResult(None, None, missing, missing)
         mesh = face.mesh
-        right = self._pupil(gray, rgb, mesh, RIGHT_EYE_CORNERS, RIGHT_EYE_SIX, RIGHT_EYE_CONTOUR, False)
-        left = self._pupil(gray, rgb, mesh, LEFT_EYE_CORNERS, LEFT_EYE_SIX, LEFT_EYE_CONTOUR, True)
+        skin = skin_level(gray, mesh)
+        right = self._pupil(gray, rgb, mesh, RIGHT_EYE_CORNERS, RIGHT_EYE_SIX, False, skin)
+        left = self._pupil(gray, rgb, mesh, LEFT_EYE_CORNERS, LEFT_EYE_SIX, True, skin)
         return FrameResult(face.box, mesh[IBUG68_FROM_MESH], right, left)
 
 
