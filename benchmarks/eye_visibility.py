@@ -1,31 +1,32 @@
-"""Eyes that cannot be seen, on the face-mesh path: both pupils per real clip, and the visible eyes
-of the shared photos, for the lid-gap test of :mod:`gaze_pipeline.vision.eye_visibility`.
+"""Eyes that cannot be seen, on the face-mesh path: both pupils per real clip, the visible eyes of
+the shared photos, and lenses painted over them, for :mod:`gaze_pipeline.vision.eye_visibility`.
 
     python benchmarks/eye_visibility.py [--videos DIR] [--photos DIR ...] [--sunglasses NAME,...]
-                                        [--min-lid-gap X] [--quantile Q]
+                                        [--min-lid-gap X] [--min-periocular X] [--quantile Q]
 
 Every frame of each clip of ``--videos`` (default ``../shared/realdata/driver_video``, whose README
 describes the clips) goes through the mesh path's steps as ``MeshPath`` runs them: the tracker's
 468 points, the iris model on each eye, then the eye's test. The photos of ``--photos`` (default:
-the shared annotated photos, ``pexels_pupils_dev`` (its annotated ones), ``faces68`` and
-``ffhq_dlib68_sample``) are stills, every eye of which can be seen.
+``pexels_pupils_dev`` (its annotated photos), ``faces68`` and ``ffhq_dlib68_sample`` of the shared
+real data) are stills, every eye of which can be seen.
 
 It prints:
 
 - per clip: frames with a face; both pupils found over them, and each eye's share, for the test at
-  ``--min-lid-gap`` (default the library's) and for the rule it replaced (inside-lid sclera/iris
-  contrast >= 0.10), measured here in the same run;
+  ``--min-lid-gap`` and ``--min-periocular`` (defaults the library's), for the lid gap alone, and
+  for the rule they replaced (inside-lid sclera/iris contrast >= 0.10), measured in the same run;
 - the visible-eye pass rate on the photos, per eye and per photo (both eyes); then the same with
   both eyes behind a painted lens (:data:`LENSES`): synthetic negatives, which show the test's
-  limits (it reads the iris model, not the pixels);
-- the lid gap and the old contrast, quantiles per set: where visible eyes and lenses overlap;
-- the threshold's calibration, leave-one-set-out: the threshold is the ``--quantile`` (default 1 %)
-  of the lid gap of the visible eyes of the other sets (the clips not in ``--sunglasses``, and the
-  photos; each set weighted alike), applied to the held-out set and to the sunglasses clips, which
-  are never used to choose it; then the spread;
+  limits;
+- the lid gap, the lids' skin over the nose tip's and the old contrast, quantiles per set: where
+  visible eyes and lenses overlap;
+- the lid gap's threshold, leave-one-set-out: the ``--quantile`` (default 1 %) of the lid gap of the
+  visible eyes of the other sets (the clips not in ``--sunglasses``, and the photos; each set
+  weighted alike), applied to the held-out set and to the sunglasses clips, which are never used
+  to choose it; then the spread;
 - the cost of the test per eye, microseconds of CPU time.
 
-About 3 minutes on the four shared clips on 2 cores (run it with ``nice``).
+About 4 minutes on the four shared clips on 2 cores (run it with ``nice``).
 """
 
 import argparse
@@ -234,13 +235,16 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--videos", type=Path, default=REALDATA / "driver_video")
-    ap.add_argument("--photos", type=Path, nargs="*", default=DEFAULT_PHOTOS)
+    ap.add_argument("--videos", type=Path, default=REALDATA / "driver_video", help="folder of clips")
+    ap.add_argument("--photos", type=Path, nargs="*", default=DEFAULT_PHOTOS,
+                    help="folders of photos whose eyes can all be seen")  # fmt: skip
     ap.add_argument("--sunglasses", default=",".join(DEFAULT_SUNGLASSES),
                     help="clips where no eye can be seen: never used to choose the threshold")  # fmt: skip
-    ap.add_argument("--min-lid-gap", type=float, default=MIN_LID_GAP)
-    ap.add_argument("--min-periocular", type=float, default=MIN_PERIOCULAR)
-    ap.add_argument("--quantile", type=float, default=0.01)
+    ap.add_argument("--min-lid-gap", type=float, default=MIN_LID_GAP, help="iris radii (the library's)")
+    ap.add_argument("--min-periocular", type=float, default=MIN_PERIOCULAR,
+                    help="lids' skin over the nose tip's (the library's)")  # fmt: skip
+    ap.add_argument("--quantile", type=float, default=0.01,
+                    help="of the visible eyes' lid gap, the threshold chosen leave-one-set-out")  # fmt: skip
     args = ap.parse_args(argv)
     sunglasses = set(filter(None, args.sunglasses.split(",")))
     clips = sorted(p for p in args.videos.glob("*") if p.suffix.lower() in VIDEO_SUFFIXES)
