@@ -1,5 +1,6 @@
 """The mesh path's test of whether an eye can be seen (gaze_pipeline.vision.eye_visibility): its
-geometry, the astronaut's eyes, and the shared clips' clear and sunglasses eyes."""
+geometry, the astronaut's eyes bare and behind dark lenses, and (with ../shared) the annotated
+photos' eyes and two shared clips, clear glasses and sunglasses."""
 
 import cv2
 import numpy as np
