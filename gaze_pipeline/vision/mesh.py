@@ -34,6 +34,7 @@ import hashlib
 import os
 import sys
 import tempfile
+from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -433,6 +434,16 @@ def _squares_across(shape: tuple[int, ...]) -> list[Roi]:
     return [Roi(x, h / 2 - 0.5, float(h)) for x in np.linspace(h / 2 - 0.5, w - h / 2 - 0.5, n)]
 
 
+#: Frames over which the driver's face size is remembered (its median), 1 s at 30 fps.
+SIZE_MEMORY = 30
+
+
+def face_size(face: MeshFace) -> float:
+    """The longer side of the mesh's box, pixels: a head turning away narrows the box and a head
+    bowing shortens it, seldom both; a face farther from the camera (a passenger) is smaller in both."""
+    return float(max(face.box.width, face.box.height))
+
+
 class MeshTracker:
     """Steps 1 and 2 on video with the face mesh: find the driver's face and follow it.
 
@@ -443,12 +454,15 @@ class MeshTracker:
     letterboxes the frame to 128 px, where a driver far from a wide camera is small).
 
     **The driver, never a passenger**, by the HOG tracker's rule
-    (:class:`~gaze_pipeline.vision.tracker.FaceTracker`): the detector's largest face is taken; once
-    a face has been seen, a detected face narrower than ``passenger_ratio`` times the last face seen
-    is someone else and is not taken up, until ``passenger_memory`` frames without a face have
-    passed; and while following, every ``recheck_every``-th frame the detector looks for a face
-    wider than the followed one by ``1 / passenger_ratio``: the driver, where the tracker took up a
-    passenger at the start.
+    (:class:`~gaze_pipeline.vision.tracker.FaceTracker`), with sizes measured on the meshes
+    (:func:`face_size`): the largest face is taken; once a face has been seen, a face smaller than
+    ``passenger_ratio`` times the driver's (the median over the last :data:`SIZE_MEMORY` frames
+    with a face) is someone else and is not taken up, until ``passenger_memory`` frames without a
+    face have passed. The same holds while following: the crop follows the driver's face out of the
+    frame and can slide onto a passenger behind it, whose smaller mesh ends the track. And while
+    following, every ``recheck_every``-th frame the detector looks for a face larger than the
+    followed one by ``1 / passenger_ratio``: the driver, where the tracker took up a passenger at
+    the start.
 
     Parameters
     ----------
@@ -488,44 +502,48 @@ class MeshTracker:
     def reset(self) -> None:
         """Forget the followed face (call between videos)."""
         self._roi: Roi | None = None  # the next frame's crop while following
-        self._last_width: float | None = None  # the last face seen, pixels
+        self._sizes: deque[float] = deque(maxlen=SIZE_MEMORY)  # the last faces' sizes, pixels
         self._last_roi: Roi | None = None
         self._misses = 0
         self._followed = 0
 
-    def _is_driver(self, detection: Detection) -> bool:
-        if self._last_width is None or self._misses >= self.passenger_memory:
+    def _is_driver(self, face: MeshFace) -> bool:
+        """Not a passenger: no smaller than ``passenger_ratio`` times the driver's face seen last
+        (the median :func:`face_size` of its last :data:`SIZE_MEMORY` frames), within
+        ``passenger_memory`` frames of it."""
+        if not self._sizes or self._misses >= self.passenger_memory:
             return True
-        return detection.width >= self.passenger_ratio * self._last_width
+        return face_size(face) >= self.passenger_ratio * float(np.median(self._sizes))
 
-    def _detect(self, rgb: np.ndarray) -> Detection | None:
-        """The largest face the detector finds that may be the driver: over the whole frame, then
-        around the last face seen, then (a wide frame) over squares of its height across it."""
+    def _take_up(self, rgb: np.ndarray) -> MeshFace | None:
+        """The widest face that the detector finds and the landmark model confirms and that may be
+        the driver: over the whole frame, then around the last face seen, then (a wide frame) over
+        squares of its height across it."""
         regions = [None]
         if self._last_roi is not None:
             last = self._last_roi
             regions.append(Roi(last.cx, last.cy, 2.0 * last.side))
         regions += _squares_across(rgb.shape)
         for region in regions:
-            found = [
-                d for d in detect_faces(rgb, self.min_detection_score, region=region) if self._is_driver(d)
-            ]
-            if found:
-                return max(found, key=lambda d: d.width)
+            faces = [self._fit(rgb, roi_from_detection(d.box, d.keypoints)) for d in
+                     detect_faces(rgb, self.min_detection_score, region=region)]  # fmt: skip
+            faces = [f for f in faces if f is not None and self._is_driver(f)]
+            if faces:
+                return max(faces, key=face_size)
         return None
 
-    def _recheck(self, rgb: np.ndarray, width: float) -> Roi | None:
+    def _recheck(self, rgb: np.ndarray) -> MeshFace | None:
+        """On every ``recheck_every``-th followed frame, a face wider than the followed one by
+        ``1 / passenger_ratio``: the driver, where the tracker took up a passenger."""
         self._followed += 1
         if self._followed < self.recheck_every:
             return None
         self._followed = 0
-        wider = [
-            d for d in detect_faces(rgb, self.min_detection_score) if self.passenger_ratio * d.width > width
-        ]
-        if not wider:
-            return None
-        driver = max(wider, key=lambda d: d.width)
-        return roi_from_detection(driver.box, driver.keypoints)
+        faces = [self._fit(rgb, roi_from_detection(d.box, d.keypoints)) for d in
+                 detect_faces(rgb, self.min_detection_score)]  # fmt: skip
+        size = float(np.median(self._sizes))
+        wider = [f for f in faces if f is not None and self.passenger_ratio * face_size(f) > size]
+        return max(wider, key=face_size) if wider else None
 
     def __call__(self, rgb: np.ndarray) -> MeshFace | None:
         """The driver's mesh on the next frame of a video, or None.
@@ -536,19 +554,18 @@ class MeshTracker:
         """
         face = None
         if self._roi is not None:
-            roi = self._recheck(rgb, self._last_width) or self._roi
-            face = self._fit(rgb, roi)
+            face = self._recheck(rgb) or self._fit(rgb, self._roi)
+            if face is not None and not self._is_driver(face):
+                face = None  # the crop slid onto a smaller face as the driver's left it: lost
         if face is None:
-            detection = self._detect(rgb)
-            if detection is not None:
-                face = self._fit(rgb, roi_from_detection(detection.box, detection.keypoints))
+            face = self._take_up(rgb)
         if face is None:
             self._roi = None
             self._misses += 1
             return None
         self._roi = roi_from_landmarks(face.mesh)
         self._last_roi = self._roi
-        self._last_width = face.box.width
+        self._sizes.append(face_size(face))
         self._misses = 0
         return face
 
