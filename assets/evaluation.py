@@ -77,8 +77,9 @@ class EvaluationSettings(dg.ConfigurableResource):
     preset: Literal[tuple(PRESETS)] = Field(
         default="quick",
         description="quick (minutes on 2 cores), paper (2000 trees, depth 25, 100 repeats, confidence "
-        "threshold 10) or paper_stop (the paper's forests with the repeat-stopping rule, "
-        "docs/protocol.md). Fields left unset take the preset's value.",
+        "threshold 10), paper_stop (the paper's forests with the repeat-stopping rule, "
+        "docs/protocol.md) or table_stop (repeats stop when the table is precise enough). Fields left "
+        "unset take the preset's value.",
     )
     n_estimators: int | None = Field(default=None, ge=1, description="Trees per forest.")
     max_depth: int | None = Field(default=None, ge=1, description="Tree depth.")
@@ -101,6 +102,20 @@ class EvaluationSettings(dg.ConfigurableResource):
     )
     stop_se: float | None = Field(
         default=None, gt=0, description="The repeat-stopping rule's standard error (0.005: half a point)."
+    )
+    stop_spread: float | None = Field(
+        default=None,
+        gt=0,
+        description="table_stop's rule: a fold's standard error as a fraction of each figure's spread "
+        "between drivers (0.2: a fifth).",
+    )
+    min_repeats: int | None = Field(
+        default=None, ge=2, description="Repeats before the stopping rule is first checked (at most repeats)."
+    )
+    min_folds: int | None = Field(
+        default=None,
+        ge=2,
+        description="table_stop's rule: drivers that must define a spread before it is used.",
     )
     n_jobs: int = Field(
         default=1,
@@ -125,6 +140,7 @@ class EvaluationSettings(dg.ConfigurableResource):
             "n_estimators": self.n_estimators, "max_depth": self.max_depth, "repeats": self.repeats,
             "confidence_threshold": self.confidence_threshold,
             "engine": self.engine.value if self.engine else None, "stop_se": self.stop_se,
+            "stop_spread": self.stop_spread, "min_repeats": self.min_repeats, "min_folds": self.min_folds,
         }  # fmt: skip
         fixed = {"seed": self.seed, "eyelids": self.eyelids, "normalisation": self.normalisation}
         return Preset(**(base | {k: v for k, v in overrides.items() if v is not None} | fixed))
@@ -159,6 +175,14 @@ def repeats_key(feature_rows: pd.DataFrame, eligible: list[str], preset: Preset)
     return fold_key(feature_rows, eligible, preset) | {"code_version": CODE_VERSIONS["loso_folds"]}
 
 
+def _grown_folds(warehouse: Warehouse, eligible: list[str], driver: str, key: dict) -> pd.DataFrame | None:
+    """The other eligible drivers' ``loso_folds`` written under ``key`` (the same preset, drivers,
+    features and code); ``None`` if there are none."""
+    key = json.loads(json.dumps(key))  # as a stamp reads back
+    grown = [d for d in eligible if d != driver and warehouse.stamp("loso_folds", d) == key]
+    return warehouse.read_partitions("loso_folds", grown) if grown else None
+
+
 @dg.asset(
     io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
@@ -188,6 +212,8 @@ def loso_folds(
     # (killed, a node lost) goes on from its last repeat on the same preset, drivers and features.
     key = repeats_key(feature_rows, eligible, preset)
     done = warehouse.saved_repeats(driver, key)
+    # table_stop's rule takes the spread between drivers from the folds already grown under this key.
+    others = _grown_folds(warehouse, eligible, driver, key) if preset.stop_spread is not None else None
 
     def save(rows: pd.DataFrame) -> None:
         warehouse.save_repeats(driver, rows, key)
@@ -196,8 +222,9 @@ def loso_folds(
 
     results = loso_fold(
         feature_rows, driver, eligible, preset, frames_total, fps, n_jobs=evaluation.n_jobs, done=done,
-        on_repeat=save,
+        on_repeat=save, others=others,
     )  # fmt: skip
+    results.attrs["fold_key"] = key
     warehouse.drop_saved_repeats(driver)
     means = results.groupby("features").accuracy.mean()
     return dg.Output(
@@ -208,6 +235,7 @@ def loso_folds(
             "accuracy_head_eye": float(means.get("head_eye", np.nan)),
             "seconds": time.perf_counter() - start,
             "forests_resumed": 0 if done is None else len(done),
+            "other_folds_seen": 0 if others is None else int(others.driver.nunique()),
             # Per feature set: the stopping rule ends each on its own.
             **{f"repeats_{fs}": int(n) for fs, n in results.groupby("features").repeat.nunique().items()},
             "fps": fps,

@@ -91,9 +91,11 @@ class Warehouse(dg.ConfigurableResource):
 
     # -- writes -------------------------------------------------------------------------------------
 
-    def write_table(self, table: str, df: pd.DataFrame, driver: str | None = None) -> Path:
-        """A table that is not part of a drive's set (atomic)."""
-        return write_parquet_atomic(df, self.path(table, driver))
+    def write_table(
+        self, table: str, df: pd.DataFrame, driver: str | None = None, stamp: dict | None = None
+    ) -> Path:
+        """A table that is not part of a drive's set (atomic), with ``stamp`` if given."""
+        return write_parquet_atomic(df, self.path(table, driver), stamp=stamp)
 
     def write_vision_set(self, driver: str, tables: dict[str, pa.Table]) -> None:
         write_vision_set(self.root, driver, tables)
@@ -159,7 +161,10 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
                 f"{name}: the vision tables are written as one set by their step, not one by one"
             )
         if key is None or name not in SET_TABLES:
-            self.warehouse.write_table(name, obj, key)
+            # A fold says what it was grown with (``fold_key``): table_stop's rule reads the folds
+            # grown with its own preset, drivers and features.
+            stamp = obj.attrs.get("fold_key") if key is not None else None
+            self.warehouse.write_table(name, obj, key, stamp=stamp)
         else:
             self.warehouse.write_features(key, obj, obj.attrs.get("gaze_stamp"))
         context.add_output_metadata({"path": dg.MetadataValue.path(str(path))})

@@ -185,12 +185,13 @@ def evaluate(
 
     meta, rows, repeats = load_record(record, settings, fingerprint(warehouse, drivers))
     store = Warehouse(base_dir=str(warehouse))
-    for driver, fold in rows.groupby("driver"):
-        store.write_table("loso_folds", fold.drop(columns="driver"), str(driver))
     # Saved under this warehouse's key: the population is the recorded one (checked above), and a
     # render on another CPU may round a feature's last digit otherwise.
     preset = EvaluationSettings(**settings).resolve()
     key = repeats_key(store.read_partitions("features", drivers), drivers, preset)
+    for driver, fold in rows.groupby("driver"):
+        # Stamped as the asset writes them: table_stop's rule reads the folds grown under its key.
+        store.write_table("loso_folds", fold.drop(columns="driver"), str(driver), stamp=key)
     before = dict(meta.setdefault("repeat_seconds", {}))  # of the runs before this one
     for driver, part in repeats.groupby("driver"):
         driver = str(driver)

@@ -469,6 +469,11 @@ def _preset_help() -> str:
     def words(preset) -> str:
         if preset.stop_se is None:
             repeats = f"{preset.repeats} repeats"
+        elif preset.stop_spread is not None:
+            repeats = (
+                f"{preset.min_repeats}-{preset.repeats} repeats per feature set, until the forests' standard "
+                f"error is {preset.stop_spread:g} of each table figure's spread between drivers"
+            )
         else:
             repeats = (
                 f"{preset.min_repeats}-{preset.repeats} repeats per feature set, until its mean accuracy's "

@@ -11,7 +11,7 @@ and eye features.
 
 Modules: :mod:`.feature_sets`, :mod:`.presets`, :mod:`.engines`, :mod:`.scoring` (decision pruning
 and the scores of a repeat), :mod:`.loso` (the protocol), :mod:`.stopping` (the repeat-stopping
-rule) and :mod:`.forest_store` (the deployable forest on disk). What it costs at the paper's size,
+rules) and :mod:`.forest_store` (the deployable forest on disk). What it costs at the paper's size,
 and what the faster paths change: ``benchmarks/protocol_cost.py``, docs/protocol.md and the cost
 runs in docs/results/. A fold grows its forest a chunk of trees at a time, adds the chunk's votes on
 the held-out driver and drops the trees, so memory stays flat whatever the forest size; with
@@ -38,7 +38,7 @@ from gaze_pipeline.learning.loso import (
     train_on_drivers,
     votes_on_drivers,
 )
-from gaze_pipeline.learning.presets import ENGINES, PRESETS, TREE_CHUNK, Preset
+from gaze_pipeline.learning.presets import ENGINES, PRESETS, TABLE_STOP, TREE_CHUNK, Preset
 from gaze_pipeline.learning.scoring import (
     CONFIDENCE_SWEEP,
     Decisions,
@@ -48,7 +48,16 @@ from gaze_pipeline.learning.scoring import (
     frame_rate,
     score_repeat,
 )
-from gaze_pipeline.learning.stopping import settled, standard_errors
+from gaze_pipeline.learning.stopping import (
+    between_driver_spread,
+    driver_means,
+    fold_standard_errors,
+    settled,
+    standard_errors,
+    stopped_sets,
+    table_bounds,
+    table_settled,
+)
 
 __all__ = [
     "CONFIDENCE_SWEEP",
@@ -60,10 +69,12 @@ __all__ = [
     "PRESETS",
     "Preset",
     "RESULT_COLUMNS",
+    "TABLE_STOP",
     "TREE_CHUNK",
     "YdfForest",
     "balance_by_subsampling",
     "balance_by_supersampling",
+    "between_driver_spread",
     "combine_folds",
     "compared_features",
     "confidence_ratio",
@@ -71,8 +82,10 @@ __all__ = [
     "decide_proba",
     "decision_table",
     "decisions_for_driver",
+    "driver_means",
     "empty_results",
     "fold_data",
+    "fold_standard_errors",
     "forest_votes",
     "frame_rate",
     "load_forest",
@@ -87,6 +100,9 @@ __all__ = [
     "score_repeat",
     "settled",
     "standard_errors",
+    "stopped_sets",
+    "table_bounds",
+    "table_settled",
     "train_forest",
     "train_on_drivers",
     "votes_on_drivers",

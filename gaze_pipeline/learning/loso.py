@@ -16,7 +16,7 @@ from gaze_pipeline.learning.engines import forest_votes, train_forest
 from gaze_pipeline.learning.feature_sets import compared_features, normalise
 from gaze_pipeline.learning.presets import Preset
 from gaze_pipeline.learning.scoring import CONFIDENCE_SWEEP, Decisions, decide_proba, score_repeat
-from gaze_pipeline.learning.stopping import settled
+from gaze_pipeline.learning.stopping import driver_means, stopped_sets
 
 
 def balance_by_subsampling(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -274,6 +274,7 @@ def loso_fold(
     feature_sets: dict[str, list[str]] | None = None,
     done: pd.DataFrame | None = None,
     on_repeat: Callable[[pd.DataFrame], object] | None = None,
+    others: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """Every repeat and feature set of one held-out driver.
 
@@ -305,6 +306,10 @@ def loso_fold(
         Called after each repeat that grew a forest, with this fold's rows so far (as ``done``
         takes them), e.g. to save them: a fold of the paper's size can run for hours, and a run
         stopped part-way then goes on from its last repeat instead of from the start.
+    others : DataFrame, optional
+        The results of other drivers' folds already grown with this preset (as this function
+        returns them, with ``driver``): ``table_stop``'s rule (``preset.stop_spread``) takes the
+        spread between drivers from them and this fold. Ignored by the other rules.
 
     Returns
     -------
@@ -338,10 +343,13 @@ def loso_fold(
     sets = feature_sets or compared_features(preset.eyelids)
     rows = _done_rows(done, held_out, sets)
     grown = {name: sum(r["features"] == name for r in rows) for name in sets}
+    other_means = None
+    if preset.stop_spread is not None and others is not None and not others.empty:
+        other_means = driver_means(others[others.driver.astype(str) != held_out])
     for repeat in range(preset.repeats):
         # Each feature set repeats until its own mean is settled: a settled set gains nothing from
         # more forests, and a fold's cost is its unsettled sets'.
-        stopped = settled(rows, preset.stop_se, preset.min_repeats) if preset.stop_se is not None else set()
+        stopped = stopped_sets(preset, rows, other_means)
         todo = [name for name in sets if grown[name] == repeat and name not in stopped]
         if not todo:
             if all(n <= repeat for n in grown.values()):

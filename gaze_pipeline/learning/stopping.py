@@ -1,10 +1,19 @@
-"""The repeat-stopping rule of ``paper_stop``: a feature set of a fold repeats until the standard
-error of its mean accuracy is below a bound."""
+"""The repeat-stopping rules: ``paper_stop``'s (a feature set of a fold repeats until the standard
+error of its mean accuracy is below a bound) and ``table_stop``'s (a feature set repeats until the
+forests' randomness is small against the spread between drivers of every figure of the paper's
+table it enters); see :data:`~gaze_pipeline.learning.presets.PRESETS` for the reasoning."""
 
 from collections import Counter
 
 import numpy as np
 import pandas as pd
+
+#: The per-repeat scores whose per-driver means make the paper's table: kept accuracy, kept share
+#: and accuracy over every decision (``loso_folds`` columns).
+TABLE_SCORES = ("accuracy", "kept_share", "accuracy_all")
+#: The feature sets whose difference is the accuracy increase from eye pose (the owl / lizard
+#: increases and r(owlness, increase) rest on it).
+INCREASE = ("head", "head_eye")
 
 
 def standard_errors(rows) -> dict[str, float]:
@@ -25,3 +34,151 @@ def settled(rows, stop_se: float, min_repeats: int) -> set[str]:
     return {
         name for name, se in standard_errors(rows).items() if repeats[name] >= min_repeats and se < stop_se
     }
+
+
+def driver_means(rows) -> pd.DataFrame:
+    """Each driver's means over its repeats of :data:`TABLE_SCORES`, the numbers the paper's table
+    averages over drivers.
+
+    Parameters
+    ----------
+    rows : DataFrame or list of dict
+        ``loso_folds`` rows of one or more drivers (``driver``, ``features`` and the scores).
+
+    Returns
+    -------
+    DataFrame
+        Index ``driver``, columns ``(features, score)``; kept accuracy is NaN for a driver none of
+        whose repeats kept a decision.
+    """
+    df = pd.DataFrame(rows, columns=["driver", "features", *TABLE_SCORES])
+    df["driver"] = df.driver.astype(str)
+    return df.groupby(["driver", "features"])[list(TABLE_SCORES)].mean().unstack("features").swaplevel(axis=1)
+
+
+def between_driver_spread(means: pd.DataFrame) -> dict[tuple[str, str], float]:
+    """The standard deviation between drivers of each figure's per-driver value.
+
+    Parameters
+    ----------
+    means : DataFrame
+        :func:`driver_means` of the drivers.
+
+    Returns
+    -------
+    dict
+        ``(feature set, score)`` to the sd over drivers (fractions); with both sets of
+        :data:`INCREASE`, also ``("increase", score)`` for kept accuracy and every-decision
+        accuracy: the sd of head + eye minus head. NaN with fewer than two drivers defined.
+    """
+    out = {key: float(means[key].std(ddof=1)) for key in means.columns}
+    if all((fs, "accuracy") in means.columns for fs in INCREASE):
+        for score in ("accuracy", "accuracy_all"):
+            out[("increase", score)] = float(
+                (means[(INCREASE[1], score)] - means[(INCREASE[0], score)]).std(ddof=1)
+            )
+    return out
+
+
+def fold_standard_errors(rows) -> dict[tuple[str, str], float]:
+    """Per ``(feature set, score)`` of one fold, the standard error of its mean over the repeats
+    so far (sd / sqrt(n), ddof 1, over the repeats where the score is defined).
+
+    Infinite with one defined repeat, or none while the score is an accuracy over every decision or
+    a share; 0 for a kept accuracy that no repeat defined (no repeat kept a decision: the driver has
+    no kept accuracy, and so is in no kept figure).
+    """
+    df = pd.DataFrame(rows, columns=["features", *TABLE_SCORES])
+    out = {}
+    for name, g in df.groupby("features"):
+        for score in TABLE_SCORES:
+            v = g[score].dropna().to_numpy(float)
+            if len(v) >= 2:
+                out[(name, score)] = float(v.std(ddof=1) / np.sqrt(len(v)))
+            else:
+                out[(name, score)] = 0.0 if (len(v) == 0 and score == "accuracy") else float("inf")
+    return out
+
+
+def table_bounds(
+    spread: dict[tuple[str, str], float], stop_spread: float, stop_se: float
+) -> dict[tuple[str, str], float]:
+    """The bound of each ``(feature set, score)``'s standard error in a fold: ``stop_spread`` times
+    the smallest spread between drivers of a figure the score enters (its own, and for kept and
+    every-decision accuracy the increase's divided by sqrt 2: the increase is the difference of two
+    sets' means, each with its own standard error), and never under ``stop_se``."""
+    out = {}
+    for (fs, score), sd in spread.items():
+        if fs == "increase":
+            continue
+        limit = sd
+        if fs in INCREASE and ("increase", score) in spread:
+            limit = min(limit, spread[("increase", score)] / np.sqrt(2))
+        out[(fs, score)] = max(stop_se, stop_spread * limit)
+    return out
+
+
+def table_settled(
+    rows,
+    other_means: pd.DataFrame | None,
+    stop_spread: float,
+    min_repeats: int,
+    min_folds: int,
+    stop_se: float,
+) -> set[str]:
+    """``table_stop``'s rule: the feature sets of a fold whose repeats no longer move a figure of the
+    paper's table.
+
+    A set with at least ``min_repeats`` repeats is settled when, for each of its scores, the
+    standard error of the fold's mean (:func:`fold_standard_errors`) is at most ``stop_spread``
+    times the spread between drivers of the figures it enters, or at most ``stop_se``
+    (:func:`table_bounds`); the spread is taken over the folds already grown (``other_means``,
+    :func:`driver_means`) and this one's means so far. Until ``min_folds`` drivers (this one
+    included) define every spread, it is not known, and the bound is ``stop_se``.
+
+    Parameters
+    ----------
+    rows : list of dict
+        This fold's rows so far (``driver``, ``features`` and :data:`TABLE_SCORES`).
+    other_means : DataFrame or None
+        :func:`driver_means` of the other drivers' folds already grown (with the same preset).
+    stop_spread : float
+        The fraction of the spread between drivers (0.2: a fifth).
+    min_repeats, min_folds : int
+    stop_se : float
+        The floor of every bound (a fraction: 0.005 is half a point).
+
+    Returns
+    -------
+    set of str
+        The settled feature sets.
+    """
+    if not rows:
+        return set()
+    repeats = Counter(r["features"] for r in rows)
+    mine = driver_means(rows)
+    means = mine if other_means is None or other_means.empty else pd.concat([other_means, mine])
+    spread = between_driver_spread(means)
+    if means.notna().sum().min() < min_folds:
+        spread = dict.fromkeys(spread, 0.0)  # not known yet: the floor alone
+    bounds = table_bounds(spread, stop_spread, stop_se)
+    errors = fold_standard_errors(rows)
+    return {
+        name
+        for name, n in repeats.items()
+        if n >= min_repeats
+        and all(se <= bounds.get((f, score), stop_se) for (f, score), se in errors.items() if f == name)
+    }
+
+
+def stopped_sets(preset, rows, other_means: pd.DataFrame | None = None) -> set[str]:
+    """The feature sets of a fold that repeat no more under ``preset``'s stopping rule (none
+    without one): ``table_stop``'s when it sets ``stop_spread``, else ``paper_stop``'s when it sets
+    ``stop_se``."""
+    if preset.stop_spread is not None:
+        return table_settled(
+            rows, other_means, preset.stop_spread, preset.min_repeats, preset.min_folds, preset.stop_se
+        )
+    if preset.stop_se is not None:
+        return settled(rows, preset.stop_se, preset.min_repeats)
+    return set()

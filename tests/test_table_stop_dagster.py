@@ -1,0 +1,70 @@
+"""``table_stop`` through Dagster on a small rendered population: each fold reads the folds grown
+before it under the same key, and the table's assets materialize from them (issue 48)."""
+
+import json
+import shutil
+
+import dagster as dg
+import pandas as pd
+
+from assets.evaluation import (
+    EvaluationSettings,
+    loso_folds,
+    loso_results,
+    owl_lizard_groups,
+    owlness_asset,
+    repeats_key,
+)
+from assets.resources import Warehouse, warehouse_resources
+from assets.vision import driver_roster_asset, features, vision_tables
+
+from .conftest import render_drives
+
+DRIVERS = ["d001", "d002", "d003"]
+#: table_stop with tiny forests; two drivers define a spread, so the third fold uses it.
+SETTINGS = dict(preset="table_stop", n_estimators=8, repeats=6, min_repeats=2, min_folds=2,
+                confidence_threshold=2.0)  # fmt: skip
+
+
+def test_table_stop_through_dagster(tmp_path, face_model, monkeypatch):
+    render_drives(tmp_path / "drives", face_model, len(DRIVERS), 6.0, 11)
+    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
+    warehouse = tmp_path / "warehouse"
+    store = Warehouse(base_dir=str(warehouse))
+
+    def resources(**over):
+        return warehouse_resources(Warehouse()) | {"evaluation": EvaluationSettings(**(SETTINGS | over))}
+
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", DRIVERS)
+        for d in DRIVERS:
+            assert dg.materialize(
+                [vision_tables, features], partition_key=d, instance=instance, resources=resources()
+            ).success
+        assert dg.materialize(
+            [driver_roster_asset], instance=instance, resources=resources(),
+            run_config={"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}},
+        ).success  # fmt: skip
+        # d003's fold grown first with another preset: not a fold of this table, so not seen.
+        assert dg.materialize(
+            [loso_folds], partition_key="d003", instance=instance, resources=resources(stop_spread=0.5)
+        ).success
+        seen = {}
+        for d in DRIVERS:
+            result = dg.materialize([loso_folds], partition_key=d, instance=instance, resources=resources())
+            assert result.success
+            (event,) = result.asset_materializations_for_node("loso_folds")
+            seen[d] = event.metadata["other_folds_seen"].value
+        assert seen == {"d001": 0, "d002": 1, "d003": 2}
+        # Each fold says what it was grown with (the stamp reads back as JSON).
+        preset = resources()["evaluation"].resolve()
+        key = json.loads(json.dumps(repeats_key(store.read_partitions("features", DRIVERS), DRIVERS, preset)))
+        assert all(store.stamp("loso_folds", d) == key for d in DRIVERS)
+        assert dg.materialize(
+            [loso_results, owlness_asset, owl_lizard_groups], instance=instance, resources=resources()
+        ).success
+    results = pd.read_parquet(warehouse / "loso_results.parquet")
+    repeats = results.groupby(["driver", "features"]).repeat.nunique()
+    assert sorted(results.driver.unique()) == DRIVERS and repeats.between(2, 6).all()
+    assert set(pd.read_parquet(warehouse / "owl_lizard_groups.parquet").driver) == set(DRIVERS)
+    shutil.rmtree(warehouse)
