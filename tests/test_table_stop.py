@@ -183,3 +183,24 @@ def test_the_replay_script_writes_its_csv(replay_module, tmp_path, monkeypatch):
     assert sr.main() == 0
     csv = pd.read_csv(out)
     assert set(csv.figure) == {f for f, _, _ in sr.FIGURES} and set(csv.rule) == set(sr.RULES)
+
+
+def test_the_makespan_of_a_slice_of_the_record(bench):
+    so = bench("scale_out")
+    if not (RECORD / "identities_folds_driver_median.json").is_file():
+        pytest.skip(f"{RECORD}: the paper-size record is absent")
+    drivers = ["d002", "d003", "d004", "d005", "d006", "d008"]
+    part = so.Record.read(RECORD).subset(drivers)
+    seconds = part.forest_seconds[drivers]
+    preset = PRESETS["table_stop"]
+    # One worker, a fold a task: the folds one after another, as replayed, plus the overhead once each.
+    span, rows, worker_s = so.schedule(part, preset, 1, 2.0, "fold")
+    replayed, hours, _ = so.replay(part, preset, drivers)
+    assert len(rows) == len(replayed) and span == pytest.approx(hours * 3600 + 2.0 * len(drivers))
+    assert worker_s == pytest.approx(span)
+    # A forest a task on as many workers as a fold's first repeats: one forest's time per round.
+    span, rows, _ = so.schedule(part, preset, 10 * len(drivers), 0.0, "repeat")
+    assert len(rows) == 10 * len(drivers) and span == pytest.approx(seconds.max())
+    runs = pd.DataFrame({"steps": [2, 8, 24], "seconds": [3.0, 6.0, 14.0]})
+    slope, _ = np.polyfit([2, 8, 24], [3.0, 6.0, 14.0], 1)
+    assert so.overhead_per_task(runs)[0] == pytest.approx(2 * slope)
