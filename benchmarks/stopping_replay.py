@@ -16,7 +16,10 @@ was not written for).
 
     python benchmarks/stopping_replay.py --record docs/results/paper-size --csv replay.csv
     python benchmarks/stopping_replay.py --record docs/results/paper-size --csv replay.csv \\
-        --orders 40 --subsets 20 --stop-spread 0.1,0.2,0.3
+        --orders 40 --subsets 20
+    # sensitivity: other constants beside table_stop's (their rows are printed, not in the CSV)
+    python benchmarks/stopping_replay.py --record docs/results/paper-size --csv replay.csv \\
+        --orders 20 --stop-spread 0.1,0.3 --min-folds 2,3 --two-pass
 """
 
 import argparse
@@ -79,10 +82,15 @@ def replay(
     drivers: list[str],
     rng: np.random.Generator | None = None,
     before: list[dict] | None = None,
+    two_pass: bool = False,
 ):
     """The record's folds of ``drivers`` in that order, each feature set's repeats in recorded order
     (or shuffled by ``rng``), stopped by ``preset``'s rule as ``loso_fold`` stops them (``before``:
     rows of folds grown before these, which the rule sees too).
+
+    With ``two_pass``, a schedule the pipeline does not have: every fold first grows the rule's
+    ``min_repeats`` (which it never stops before), then each fold in turn goes on, its rule seeing
+    every other fold's rows so far.
 
     Returns
     -------
@@ -90,31 +98,38 @@ def replay(
         The rows grown (repeats renumbered 0..n-1 in the order grown), their hours of forests, and
         the sets whose rule asked for more repeats than the record holds.
     """
-    grown, ran_out = [], []
+    recorded = {}
     for driver in drivers:
         fold = record.rows[record.rows.driver == driver].sort_values("repeat")
-        recorded = {}
         for fs in SETS:
             part = fold[fold.features == fs].to_dict("records")
             order = rng.permutation(len(part)) if rng is not None else range(len(part))
-            recorded[fs] = [part[i] | {"repeat": k} for k, i in enumerate(order)]
-        # As loso_fold: the rule sees the folds grown before this one.
-        seen = (before or []) + grown
+            recorded[(driver, fs)] = [part[i] | {"repeat": k} for k, i in enumerate(order)]
+    grown = {d: [] for d in drivers}
+    if two_pass:
+        for d in drivers:
+            grown[d] = [r for fs in SETS for r in recorded[(d, fs)][: preset.min_repeats]]
+    ran_out = []
+    for driver in drivers:
+        # As loso_fold: the rule sees the folds grown before this one (with two_pass, every other).
+        seen = (before or []) + [r for d in drivers if d != driver for r in grown[d]]
         others = driver_means(seen) if seen and preset.stop_spread is not None else None
-        rows, count = [], dict.fromkeys(SETS, 0)
+        rows = grown[driver]
+        count = {fs: sum(r["features"] == fs for r in rows) for fs in SETS}
         for repeat in range(preset.repeats):
             stopped = stopped_sets(preset, rows, others)
             todo = [fs for fs in SETS if count[fs] == repeat and fs not in stopped]
             if not todo:
-                break
+                if all(n <= repeat for n in count.values()):
+                    break
+                continue  # repeats the first pass already holds
             for fs in todo:
-                if repeat >= len(recorded[fs]):
+                if repeat >= len(recorded[(driver, fs)]):
                     ran_out.append((driver, fs))
                     continue
-                rows.append(recorded[fs][repeat])
+                rows.append(recorded[(driver, fs)][repeat])
                 count[fs] += 1
-        grown += rows
-    out = pd.DataFrame(grown)
+    out = pd.DataFrame([r for d in drivers for r in grown[d]])
     hours = float((out.groupby("driver").size() * record.forest_seconds).dropna().sum() / 3600)
     return out, hours, ran_out
 
@@ -129,6 +144,15 @@ def with_spread(preset, stop_spread: float):
     return dataclasses.replace(preset, stop_spread=stop_spread)
 
 
+def _replay(record: Record, rule: str, preset, drivers: list[str], rng=None):
+    """:func:`replay`, in two passes for a rule whose name says so."""
+    return replay(record, preset, drivers, rng, two_pass=rule.endswith(TWO_PASS))
+
+
+#: The suffix of a rule replayed in two passes (``--two-pass``).
+TWO_PASS = ", two passes"
+
+
 def replay_table(record: Record, rules: dict) -> tuple[pd.DataFrame, dict]:
     """Per figure and rule: ``figure, rule, value, full_record, difference, hours``; and per rule its
     forests and the sets that ran out of record."""
@@ -136,7 +160,7 @@ def replay_table(record: Record, rules: dict) -> tuple[pd.DataFrame, dict]:
     full = figures(record.rows, record.owl)
     out, about = [], {}
     for rule, preset in rules.items():
-        rows, hours, ran_out = replay(record, preset, drivers)
+        rows, hours, ran_out = _replay(record, rule, preset, drivers)
         mine = figures(rows, record.owl)
         about[rule] = {"forests": len(rows), "hours": hours, "ran_out": ran_out}
         for name, _, _ in FIGURES:
@@ -145,16 +169,18 @@ def replay_table(record: Record, rules: dict) -> tuple[pd.DataFrame, dict]:
     return pd.DataFrame(out), about
 
 
-def random_orders(record: Record, rules: dict, orders: int, seed: int) -> pd.DataFrame:
-    """``orders`` replays per rule with each set's repeats and the folds' order shuffled: one row per
-    (order, rule) with each figure's difference from the full record, the hours and forests."""
+def random_orders(record: Record, rules: dict, orders: int, seed: int, shuffle: str = "both") -> pd.DataFrame:
+    """``orders`` replays per rule with each set's repeats and the folds' order shuffled (``shuffle``:
+    ``both``, or only ``folds`` or ``repeats``): one row per (order, rule) with each figure's
+    difference from the full record, the hours and forests."""
     full = figures(record.rows, record.owl)
     drivers = sorted(record.rows.driver.unique())
     out = []
     for k in range(orders):
         for rule, preset in rules.items():
             rng = np.random.default_rng([seed, k])  # the same orders for every rule
-            rows, hours, ran_out = replay(record, preset, list(rng.permutation(drivers)), rng)
+            order = list(rng.permutation(drivers)) if shuffle != "repeats" else drivers
+            rows, hours, ran_out = _replay(record, rule, preset, order, rng if shuffle != "folds" else None)
             mine = figures(rows, record.owl)
             about = {"order": k, "rule": rule, "hours": hours, "forests": len(rows), "ran_out": len(ran_out)}
             out.append(about | {name: mine[name] - full[name] for name, _, _ in FIGURES})
@@ -173,7 +199,7 @@ def subsets(record: Record, rules: dict, n: int, seed: int) -> pd.DataFrame:
         part = record.subset(half)
         full = figures(part.rows, part.owl)
         for rule, preset in rules.items():
-            rows, hours, _ = replay(part, preset, half)
+            rows, hours, _ = _replay(part, rule, preset, half)
             mine = figures(rows, part.owl)
             out.append({"subset": k, "rule": rule, "hours": hours}
                        | {name: mine[name] - full[name] for name, _, _ in FIGURES})  # fmt: skip
@@ -211,8 +237,21 @@ def main() -> int:
     )
     parser.add_argument("--seed", type=int, default=48, help="seed of the random orders (default 48)")
     parser.add_argument(
+        "--shuffle", choices=("both", "folds", "repeats"), default="both",
+        help="what the random orders shuffle: each set's repeats and the folds' order (default), or one",
+    )  # fmt: skip
+    parser.add_argument(
         "--stop-spread", default="",
         help="comma-separated other stop_spread values to replay beside table_stop's (a sensitivity check)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--min-folds", default="",
+        help="comma-separated other min_folds values to replay beside table_stop's (a sensitivity check)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--two-pass", action="store_true",
+        help="also replay table_stop in two passes (every fold's first 5 repeats, then each fold on): "
+        "a schedule the pipeline does not have",
     )  # fmt: skip
     args = parser.parse_args()
     if not (args.record / f"identities_folds_{args.normalisation}.json").is_file():
@@ -225,6 +264,12 @@ def main() -> int:
     rules = {rule: PRESETS[rule] for rule in RULES}
     for value in filter(None, args.stop_spread.split(",")):
         rules[f"table_stop, stop_spread {float(value):g}"] = with_spread(PRESETS["table_stop"], float(value))
+    if args.two_pass:
+        rules["table_stop" + TWO_PASS] = PRESETS["table_stop"]
+    for value in filter(None, args.min_folds.split(",")):
+        rules[f"table_stop, min_folds {int(value)}"] = dataclasses.replace(
+            PRESETS["table_stop"], min_folds=int(value)
+        )
     start = time.perf_counter()
     table, about = replay_table(record, rules)
     main_table = table[table.rule.isin(RULES)]
@@ -240,9 +285,10 @@ def main() -> int:
         print(f"{rule}: {a['forests']} forests, {a['hours']:.2f} h; ran out of record: {ran}")
     print(f"(written to {args.csv}; {time.perf_counter() - start:.0f} s)\n")
     if args.orders:
-        runs = random_orders(record, rules, args.orders, args.seed)
-        print(f"{args.orders} random orders (each set's repeats and the folds' order shuffled): differences "
-              "from the full record\n")  # fmt: skip
+        runs = random_orders(record, rules, args.orders, args.seed, args.shuffle)
+        what = {"both": "each set's repeats and the folds' order", "folds": "the folds' order",
+                "repeats": "each set's repeats"}[args.shuffle]  # fmt: skip
+        print(f"{args.orders} random orders ({what} shuffled): differences from the full record\n")
         print(spread_table(runs).to_markdown(index=False, floatfmt=".2f"))
         print("\nsets that ran out of record, per order: "
               + ", ".join(f"{r} {g.ran_out.median():.0f} (max {g.ran_out.max()})"

@@ -157,7 +157,10 @@ an sd from fewer has fewer than 4 degrees of freedom. At most the paper's 100 (`
 accuracy that no repeat defines (the driver kept no decision) is in no kept figure and does not
 hold its set back. Each set's repeats are the first ones of ``paper``'s, draw for draw, as with
 ``paper_stop``; where a set stops depends on the folds grown before it, and the repeats used are in
-the results. Replayed on the paper-size record: docs/results/2026-12-24-stopping-rule.md.
+the results. So the hours depend on the folds' order: a fold far from the others, grown before the
+population's other outliers, sees a small spread and runs on the floor. Replayed on the paper-size
+record (10.4 h in its order, 13.7 h median over random orders, every figure within half a point):
+docs/results/2026-12-24-stopping-rule.md.
 """
 
 PRESETS = {
