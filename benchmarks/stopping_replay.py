@@ -4,7 +4,7 @@ been, and what it would have cost, had each rule stopped the repeats.
 The record (``benchmarks/identities.py --record``; docs/results/paper-size/ holds every repeat of
 26 folds at the paper's size, grown with ``paper_stop``) is replayed fold by fold, in the record's
 order of drivers: each feature set's repeats are taken in their recorded order, and a rule stops
-them as ``loso_fold`` would have (``learning.stopping_sets``; ``table_stop`` sees the folds the
+them as ``loso_fold`` would have (``learning.stopped_sets``; ``table_stop`` sees the folds the
 replay grew before). A rule that asks for more repeats than the record holds gets what it holds
 (said as "ran out"). Per headline figure and rule it writes ``figure, rule, value, full_record,
 difference, hours`` (percentage points, the r's as they are; hours of forests at each fold's
