@@ -16,7 +16,6 @@ from gaze_pipeline.annotations import (
     REGIONS,
     coverage,
     coverage_problem,
-    read_glances,
 )
 from gaze_pipeline.vision.draw import draw_landmarks
 from gaze_pipeline.vision.extract import VisionPath, build_features, extract_video
@@ -149,7 +148,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
 def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, warehouse: Warehouse):
     drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
     info = probe_video(drive.video)
-    glances = read_glances(drive.glances) if drive.annotated else None
+    glances = drive.read_glances(info.frame_count / info.fps) if drive.annotated else None
     content = drive.content_hash()
     settings = {"pupil_method": config.pupil_method}
     stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}

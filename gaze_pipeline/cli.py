@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 
 from gaze_pipeline import __version__
-from gaze_pipeline.annotations import read_glances
+from gaze_pipeline.annotation_files.commands import add_import_args, import_settings
 from gaze_pipeline.errors import GazePipelineError
 from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import PRESETS
@@ -147,6 +147,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 
 def cmd_extract(args: argparse.Namespace) -> int:
+    from gaze_pipeline.annotation_files import read_annotations
     from gaze_pipeline.annotations import coverage_problem
     from gaze_pipeline.vision.extract import VisionPath, extract_video, write_tables
     from gaze_pipeline.vision.video import probe_video
@@ -156,8 +157,10 @@ def cmd_extract(args: argparse.Namespace) -> int:
     # Everything that can be checked before the long pass over the video is checked first.
     writable_folder(args.out, "--out")
     info = probe_video(args.video)
-    glances = read_glances(args.glances) if args.glances else None
     duration = info.frame_count / info.fps
+    glances = None
+    if args.glances:  # any annotation format; the options say where its glances are
+        glances = read_annotations(args.glances, import_settings(args), video=args.video, duration_s=duration)
     problem = coverage_problem(glances, duration, args.glances) if glances is not None else None
     if problem:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
@@ -381,9 +384,11 @@ def _add_extract(sub) -> None:
     p.add_argument(
         "--glances",
         type=Path,
-        metavar="CSV",
-        help="glance annotations (start_s,end_s,label) to label the frames",
+        metavar="FILE",
+        help="glance annotations to label the frames: glances.csv (start_s,end_s,label), an ELAN .eaf, a "
+        "BORIS .boris project or tabular export (.tsv/.csv)",
     )
+    add_import_args(p)
     _method_arg(p)
     p.add_argument(
         "--profile-every",

@@ -14,8 +14,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gaze_pipeline.annotations import REGIONS, GlanceError, read_glances
+from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, load_settings, read_annotations
+from gaze_pipeline.annotations import REGIONS, GlanceError, Glances
 from gaze_pipeline.errors import DriveError, TableSetError
+
+#: The annotation files a drive folder may hold (one of them): the project's own format, an ELAN
+#: file, a BORIS project, a BORIS tabular export (:mod:`gaze_pipeline.annotation_files`).
+ANNOTATION_FILES = ("glances.csv", "glances.eaf", "glances.boris", "glances.tsv")
 
 #: Suffixes of a drive's video file, ``video.<suffix>``.
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
@@ -94,16 +99,19 @@ def content_hash(paths: list[Path]) -> str:
 
 @dataclass(frozen=True)
 class Drive:
-    """A valid drive folder: its video and, on an annotated drive, its ``glances.csv``.
+    """A valid drive folder: its video and, on an annotated drive, its glance annotations
+    (``glances.csv``, or one of :data:`ANNOTATION_FILES` and the ``annotations.toml`` settings that
+    say where in it the glances are).
 
-    A drive without ``glances.csv`` is *unannotated* (``glances`` is ``None``): it gets gaze from
-    the model trained on the annotated drives, and is not used for training or evaluation.
+    A drive without annotations is *unannotated* (``glances`` is ``None``): it gets gaze from the
+    model trained on the annotated drives, and is not used for training or evaluation.
     """
 
     driver_id: str
     folder: Path
     video: Path
     glances: Path | None
+    settings_files: tuple[Path, ...] = ()
 
     @property
     def annotated(self) -> bool:
@@ -111,8 +119,19 @@ class Drive:
 
     @property
     def files(self) -> list[Path]:
-        """The files that make the drive: the video, then ``glances.csv`` if there is one."""
-        return [self.video] + ([self.glances] if self.glances is not None else [])
+        """The files that make the drive: the video, then its annotations and their settings."""
+        return [self.video] + ([self.glances, *self.settings_files] if self.glances is not None else [])
+
+    @property
+    def settings(self) -> ImportSettings:
+        return load_settings(*self.settings_files)
+
+    def read_glances(self, duration_s: float | None = None) -> Glances:
+        """The drive's glances, from whichever annotation file it has (GlanceError if it has none or
+        it does not read; ``duration_s``: the video's length, past which annotations are refused)."""
+        if self.glances is None:
+            raise GlanceError(f"{self.folder}: unannotated (no {' or '.join(ANNOTATION_FILES)})")
+        return read_annotations(self.glances, self.settings, video=self.video, duration_s=duration_s)
 
     def content_hash(self) -> str:
         """SHA-256 of the video and the glance annotations: changes when either changes, and when
@@ -166,14 +185,22 @@ def open_drive(folder: str | Path) -> Drive:
         raise DriveError(f"{video}: cannot read it ({err.strerror or err}); fix its permissions") from err
     if empty:
         raise DriveError(f"{video}: the video file is empty (0 bytes); copy the drive again")
-    glances = folder / "glances.csv"
-    if not glances.exists() and not glances.is_symlink():  # a dangling link is an error, below
+    # A dangling link is an error, below.
+    found = [folder / n for n in ANNOTATION_FILES if (folder / n).exists() or (folder / n).is_symlink()]
+    if not found:
         return Drive(folder.name, folder, video, None)
+    if len(found) > 1:
+        raise DriveError(
+            f"{folder}: {len(found)} annotation files ({', '.join(p.name for p in found)}); a drive holds "
+            "one: move the others away"
+        )
+    settings = tuple(p for p in (folder.parent / SETTINGS_FILE, folder / SETTINGS_FILE) if p.is_file())
+    drive = Drive(folder.name, folder, video, found[0], settings)
     try:
-        read_glances(glances)
+        drive.read_glances()
     except GlanceError as err:
         raise DriveError(str(err)) from err
-    return Drive(folder.name, folder, video, glances)
+    return drive
 
 
 def scan_drives(root: str | Path) -> tuple[list[Drive], list[tuple[Path, str]]]:
