@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 
 from gaze_pipeline import __version__
-from gaze_pipeline.annotation_files.commands import add_import_args, import_settings
+from gaze_pipeline.annotation_files.commands import add_agree, add_import_args, import_settings
 from gaze_pipeline.errors import GazePipelineError
 from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import PRESETS
@@ -555,6 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev):
         add(sub)
+    add_agree(sub, POSITIVE_FLOAT)
     return parser
 
 

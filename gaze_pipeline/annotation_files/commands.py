@@ -1,10 +1,23 @@
-"""The command line's side of annotation files: the options that say where a file's glances are."""
+"""The command line's side of annotation files: the options that say where a file's glances are,
+and ``gaze-pipeline agree``."""
 
 import argparse
 from pathlib import Path
 
+from gaze_pipeline.agreement import TRANSITION_TOLERANCE_S
 from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, load_settings
 from gaze_pipeline.errors import GlanceError
+
+AGREE_DESCRIPTION = """\
+Compare two codings of one drive: two annotation files (glances.csv, ELAN .eaf, BORIS .boris or a
+BORIS tabular export, in any mix), or two tiers of one .eaf (give one file and --tier-a, --tier-b).
+Codes are compared as written (no coding scheme needed); --regions maps the study's labels to the
+paper's 6 regions first. Frames are sampled at the video's rate (--video) or at --fps; a frame only
+one coding covers counts as '(uncoded)' in the other, a frame neither covers is left out.
+
+Prints 'kappa K' (per-frame Cohen's kappa), the percent agreement, the share of glance transitions
+that agree (same codes, within --tolerance seconds) and the confusion matrix of frames.
+"""
 
 
 def add_import_args(parser: argparse.ArgumentParser) -> None:
@@ -41,3 +54,79 @@ def import_settings(args: argparse.Namespace, tier: str | None = None) -> Import
     values = {k: getattr(base, k) for k in ("tier", "observation", "subject", "behaviours")}
     values |= {k: v for k, v in given.items() if v is not None}
     return ImportSettings(**values, aliases=base.aliases, check_media=base.check_media)
+
+
+def cmd_agree(args: argparse.Namespace) -> int:
+    from gaze_pipeline.agreement import compare_codings
+    from gaze_pipeline.annotation_files import read_annotations
+    from gaze_pipeline.annotations import DEFAULT_REGION_OF_LABEL, LABELS
+
+    b_path = args.b or args.a
+    if args.b is None and (args.tier_a is None or args.tier_b is None):
+        raise GlanceError(
+            f"{args.a}: one file given: compare two of its tiers with --tier-a NAME --tier-b NAME, or give "
+            "a second file"
+        )
+    if (args.video is None) == (args.fps is None):
+        raise GlanceError("give the video (--video PATH) or its frame rate (--fps N), one of them")
+    fps, duration = args.fps, None
+    if args.video is not None:
+        from gaze_pipeline.vision.video import probe_video
+
+        info = probe_video(args.video)
+        fps, duration = info.fps, info.frame_count / info.fps
+    labels = LABELS if args.regions else None
+    codings = []
+    for path, tier in ((args.a, args.tier_a), (b_path, args.tier_b)):
+        glances = read_annotations(path, import_settings(args, tier), labels, args.video, duration)
+        codings.append(glances)
+        where = f" tier {tier or args.tier!r}" if Path(path).suffix.lower() == ".eaf" else ""
+        print(f"{'AB'[len(codings) - 1]}: {path}{where}: {len(glances.label)} intervals")
+    mapping = DEFAULT_REGION_OF_LABEL if args.regions else None
+    result = compare_codings(*codings, fps, duration, mapping, args.tolerance)
+    what = "regions" if args.regions else "codes as written"
+    print(f"frames compared: {result.frames} at {fps:g} frames/s ({what}; frames either coding covers)")
+    print(f"kappa {result.kappa:.4f}")
+    print(f"percent agreement {result.percent:.1f}%")
+    share = result.transition_agreement
+    print(
+        f"transitions agreeing within {result.tolerance_s:g} s: "
+        + (f"{100 * share:.1f}%" if share == share else "none to compare (no transition in either)")
+        + f" ({result.transitions_matched} matched; {result.transitions_a} in A, {result.transitions_b} in B)"
+    )
+    print("confusion matrix (frames; rows A, columns B):")
+    print(result.confusion.to_string())
+    return 0
+
+
+def add_agree(sub, positive_float) -> None:
+    """Register ``agree`` on the CLI's subparsers."""
+    p = sub.add_parser(
+        "agree",
+        help="inter-coder agreement of two codings of one drive: per-frame Cohen's kappa, percent "
+        "agreement, transitions, confusion matrix",
+        description=AGREE_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("a", type=Path, metavar="A", help="the first coding")
+    p.add_argument("b", type=Path, metavar="B", nargs="?", help="the second coding (default: A again)")
+    p.add_argument("--video", type=Path, help="the video coded: its frame rate and length")
+    p.add_argument("--fps", type=positive_float, help="frames per second to sample at, without the video")
+    p.add_argument("--tier-a", help="ELAN: A's tier (default --tier)")
+    p.add_argument("--tier-b", help="ELAN: B's tier (default --tier)")
+    p.add_argument(
+        "--regions",
+        action="store_true",
+        help="check the codes against the study's labels and compare the paper's 6 regions",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=positive_float,
+        default=TRANSITION_TOLERANCE_S,
+        metavar="S",
+        help=f"transitions this close (seconds) agree (default {TRANSITION_TOLERANCE_S:g}: about "
+        "the head's lag behind the eyes in a gaze shift; benchmarks/agreement_shift.py prints the share "
+        "at other shifts)",
+    )
+    add_import_args(p)
+    p.set_defaults(func=cmd_agree)
