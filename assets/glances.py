@@ -2,6 +2,7 @@
 the metrics distraction studies report (``gaze_pipeline.glances``)."""
 
 import io as _io
+from pathlib import Path
 
 import cv2
 import dagster as dg
@@ -10,18 +11,20 @@ import pandas as pd
 from pydantic import Field
 
 from gaze_pipeline import glances as gm
+from gaze_pipeline.annotation_files import glances_of_table, write_for_correction
 from gaze_pipeline.learning import frame_rate
 from gaze_pipeline.report.figures import glance_timeline_figure
-from gaze_pipeline.warehouse.drives import check_driver_id
+from gaze_pipeline.warehouse.drives import check_driver_id, drive_folder, find_video
 
 from . import metadata
 from .evaluation import NIGHTLY, TIMELINE_SOURCES, EvaluationSettings, _eligible, gaze_decisions
-from .resources import Warehouse
+from .resources import Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions
 
 #: Bump an asset's number when the same inputs would give different outputs (see evaluation.py).
 # glance_tables 3: NaN, not 0, for what an unannotated drive cannot be compared with.
-CODE_VERSIONS = {"predicted_glances": "2", "glance_tables": "3", "glance_summary": "2"}
+# predicted_glances 3: writes the glances for correction (_glances.eaf, _glances.boris) beside them.
+CODE_VERSIONS = {"predicted_glances": "3", "glance_tables": "3", "glance_summary": "2"}
 
 
 class GlanceConfig(dg.Config):
@@ -48,6 +51,22 @@ def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
     return buffer.getvalue()
 
 
+def _correction_files(
+    warehouse: Warehouse, driver: str, glances: pd.DataFrame, frames: int, fps: float
+) -> dict[str, Path]:
+    """The drive's default and kept glances as ``_glances.eaf`` and ``_glances.boris`` beside its
+    partition, linked to its video, for a coder to correct (:func:`write_for_correction`)."""
+    try:
+        video = find_video(drive_folder(drives_dir(), driver))
+    except FileNotFoundError:
+        video = None  # the drive folder is gone: the files link no video
+    codings = {m: glances_of_table(glances[glances.source == m]) for m in (gm.DEFAULT_METHOD, "kept")}
+    folder = warehouse.folder("predicted_glances", driver)
+    return write_for_correction(
+        folder / "_glances.eaf", folder / "_glances.boris", codings, video, fps, frames / fps
+    )
+
+
 @dg.asset(
     io_manager_key="warehouse_io",
     partitions_def=drivers_partitions,
@@ -55,7 +74,9 @@ def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
     group_name="glances",
     description="One drive's glances (region, start, end, duration): the annotated ones (`source` = "
     "annotated) and the predicted ones of each temporal model (kept, all, hold, viterbi, posterior), from "
-    "gaze_decisions; the HMM's transitions come from the other eligible drivers' annotations.",
+    "gaze_decisions; the HMM's transitions come from the other eligible drivers' annotations. Beside "
+    "it, _glances.eaf and _glances.boris: the posterior and kept glances for a coder to correct in ELAN "
+    "or BORIS, linked to the drive's video.",
     code_version=CODE_VERSIONS["predicted_glances"],
     kinds={"numpy", "parquet"},
 )
@@ -75,7 +96,8 @@ def predicted_glances(
         raise ValueError(
             f"driver {driver}: pruning_flags lacks frames; rematerialize process_driver for {driver}"
         )
-    obs = gm.observations_from_decisions(decisions, len(flags), frame_rate(flags.frame, flags.timestamp_s))
+    fps = frame_rate(flags.frame, flags.timestamp_s)
+    obs = gm.observations_from_decisions(decisions, len(flags), fps)
     reference = gm.label_codes(flags.label.to_numpy(dtype=object, na_value=None))
     glances = gm.drive_glances(
         obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
@@ -87,6 +109,7 @@ def predicted_glances(
     path = warehouse.write_file(
         "predicted_glances", "_timeline.png", lambda tmp: tmp.write_bytes(png), driver
     )
+    correction = _correction_files(warehouse, driver, glances, len(flags), fps)
     picture = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     counts = glances.groupby("source").size()
     return dg.Output(
@@ -98,7 +121,8 @@ def predicted_glances(
             "annotated": annotated,
             "timeline": metadata.thumbnail(picture, f"{driver}: {', '.join(shown)} glances"),
             "timeline_file": dg.MetadataValue.path(str(path)),
-        },
+        }
+        | {f"correction_{kind}": dg.MetadataValue.path(str(p)) for kind, p in correction.items()},
     )
 
 

@@ -218,9 +218,13 @@ def classify_video(
     return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine))
 
 
-def write_classification(result: Classification, out_dir: str | Path, title: str) -> dict[str, Path]:
+def write_classification(
+    result: Classification, out_dir: str | Path, title: str, video: str | Path | None = None
+) -> dict[str, Path]:
     """``out_dir/decisions.parquet`` and ``glances.parquet`` as one set (a kill leaves both old or
-    both new), then ``out_dir/timeline.png`` (``title`` above it). Returns the paths."""
+    both new), then ``out_dir/timeline.png`` (``title`` above it), and with ``video`` the glances
+    for a coder to correct, ``glances.eaf`` and ``glances.boris`` (a tier / subject per method:
+    the default temporal model's and the kept decisions'). Returns the paths."""
     import matplotlib.pyplot as plt
 
     from gaze_pipeline.report.figures import glance_timeline_figure
@@ -243,4 +247,14 @@ def write_classification(result: Classification, out_dir: str | Path, title: str
         out_dir / "timeline.png", lambda tmp: fig.savefig(tmp, format="png", dpi=100)
     )
     plt.close(fig)
+    if video is not None:
+        from gaze_pipeline.annotation_files import glances_of_table, write_for_correction
+
+        flags = result.tables.pruning_flags
+        n, fps = len(flags), frame_rate(flags.frame, flags.timestamp_s)  # the video's rate
+        codings = {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}
+        paths |= write_for_correction(
+            out_dir / "glances.eaf", out_dir / "glances.boris",
+            {k: glances_of_table(v) for k, v in codings.items()}, video, fps, n / fps,
+        )  # fmt: skip
     return paths

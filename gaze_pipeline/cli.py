@@ -201,7 +201,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     result = classify_video(
         args.video, model, method, centre_first_s=args.centre_first_s, progress=not args.quiet
     )
-    paths = write_classification(result, args.out, Path(args.video).name)
+    paths = write_classification(result, args.out, Path(args.video).name, args.video)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
     kept = f"{d.kept.mean():.1%}" if len(d) else "none"
     print(
@@ -412,8 +412,9 @@ def _add_classify(sub) -> None:
         "usable frame with the saved gaze_model (the forest trained on every eligible annotated driver), and "
         "segment the decisions into glances with the glance HMM whose prior the model keeps. Writes "
         "DIR/decisions.parquet (frame, timestamp_s, region, confidence, kept, proba_<region>), "
-        "DIR/glances.parquet (region, start_s, end_s, duration_s; posterior decoding) and DIR/timeline.png, "
-        "and prints the eyes-off-road summary.",
+        "DIR/glances.parquet (region, start_s, end_s, duration_s; posterior decoding), DIR/timeline.png, and "
+        "DIR/glances.eaf and DIR/glances.boris (tiers or subjects 'posterior' and 'kept', linked to VIDEO) "
+        "for a coder to correct in ELAN or BORIS, and prints the eyes-off-road summary.",
     )
     _video_args(p)
     p.add_argument(

@@ -11,7 +11,7 @@ import pytest
 from gaze_pipeline.annotation_files import ImportSettings, codings, load_settings, read_annotations
 from gaze_pipeline.annotation_files.boris import read_boris_project, read_boris_tabular
 from gaze_pipeline.annotation_files.elan import read_eaf
-from gaze_pipeline.annotations import LABELS, read_glances
+from gaze_pipeline.annotations import LABELS, Glances, read_glances
 from gaze_pipeline.cli import main
 from gaze_pipeline.errors import DriveError, GlanceError
 from gaze_pipeline.warehouse.drives import open_drive
@@ -294,3 +294,77 @@ def test_glances_csv_reads_as_before(tmp_path):
     mine, before = read_annotations(path), read_glances(path)
     np.testing.assert_array_equal(mine.end_s, before.end_s)
     assert mine.label == before.label == ("road", "left")
+
+
+# --- export for correction, and the round trips -----------------------------------------------------
+
+
+def _random_glances(seed: int, n: int = 60) -> Glances:
+    """Glances with times to the microsecond (not on the millisecond grid the files keep), some
+    adjacent, some with a gap between them."""
+    rng = np.random.default_rng(seed)
+    durations = rng.uniform(0.1, 2.5, n)
+    gaps = np.where(rng.random(n) < 0.2, rng.uniform(0.01, 0.5, n), 0.0)
+    start = np.cumsum(np.r_[rng.uniform(0, 1), (durations + gaps)[:-1]])
+    labels = rng.choice(LABELS, n)
+    return Glances(start, start + durations, tuple(str(x) for x in labels))
+
+
+@pytest.mark.parametrize("kind", ["eaf", "boris"])
+def test_round_trip_within_a_millisecond(kind, tmp_path):
+    from gaze_pipeline.annotation_files import write_for_correction
+
+    video = tmp_path / "drive" / "video.mp4"
+    video.parent.mkdir()
+    video.write_bytes(b"not decoded here")
+    codings = {"posterior": _random_glances(0), "kept": _random_glances(1)}
+    out = tmp_path / "out"
+    paths = write_for_correction(out / "g.eaf", out / "g.boris", codings, video, 30.0, 200.0)
+    for name, glances in codings.items():
+        key = {"eaf": {"tier": name}, "boris": {"subject": name}}[kind]
+        back = read_annotations(paths[kind], ImportSettings(**key), video=video)
+        assert back.label == glances.label
+        assert np.abs(back.start_s - glances.start_s).max() <= 0.0005 + 1e-9
+        assert np.abs(back.end_s - glances.end_s).max() <= 0.0005 + 1e-9
+
+
+def test_exports_carry_the_vocabulary_and_the_video(tmp_path):
+    from pympi import Elan
+
+    from gaze_pipeline.annotation_files import write_for_correction
+
+    video = tmp_path / "drive" / "video.mp4"
+    video.parent.mkdir()
+    video.write_bytes(b"x")
+    paths = write_for_correction(tmp_path / "g.eaf", tmp_path / "g.boris", {"posterior": _random_glances(2)},
+                                 video, 30.0, 200.0)  # fmt: skip
+    eaf = Elan.Eaf(str(paths["eaf"]))
+    (cv,) = eaf.controlled_vocabularies.values()
+    assert sorted(v[0][0][0] for v in cv[1].values()) == sorted(LABELS)
+    assert eaf.linguistic_types["gaze-glance"]["CONTROLLED_VOCABULARY_REF"] == "gaze-scheme"
+    assert eaf.media_descriptors[0]["RELATIVE_MEDIA_URL"] == "./drive/video.mp4"
+    project = json.loads(paths["boris"].read_text())
+    assert sorted(b["code"] for b in project["behaviors_conf"].values()) == sorted(LABELS)
+    assert {b["type"] for b in project["behaviors_conf"].values()} == {"State event"}
+    (observation,) = project["observations"].values()
+    assert observation["file"]["1"] == [str(video.resolve())]
+
+
+def test_a_corrected_export_annotates_the_drive(video, tmp_path):
+    from gaze_pipeline.annotation_files import write_for_correction
+
+    drive = tmp_path / "drives" / "d001"
+    drive.mkdir(parents=True)
+    (drive / "video.avi").write_bytes(video.read_bytes())
+    predicted = _random_glances(3, 3)
+    codings = {"posterior": predicted, "kept": predicted}
+    w = tmp_path / "w"
+    paths = write_for_correction(
+        w / "_glances.eaf", w / "_glances.boris", codings, drive / "video.avi", 30.0, 0.4
+    )
+    # The coder corrects it in ELAN and saves it into the drive folder; the operator named the tier once.
+    (drive / "glances.eaf").write_bytes(paths["eaf"].read_bytes())
+    (tmp_path / "drives" / "annotations.toml").write_text('tier = "posterior"\n')
+    back = open_drive(drive).read_glances()
+    assert back.label == predicted.label
+    np.testing.assert_allclose(back.start_s, predicted.start_s, atol=0.0005)

@@ -217,6 +217,14 @@ def test_classify_writes_decisions_glances_and_a_timeline(model, clip, capsys):
     glances = pd.read_parquet(out / "glances.parquet")
     assert list(glances.columns) == ["region", "start_s", "end_s", "duration_s"]
     assert (out / "timeline.png").stat().st_size > 1000
+    # The same glances for a coder to correct, in ELAN and BORIS, linked to the video (issue 46).
+    from gaze_pipeline.annotation_files import ImportSettings, read_annotations
+
+    for name, key in (("glances.eaf", "tier"), ("glances.boris", "subject")):
+        back = read_annotations(out / name, ImportSettings(**{key: "posterior"}), video=clip / "video.avi")
+        assert back.label == tuple(glances.region)
+        assert abs(back.start_s - glances.start_s.to_numpy()).max(initial=0) <= 0.0005 + 1e-9
+        assert abs(back.end_s - glances.end_s.to_numpy()).max(initial=0) <= 0.0005 + 1e-9
     capsys.readouterr()
     assert (
         main(["classify", str(clip / "video.avi"), "--out", str(out), "--model", str(model), "--quiet"]) == 0
@@ -224,6 +232,7 @@ def test_classify_writes_decisions_glances_and_a_timeline(model, clip, capsys):
     printed = capsys.readouterr().out
     assert "12 frames" in printed and "eyes off road:" in printed and "model trained on 2 drivers" in printed
     assert str(out / "decisions.parquet") in printed and str(out / "timeline.png") in printed
+    assert str(out / "glances.eaf") in printed and str(out / "glances.boris") in printed
 
 
 def test_classify_without_a_model_says_how_to_make_one(clip, tmp_path, monkeypatch, capsys):

@@ -101,6 +101,17 @@ def test_whole_graph_in_a_configured_base_dir(population, tmp_path, monkeypatch)
     ).is_file()
     assert all((elsewhere / "pupils" / f"driver={d}" / "_preview.png").is_file() for d in DRIVERS)
     assert all((elsewhere / "predicted_glances" / f"driver={d}" / "_timeline.png").is_file() for d in DRIVERS)
+    # Each drive's posterior glances for a coder to correct, linked to its video (issue 46).
+    from gaze_pipeline.annotation_files import ImportSettings, read_annotations
+
+    posterior = pd.read_parquet(elsewhere / "predicted_glances").query("source == 'posterior'")
+    for d in DRIVERS:
+        beside = elsewhere / "predicted_glances" / f"driver={d}"
+        mine = posterior[posterior.driver.astype(str) == d].sort_values("start_s")
+        for name, key in (("_glances.eaf", "tier"), ("_glances.boris", "subject")):
+            back = read_annotations(beside / name, ImportSettings(**{key: "posterior"}), video="video.mp4")
+            assert back.label == tuple(mine.region) and len(back.label)
+            assert abs(back.start_s - mine.start_s.to_numpy()).max() <= 0.0005 + 1e-9
 
 
 # Refused by Dagster's config check when the run is launched: nothing runs.

@@ -242,3 +242,37 @@ def codings(path: str | Path) -> list[str]:
     if suffix == ".boris":
         return boris.observation_ids(path)
     return []
+
+
+def glances_of_table(table) -> Glances:
+    """A glance table's rows (``region``, ``start_s``, ``end_s``, as ``predicted_glances`` and
+    ``classify`` write them) as :class:`~gaze_pipeline.annotations.Glances`, in time order."""
+    table = table.sort_values("start_s")
+    return Glances(
+        table.start_s.to_numpy(np.float64), table.end_s.to_numpy(np.float64), tuple(table.region.astype(str))
+    )
+
+
+def write_for_correction(
+    eaf_path: str | Path,
+    boris_path: str | Path,
+    codings: dict[str, Glances],
+    video: str | Path | None,
+    fps: float,
+    duration_s: float,
+    vocabulary: tuple[str, ...] = LABELS,
+) -> dict[str, Path]:
+    """The model's glances as files a coder opens with the video and corrects: an ``.eaf`` with a
+    tier per coding and a BORIS project with a subject per coding, both with ``vocabulary`` as
+    the codes to choose from and the video linked. Each file is written atomically.
+
+    Once corrected and saved as the drive's ``glances.eaf`` (or ``glances.boris``), with ``tier``
+    (or ``subject``) naming the corrected coding in ``annotations.toml``, the drive is annotated.
+    """
+    from gaze_pipeline.annotation_files.boris import write_boris_project
+    from gaze_pipeline.annotation_files.elan import write_eaf
+
+    return {
+        "eaf": write_eaf(eaf_path, codings, vocabulary, video),
+        "boris": write_boris_project(boris_path, codings, vocabulary, video, fps, duration_s),
+    }

@@ -9,14 +9,13 @@ BORIS records ``media time + time offset``: the observation's time offset is tak
 
 import csv
 import json
-import os
-import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
 
 from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, glances_from_intervals
 from gaze_pipeline.annotations import LABELS, Glances
 from gaze_pipeline.errors import GlanceError
+from gaze_pipeline.warehouse.atomic import write_atomic
 
 
 def _load(path: Path) -> dict:
@@ -377,12 +376,4 @@ def write_boris_project(
         "converters": {},
         "observations": {Path(video).stem if video is not None else path.stem: observation},
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(project, f, indent=1)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-    return path
+    return write_atomic(path, lambda tmp: tmp.write_text(json.dumps(project, indent=1), encoding="utf-8"))

@@ -8,7 +8,6 @@ chain is followed here.
 """
 
 import os
-import tempfile
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -19,6 +18,7 @@ from pympi import Elan
 from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, glances_from_intervals
 from gaze_pipeline.annotations import LABELS, Glances
 from gaze_pipeline.errors import GlanceError
+from gaze_pipeline.warehouse.atomic import write_atomic
 
 #: The linguistic type and controlled vocabulary of the tiers the project writes.
 LINGUISTIC_TYPE = "gaze-glance"
@@ -191,8 +191,8 @@ def write_eaf(
 ) -> Path:
     """Write glances as an ``.eaf`` a coder opens in ELAN to correct: one tier per name, each of
     the linguistic type whose controlled vocabulary is ``vocabulary``, the video linked by its path
-    relative to the file (and absolute), times in whole milliseconds. Atomic: a temporary file in
-    the same folder, renamed.
+    relative to the file (and absolute), times in whole milliseconds. Atomic (a temporary file in
+    the same folder, renamed).
     """
     path = Path(path)
     eaf = Elan.Eaf(author="gaze-pipeline")
@@ -215,13 +215,9 @@ def write_eaf(
             s_ms, e_ms = int(round(s * 1000)), int(round(e * 1000))
             if e_ms > s_ms:  # a glance shorter than half a millisecond has no ELAN annotation
                 eaf.add_annotation(name, s_ms, e_ms, label)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        os.unlink(tmp)  # pympi writes a .bak of a file that exists
-        eaf.to_file(tmp)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-    return path
+
+    def write(tmp: Path) -> None:
+        tmp.unlink()  # pympi renames a file already there to .bak
+        eaf.to_file(str(tmp))
+
+    return write_atomic(path, write)

@@ -7,8 +7,10 @@ The drive folder — the pipeline's input contract
 - ``video.mp4`` (or ``.avi``, ``.mkv``, ``.mov``): the driver-facing camera; rendered drives are
   grayscale 800x600 at 30 fps, like the study's camera (mp4v at :data:`VIDEO_BITRATE`).
 - ``glances.csv`` (optional): ``start_s,end_s,label`` intervals with the study's 11 labels
-  (:mod:`gaze_pipeline.annotations`). A drive without it is *unannotated*: it gets gaze from the
-  model trained on the annotated drives, and is not trained on or scored.
+  (:mod:`gaze_pipeline.annotations`); or, in its place, the coder's ``glances.eaf`` (ELAN),
+  ``glances.boris`` or ``glances.tsv`` (BORIS), read as ``annotations.toml`` in the drives folder or
+  the drive's says (:mod:`gaze_pipeline.annotation_files`). A drive without any is *unannotated*: it
+  gets gaze from the model trained on the annotated drives, and is not trained on or scored.
 - ``drive.json`` (optional): driver id, vehicle, camera placement, seed, renderer version and the
   driver's strategy and identity parameters.
 - ``truth.parquet`` (rendered drives only; never read by the pipeline, only by evaluation and
