@@ -37,6 +37,7 @@ from gaze_pipeline.learning import (
 )
 from gaze_pipeline.learning.forest_store import save_forest
 from gaze_pipeline.report import ReportInputs, write_report
+from gaze_pipeline.scheme import DEFAULT_SCHEME
 from gaze_pipeline.warehouse.drives import (
     MIN_ELIGIBLE,
     check_driver_id,
@@ -58,8 +59,9 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "3", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "6", "gaze_model": "4", "gaze_decisions": "3",
+    "correlation_screen": "1", "gaze_report": "7", "gaze_model": "5", "gaze_decisions": "3",
 }  # fmt: skip
+# gaze_model 5: its header records the coding scheme. gaze_report 7: it names the scheme.
 # loso_folds 3, gaze_decisions 3, gaze_model 4: features centred on each driver's median by default.
 # gaze_decisions 2: a driver outside the eligible set gets gaze_model's forest (DEPLOYED_SALT).
 # gaze_model 3: its header keeps the pupil method and the glance prior. gaze_report 6: unannotated drives.
@@ -433,6 +435,22 @@ def _vision_settings(warehouse: Warehouse, drivers: list[str]) -> dict:
     return json.loads(next(iter(found)))
 
 
+def _scheme_record(warehouse: Warehouse, drivers: list[str]) -> dict:
+    """The coding scheme the drivers' features were labelled with, as a model header records it: the
+    default scheme with the label -> region mapping their stamps record (one for all)."""
+    found = {
+        json.dumps((warehouse.stamp("features", d) or {}).get("region_of_label"), sort_keys=True)
+        for d in drivers
+    }
+    if len(found) != 1:
+        raise ValueError(
+            "the eligible drivers' features were labelled with different label -> region mappings: "
+            "rematerialize features for them with one mapping"
+        )
+    mapping = json.loads(next(iter(found)))
+    return (DEFAULT_SCHEME.with_mapping(mapping) if mapping else DEFAULT_SCHEME).as_dict()
+
+
 @dg.asset(
     deps=[features, driver_roster_asset, dg.AssetKey("pruning_flags")],
     group_name="evaluation",
@@ -464,6 +482,7 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
         "drivers": eligible,
         "vision": _vision_settings(warehouse, eligible),
         "glance_prior": prior.as_dict(),
+        "scheme": _scheme_record(warehouse, eligible),  # classify refuses a model of another scheme
     }
     # Only what prediction needs, thresholds as float32 rounded down: 26.6 MB for a paper-size forest on
     # 35 drivers against 1163 MB pickled and 136 MB joblib-xz (benchmarks/model_size.py).
@@ -476,6 +495,7 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
             "training_frames": frames,
             "drivers": len(eligible),
             "pupil_method": about["vision"]["pupil_method"],
+            "scheme": f"{about['scheme']['name']} ({about['scheme']['fingerprint']})",
             "megabytes": path.stat().st_size / 1e6,
         }
     )

@@ -1,4 +1,5 @@
-"""Glance annotations: the study's 11 labels, their intervals, and the paper's 6 gaze regions.
+"""Glance annotations: the study's 11 labels, their intervals, and the paper's 6 gaze regions
+(the default coding scheme's, :mod:`gaze_pipeline.scheme`).
 
 A drive's ``glances.csv`` has a header ``start_s,end_s,label`` and one row per glance interval,
 in seconds from the start of the video; intervals are half-open ``[start_s, end_s)``, sorted and
@@ -12,37 +13,16 @@ from pathlib import Path
 import numpy as np
 
 from gaze_pipeline.errors import GlanceError
+from gaze_pipeline.scheme import DEFAULT_SCHEME
 
-#: The 11 annotation classes of the study.
-LABELS = (
-    "road",
-    "center_stack",
-    "instrument_cluster",
-    "rearview_mirror",
-    "left",
-    "right",
-    "left_blindspot",
-    "right_blindspot",
-    "passenger",
-    "uncodable",
-    "other",
-)
+#: The study's 11 annotation labels, from the default coding scheme (``schemes/paper.toml``).
+LABELS = DEFAULT_SCHEME.labels
 
 #: The paper's 6 gaze regions, in its order.
-REGIONS = ("road", "center_stack", "instrument_cluster", "rearview_mirror", "left", "right")
+REGIONS = DEFAULT_SCHEME.regions
 
 #: The paper's 11 -> 6 mapping; labels absent here (uncodable, other) are excluded.
-DEFAULT_REGION_OF_LABEL = {
-    "road": "road",
-    "center_stack": "center_stack",
-    "instrument_cluster": "instrument_cluster",
-    "rearview_mirror": "rearview_mirror",
-    "left": "left",
-    "left_blindspot": "left",
-    "right": "right",
-    "right_blindspot": "right",
-    "passenger": "right",
-}
+DEFAULT_REGION_OF_LABEL = dict(DEFAULT_SCHEME.region_of_label)
 
 
 @dataclass(frozen=True)
@@ -72,8 +52,9 @@ class Glances:
         return out
 
 
-def read_glances(path: str | Path) -> Glances:
-    """Read and validate a ``glances.csv``.
+def read_glances(path: str | Path, allowed: tuple[str, ...] | None = LABELS) -> Glances:
+    """Read and validate a ``glances.csv`` (``allowed``: the labels allowed, default the study's;
+    ``None`` allows any).
 
     Raises
     ------
@@ -115,8 +96,8 @@ def read_glances(path: str | Path) -> Glances:
         except ValueError as err:
             raise GlanceError(f"{path}:{line_no}: start_s and end_s must be numbers, got {row[:2]}") from err
         label = row[2].strip()
-        if label not in LABELS:
-            raise GlanceError(f"{path}:{line_no}: unknown label {label!r}; use one of {', '.join(LABELS)}")
+        if allowed is not None and label not in allowed:
+            raise GlanceError(f"{path}:{line_no}: unknown label {label!r}; use one of {', '.join(allowed)}")
         if not (0 <= start < end) or not np.isfinite(end):
             raise GlanceError(f"{path}:{line_no}: interval [{start}, {end}) is empty, reversed or negative")
         if ends and start < ends[-1] - 1e-9:

@@ -18,6 +18,7 @@ from gaze_pipeline import glances as gm
 from gaze_pipeline.errors import ForestFileError
 from gaze_pipeline.learning import decision_table, frame_rate, normalise
 from gaze_pipeline.learning.forest_store import load_forest, read_header
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 from gaze_pipeline.vision.extract import VisionPath, VisionTables, extract_video
 from gaze_pipeline.vision.video import probe_video
 
@@ -45,6 +46,9 @@ class GazeModel:
         The vision settings its training features came from (``pupil_method``).
     prior : TemporalPrior
         The glance HMM's prior from the training drivers' annotations.
+    scheme : dict
+        The coding scheme its training labels were mapped with (:meth:`CodingScheme.as_dict`; a model
+        saved before schemes were recorded has the paper's, the only one there was).
     drivers : list of str
         The drivers it was trained on.
     """
@@ -57,6 +61,7 @@ class GazeModel:
     vision: dict
     prior: gm.TemporalPrior
     drivers: list[str]
+    scheme: dict
 
 
 def read_gaze_model(path: str | Path) -> GazeModel:
@@ -93,20 +98,34 @@ def read_gaze_model(path: str | Path) -> GazeModel:
         vision=dict(about["vision"]),
         prior=gm.TemporalPrior.from_dict(about["glance_prior"]),
         drivers=list(about.get("drivers", [])),
+        scheme=dict(about.get("scheme") or DEFAULT_SCHEME.as_dict()),
     )
 
 
 def check_compatible(
-    model: GazeModel, pupil_method: str, fps: float, video: str | Path = "the video"
+    model: GazeModel,
+    pupil_method: str,
+    fps: float,
+    video: str | Path = "the video",
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> None:
     """Refuse a run whose features the model was not trained on, before the pass over the video.
 
     Raises
     ------
     ValueError
-        If the run's pupil method is not the model's, or the video's frame rate is not the one the
-        glance prior counts transitions at.
+        If the model was trained on another coding scheme than ``scheme``, the run's pupil method is
+        not the model's, or the video's frame rate is not the one the glance prior counts
+        transitions at.
     """
+    if model.scheme.get("fingerprint") != scheme.fingerprint():
+        trained = f"{model.scheme.get('name')!r} (regions {', '.join(model.scheme.get('regions', []))})"
+        raise ValueError(
+            f"{model.path}: the model was trained on coding scheme {trained}, fingerprint "
+            f"{model.scheme.get('fingerprint')}; this run's is {scheme.describe()}, fingerprint "
+            f"{scheme.fingerprint()}: give the scheme the model was trained on (--scheme FILE), or train a "
+            "model on this one (materialize gaze_model)"
+        )
     trained = model.vision.get("pupil_method")
     if trained != pupil_method:
         raise ValueError(
@@ -160,6 +179,7 @@ def classify_video(
     *,
     centre_first_s: float | None = None,
     progress: bool = True,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> Classification:
     """Gaze region per frame and glances for one video, from a saved model.
 
@@ -176,6 +196,8 @@ def classify_video(
         costs); default the whole video.
     progress : bool, default True
         A progress bar with frames/s on stderr for the pass over the video.
+    scheme : CodingScheme, default the paper's
+        The run's coding scheme: a model trained on another is refused.
 
     Raises
     ------
@@ -185,7 +207,7 @@ def classify_video(
         If the video cannot be opened or stops decoding early.
     """
     method = pupil_method or model.vision.get("pupil_method")
-    check_compatible(model, method, probe_video(video).fps, video)
+    check_compatible(model, method, probe_video(video).fps, video, scheme)
     if centre_first_s is not None and model.normalisation != "driver_median":
         raise ValueError(
             f"{model.path}: the model's features are not centred (normalisation {model.normalisation!r}), "

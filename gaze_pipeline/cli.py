@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 
 from gaze_pipeline import __version__
-from gaze_pipeline.annotation_files.commands import add_agree, add_import_args, import_settings
+from gaze_pipeline.annotation_files import commands as coding
 from gaze_pipeline.errors import GazePipelineError
 from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import PRESETS
@@ -147,7 +147,6 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 
 def cmd_extract(args: argparse.Namespace) -> int:
-    from gaze_pipeline.annotation_files import read_annotations
     from gaze_pipeline.annotations import coverage_problem
     from gaze_pipeline.vision.extract import VisionPath, extract_video, write_tables
     from gaze_pipeline.vision.video import probe_video
@@ -158,9 +157,7 @@ def cmd_extract(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     info = probe_video(args.video)
     duration = info.frame_count / info.fps
-    glances = None
-    if args.glances:  # any annotation format; the options say where its glances are
-        glances = read_annotations(args.glances, import_settings(args), video=args.video, duration_s=duration)
+    glances = coding.glances_of_args(args, duration)  # any annotation format, or None
     problem = coverage_problem(glances, duration, args.glances) if glances is not None else None
     if problem:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
@@ -199,8 +196,9 @@ def cmd_classify(args: argparse.Namespace) -> int:
     model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
     method = None if args.method == "model" else args.method
     result = classify_video(
-        args.video, model, method, centre_first_s=args.centre_first_s, progress=not args.quiet
-    )
+        args.video, model, method, centre_first_s=args.centre_first_s, progress=not args.quiet,
+        scheme=coding.scheme_of(args),
+    )  # fmt: skip
     paths = write_classification(result, args.out, Path(args.video).name, args.video)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
     kept = f"{d.kept.mean():.1%}" if len(d) else "none"
@@ -388,7 +386,7 @@ def _add_extract(sub) -> None:
         help="glance annotations to label the frames: glances.csv (start_s,end_s,label), an ELAN .eaf, a "
         "BORIS .boris project or tabular export (.tsv/.csv)",
     )
-    add_import_args(p)
+    coding.add_import_args(p)
     _method_arg(p)
     p.add_argument(
         "--profile-every",
@@ -440,6 +438,7 @@ def _add_classify(sub) -> None:
         "system deciding during the drive must (default: the whole video; benchmarks/centring_window.py "
         "measures the cost)",
     )
+    coding.add_scheme_arg(p, "the run's; a model trained on another is refused (default: the paper's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_classify)
 
@@ -556,7 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev):
         add(sub)
-    add_agree(sub, POSITIVE_FLOAT)
+    coding.add_agree(sub, POSITIVE_FLOAT)
     return parser
 
 

@@ -87,7 +87,7 @@ def test_cli_agree_across_formats(tmp_path, capsys):
     )
     out = capsys.readouterr().out
     expected = compare_codings(a, shifted_coding(a, 0.1), FPS, mapping=DEFAULT_REGION_OF_LABEL)
-    assert f"kappa {expected.kappa:.4f}\n" in out and "(regions;" in out
+    assert f"kappa {expected.kappa:.4f}\n" in out and "(regions of scheme 'owl-and-lizard';" in out
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,7 @@ from gaze_pipeline.annotation_files.elan import read_eaf
 from gaze_pipeline.annotations import LABELS, Glances, read_glances
 from gaze_pipeline.cli import main
 from gaze_pipeline.errors import DriveError, GlanceError
+from gaze_pipeline.scheme import DEFAULT_SCHEME
 from gaze_pipeline.warehouse.drives import open_drive
 
 from .conftest import requires_realdata, write_video
@@ -157,9 +158,9 @@ def test_every_real_tier_and_observation_reads_or_says_what_to_change(name):
     path = requires_realdata("annotations") / name
     read = 0
     for settings, what in _each_coding(path):
-        for labels in (None, LABELS):  # codes as written (agreement), and against the scheme
+        for scheme in (None, DEFAULT_SCHEME):  # codes as written (agreement), and against the scheme
             try:
-                glances = read_annotations(path, settings, labels)
+                glances = read_annotations(path, settings, scheme)
             except GlanceError as err:
                 message = str(err)
                 assert "\n" not in message and str(path) in message and what in message, message
@@ -173,10 +174,10 @@ def test_every_real_tier_and_observation_reads_or_says_what_to_change(name):
 def test_real_files_read_as_written():
     root = requires_realdata("annotations")
     mmr = root / "elan/MaureenMarvinRobin.eaf"
-    maureen = read_annotations(mmr, ImportSettings(tier="Maureen"), labels=None)
+    maureen = read_annotations(mmr, ImportSettings(tier="Maureen"), scheme=None)
     np.testing.assert_allclose(maureen.start_s, [1.006, 3.738])
     np.testing.assert_allclose(maureen.end_s, [1.896, 4.926])
-    assert read_annotations(mmr, ImportSettings(tier="default"), labels=None).label == ()
+    assert read_annotations(mmr, ImportSettings(tier="default"), scheme=None).label == ()
     # The symbolic tier under an Included_In tier, where pympi-ling 1.71's own look-up raises KeyError.
     chunk = read_annotations(
         root / "elan/speach_test.eaf", ImportSettings(tier="Person1 (ChunkLanguage)"), None
@@ -187,8 +188,8 @@ def test_real_files_read_as_written():
     # The tabular export of observation #1 gives the project's own intervals.
     for subject in ("subject1", "subject2"):
         settings = ImportSettings(observation="observation #1", subject=subject)
-        project = read_boris_project(root / "boris/test.boris", settings, labels=None)
-        tabular = read_boris_tabular(root / "boris/test_export_events_tabular.tsv", settings, labels=None)
+        project = read_boris_project(root / "boris/test.boris", settings, scheme=None)
+        tabular = read_boris_tabular(root / "boris/test_export_events_tabular.tsv", settings, scheme=None)
         np.testing.assert_allclose(project.start_s, tabular.start_s)
         np.testing.assert_allclose(project.end_s, tabular.end_s)
     with pytest.raises(GlanceError, match="'live not paired'.*START at 26.862 s has no STOP"):
@@ -198,6 +199,7 @@ def test_real_files_read_as_written():
 # --- the bad inputs of issue 46: one line each, nothing written -----------------------------------
 
 MIRROR = {"Gaze": [(0, 200, "road"), (200, 400, "Left Mirror")]}
+UNKNOWN = {"Gaze": [(0, 200, "road"), (200, 400, "Over the Shoulder")]}
 TWO_MEDIA = boris_text(
     [[0.0, "", "road", "", ""], [0.4, "", "road", "", ""]], files=("video.avi", "cabin.avi")
 )
@@ -205,8 +207,8 @@ NO_STOP = boris_text([[0.0, "", "road", "", ""], [0.2, "", "road", "", ""], [0.2
 BAD = {  # kind: (file name, content, options, what the one line says)
     "tier not there": ("glances.eaf", eaf_text(GOOD), ["--tier", "Gazes"],
                        "no tier 'Gazes'; its tiers are 'Gaze'"),
-    "code outside the scheme": ("glances.eaf", eaf_text(MIRROR), [],
-                                "code 'Left Mirror' (at 0.200 s) is not in the coding scheme"),
+    "code outside the scheme": ("glances.eaf", eaf_text(UNKNOWN), [],
+                                "code 'Over the Shoulder' (at 0.200 s) is not in the coding scheme"),
     "overlapping annotations": ("glances.eaf", eaf_text({"Gaze": [(0, 300, "road"), (200, 400, "left")]}), [],
                                 "overlap"),
     "START with no STOP": ("glances.boris", NO_STOP, [], "'left': the START at 0.200 s has no STOP"),
@@ -249,11 +251,18 @@ def test_bad_annotation_file_one_line_and_nothing_written(kind, video, tmp_path,
 def test_code_outside_the_scheme_lists_labels_and_aliases(tmp_path):
     path = tmp_path / "glances.eaf"
     path.write_text(eaf_text(MIRROR))
+    mirror = {"Gaze": [(0, 200, "road"), (200, 400, "Left Side Mirror")]}
+    path.write_text(eaf_text(mirror))
     with pytest.raises(GlanceError) as err:
         read_eaf(path, ImportSettings(aliases={"Forward": "road"}))
-    assert ", ".join(LABELS) in str(err.value) and "aliases now: Forward = road" in str(err.value)
-    glances = read_eaf(path, ImportSettings(aliases={"Left Mirror": "left"}))
+    message = str(err.value)
+    assert "code 'Left Side Mirror' (at 0.200 s) is not in the coding scheme 'owl-and-lizard'" in message
+    assert ", ".join(LABELS) in message and "Forward = road" in message and "Left Mirror = left" in message
+    glances = read_eaf(path, ImportSettings(aliases={"Left Side Mirror": "left"}))
     assert glances.label == ("road", "left")
+    # The default scheme's aliases are the SHRP2 / VTTI locations.
+    path.write_text(eaf_text(MIRROR))
+    assert read_eaf(path).label == ("road", "left")
 
 
 # --- drive folders annotated in ELAN or BORIS ------------------------------------------------------

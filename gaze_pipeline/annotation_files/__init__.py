@@ -20,6 +20,7 @@ import numpy as np
 
 from gaze_pipeline.annotations import LABELS, Glances, read_glances
 from gaze_pipeline.errors import GlanceError
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 
 #: The suffixes of the annotation files a drive may hold, besides ``glances.csv``.
 SUFFIXES = (".eaf", ".boris", ".tsv", ".csv")
@@ -103,10 +104,10 @@ def glances_from_intervals(
     end_s,
     codes,
     settings: ImportSettings,
-    labels: tuple[str, ...] | None = LABELS,
+    scheme: CodingScheme | None = DEFAULT_SCHEME,
     duration_s: float | None = None,
 ) -> Glances:
-    """Check one coding's intervals and map its codes to labels.
+    """Check one coding's intervals and map its codes to the scheme's labels.
 
     Parameters
     ----------
@@ -115,28 +116,32 @@ def glances_from_intervals(
         The tier or observation, for messages (``tier 'Gaze'``).
     start_s, end_s : array-like of shape (n,), seconds of the video
     codes : sequence of str, length n
-    labels : tuple of str, optional
-        The scheme's labels; ``None`` keeps the codes as written (agreement needs no scheme).
+    scheme : CodingScheme, optional
+        Its labels are the codes allowed, its aliases (then ``settings.aliases``) map codes to
+        them; ``None`` keeps the codes as written (agreement needs no scheme).
     duration_s : float, optional
         The video's length: an interval past it is refused.
 
     Raises
     ------
     GlanceError
-        On a code outside ``labels`` (after the aliases), an empty or reversed interval, two that
+        On a code outside the scheme's labels (after the aliases), an empty or reversed interval, two that
         overlap, or one past the video's end.
     """
     start = np.asarray(start_s, dtype=np.float64)
     end = np.asarray(end_s, dtype=np.float64)
-    mapped = [settings.aliases.get(c, c) for c in codes]
-    if labels is not None:
+    aliases = (scheme.aliases if scheme is not None else {}) | settings.aliases
+    mapped = [aliases.get(c, c) for c in codes]
+    if scheme is not None:
+        labels = scheme.labels
         for code, label, t in zip(codes, mapped, start):
             if label not in labels:
-                aliases = ", ".join(f"{k} = {v}" for k, v in settings.aliases.items()) or "none"
+                listed = ", ".join(f"{k} = {v}" for k, v in aliases.items()) or "none"
                 raise GlanceError(
-                    f"{path}: {where}: code {code!r} (at {t:.3f} s) is not in the coding scheme; recode it "
+                    f"{path}: {where}: code {code!r} (at {t:.3f} s) is not in the coding scheme "
+                    f"{scheme.name!r}; recode it "
                     f"with one of the labels ({', '.join(labels)}) or map it with an alias under [aliases] "
-                    f"in {SETTINGS_FILE} ('{code}' = \"<label>\"); aliases now: {aliases}"
+                    f"in {SETTINGS_FILE} ('{code}' = \"<label>\"); aliases now: {listed}"
                 )
     bad = ~(np.isfinite(start) & np.isfinite(end) & (end > start))
     if bad.any():
@@ -172,7 +177,7 @@ def glances_from_intervals(
 def read_annotations(
     path: str | Path,
     settings: ImportSettings | None = None,
-    labels: tuple[str, ...] | None = LABELS,
+    scheme: CodingScheme | None = DEFAULT_SCHEME,
     video: str | Path | None = None,
     duration_s: float | None = None,
 ) -> Glances:
@@ -183,8 +188,8 @@ def read_annotations(
     ----------
     path : the annotation file
     settings : ImportSettings, optional
-    labels : tuple of str, optional
-        The scheme's labels; ``None`` keeps codes as written.
+    scheme : CodingScheme, optional
+        The labels and aliases codes are read against; ``None`` keeps codes as written.
     video : path, optional
         The video the annotations code: a file linked to another video is refused, and a BORIS
         project's observation is found by its name.
@@ -202,12 +207,7 @@ def read_annotations(
     settings = settings or ImportSettings()
     suffix = path.suffix.lower()
     if suffix == ".csv" and (not path.is_file() or _is_glances_csv(path)):  # its reader says what is wrong
-        glances = read_glances(path)
-        if labels is not None and labels != LABELS:
-            glances_from_intervals(
-                path, "file", glances.start_s, glances.end_s, glances.label, settings, labels
-            )
-        return glances
+        return read_glances(path, scheme.labels if scheme is not None else None)
     reader = {".eaf": elan.read_eaf, ".boris": boris.read_boris_project}.get(suffix)
     if reader is None and suffix in (".tsv", ".csv", ".txt"):
         reader = boris.read_boris_tabular
@@ -217,7 +217,7 @@ def read_annotations(
             ".boris project or a BORIS tabular events export (.tsv or .csv)"
         )
     video_name = Path(video).name if video is not None else None
-    return reader(path, settings, labels=labels, video_name=video_name, duration_s=duration_s)
+    return reader(path, settings, scheme=scheme, video_name=video_name, duration_s=duration_s)
 
 
 def _is_glances_csv(path: Path) -> bool:

@@ -15,6 +15,7 @@ from pathlib import Path
 from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, glances_from_intervals
 from gaze_pipeline.annotations import LABELS, Glances
 from gaze_pipeline.errors import GlanceError
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 from gaze_pipeline.warehouse.atomic import write_atomic
 
 
@@ -130,7 +131,7 @@ def _check_media(path: Path, where: str, media: list[str], video_name: str | Non
 def read_boris_project(
     path: str | Path,
     settings: ImportSettings | None = None,
-    labels: tuple[str, ...] | None = LABELS,
+    scheme: CodingScheme | None = DEFAULT_SCHEME,
     video_name: str | None = None,
     duration_s: float | None = None,
 ) -> Glances:
@@ -197,7 +198,7 @@ def read_boris_project(
         if str(e[1]) == subject
     ]
     start, end, codes = _pair(path, where, pairs)
-    return glances_from_intervals(path, where, start, end, codes, settings, labels, duration_s)
+    return glances_from_intervals(path, where, start, end, codes, settings, scheme, duration_s)
 
 
 #: Column names of BORIS tabular exports across versions: what -> accepted headers.
@@ -216,7 +217,7 @@ _COLUMNS = {
 def read_boris_tabular(
     path: str | Path,
     settings: ImportSettings | None = None,
-    labels: tuple[str, ...] | None = LABELS,
+    scheme: CodingScheme | None = DEFAULT_SCHEME,
     video_name: str | None = None,
     duration_s: float | None = None,
 ) -> Glances:
@@ -311,7 +312,7 @@ def read_boris_tabular(
     subject = _subject_of(path, where, subjects, settings)
     start, end, codes = _pair(path, f"{where}, subject {subject!r}", [e for s, e in events if s == subject])
     return glances_from_intervals(
-        path, f"{where}, subject {subject!r}", start, end, codes, settings, labels, duration_s
+        path, f"{where}, subject {subject!r}", start, end, codes, settings, scheme, duration_s
     )
 
 

@@ -12,8 +12,9 @@ AGREE_DESCRIPTION = """\
 Compare two codings of one drive: two annotation files (glances.csv, ELAN .eaf, BORIS .boris or a
 BORIS tabular export, in any mix), or two tiers of one .eaf (give one file and --tier-a, --tier-b).
 Codes are compared as written (no coding scheme needed); --regions maps the study's labels to the
-paper's 6 regions first. Frames are sampled at the video's rate (--video) or at --fps; a frame only
-one coding covers counts as '(uncoded)' in the other, a frame neither covers is left out.
+paper's 6 regions first, --scheme FILE another scheme's labels to its regions. Frames are sampled
+at the video's rate (--video) or at --fps; a frame only one coding covers counts as '(uncoded)' in
+the other, a frame neither covers is left out.
 
 Prints 'kappa K' (per-frame Cohen's kappa), the percent agreement, the share of glance transitions
 that agree (same codes, within --tolerance seconds) and the confusion matrix of frames.
@@ -40,6 +41,24 @@ def add_import_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_scheme_arg(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--scheme FILE``: a coding scheme file (``gaze_pipeline/schemes/paper.toml`` documents it)."""
+    parser.add_argument(
+        "--scheme",
+        type=Path,
+        metavar="TOML",
+        help=f"a coding scheme file (gaze_pipeline/schemes/paper.toml, the default, documents the format): "
+        f"{what}",
+    )
+
+
+def scheme_of(args: argparse.Namespace):
+    """The ``--scheme`` file's :class:`~gaze_pipeline.scheme.CodingScheme`, else the default."""
+    from gaze_pipeline.scheme import DEFAULT_SCHEME, read_scheme
+
+    return read_scheme(args.scheme) if args.scheme else DEFAULT_SCHEME
+
+
 def import_settings(args: argparse.Namespace, tier: str | None = None) -> ImportSettings:
     """:class:`ImportSettings` from ``--settings`` and the options (``tier`` overrides ``--tier``)."""
     if args.settings is not None and not args.settings.is_file():
@@ -56,10 +75,18 @@ def import_settings(args: argparse.Namespace, tier: str | None = None) -> Import
     return ImportSettings(**values, aliases=base.aliases, check_media=base.check_media)
 
 
+def glances_of_args(args: argparse.Namespace, duration_s: float):
+    """``--glances`` read with the options (``None`` without it), checked against the video's length."""
+    from gaze_pipeline.annotation_files import read_annotations
+
+    if not args.glances:
+        return None
+    return read_annotations(args.glances, import_settings(args), video=args.video, duration_s=duration_s)
+
+
 def cmd_agree(args: argparse.Namespace) -> int:
     from gaze_pipeline.agreement import compare_codings
     from gaze_pipeline.annotation_files import read_annotations
-    from gaze_pipeline.annotations import DEFAULT_REGION_OF_LABEL, LABELS
 
     b_path = args.b or args.a
     if args.b is None and (args.tier_a is None or args.tier_b is None):
@@ -75,16 +102,17 @@ def cmd_agree(args: argparse.Namespace) -> int:
 
         info = probe_video(args.video)
         fps, duration = info.fps, info.frame_count / info.fps
-    labels = LABELS if args.regions else None
+    scheme = scheme_of(args) if args.scheme or args.regions else None
     codings = []
     for path, tier in ((args.a, args.tier_a), (b_path, args.tier_b)):
-        glances = read_annotations(path, import_settings(args, tier), labels, args.video, duration)
+        glances = read_annotations(path, import_settings(args, tier), scheme, args.video, duration)
         codings.append(glances)
-        where = f" tier {tier or args.tier!r}" if Path(path).suffix.lower() == ".eaf" else ""
+        named = tier or args.tier
+        where = f" tier {named!r}" if named and Path(path).suffix.lower() == ".eaf" else ""
         print(f"{'AB'[len(codings) - 1]}: {path}{where}: {len(glances.label)} intervals")
-    mapping = DEFAULT_REGION_OF_LABEL if args.regions else None
+    mapping = scheme.region_of_label if scheme is not None else None
     result = compare_codings(*codings, fps, duration, mapping, args.tolerance)
-    what = "regions" if args.regions else "codes as written"
+    what = f"regions of scheme {scheme.name!r}" if scheme is not None else "codes as written"
     print(f"frames compared: {result.frames} at {fps:g} frames/s ({what}; frames either coding covers)")
     print(f"kappa {result.kappa:.4f}")
     print(f"percent agreement {result.percent:.1f}%")
@@ -118,6 +146,9 @@ def add_agree(sub, positive_float) -> None:
         "--regions",
         action="store_true",
         help="check the codes against the study's labels and compare the paper's 6 regions",
+    )
+    add_scheme_arg(
+        p, "check the codes against its labels and aliases, compare its regions (implies --regions)"
     )
     p.add_argument(
         "--tolerance",

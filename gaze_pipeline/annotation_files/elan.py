@@ -18,6 +18,7 @@ from pympi import Elan
 from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, glances_from_intervals
 from gaze_pipeline.annotations import LABELS, Glances
 from gaze_pipeline.errors import GlanceError
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 from gaze_pipeline.warehouse.atomic import write_atomic
 
 #: The linguistic type and controlled vocabulary of the tiers the project writes.
@@ -117,7 +118,7 @@ def tier_intervals(eaf: Elan.Eaf, tier: str, path: Path) -> tuple[list[int], lis
 def read_eaf(
     path: str | Path,
     settings: ImportSettings | None = None,
-    labels: tuple[str, ...] | None = LABELS,
+    scheme: CodingScheme | None = DEFAULT_SCHEME,
     video_name: str | None = None,
     duration_s: float | None = None,
 ) -> Glances:
@@ -127,8 +128,8 @@ def read_eaf(
     ----------
     settings : ImportSettings
         ``tier`` (default the only tier with annotations), ``aliases``, ``check_media``.
-    labels : tuple of str, optional
-        The scheme's labels; ``None`` keeps the codes as written.
+    scheme : CodingScheme, optional
+        The labels and aliases codes are read against; ``None`` keeps the codes as written.
     video_name : str, optional
         The drive's video file name: a file linked to other media is refused (unless
         ``check_media`` is off), and the time origin is that video's.
@@ -178,7 +179,7 @@ def read_eaf(
         [(t + origin_ms) / 1000.0 for t in end],
         values,
         settings,
-        labels,
+        scheme,
         duration_s,
     )
 

@@ -8,10 +8,11 @@ from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.glances.hmm import METHODS
 from gaze_pipeline.glances.matching import SCORE_COLUMNS, glance_scores
 from gaze_pipeline.glances.segmentation import region_codes
+from gaze_pipeline.scheme import DEFAULT_SCHEME
 
 #: Regions whose glances count as eyes off the road: every region but the forward road scene,
 #: mirrors included (NHTSA's eyes-off-road time counts every glance away from the forward road).
-OFF_ROAD = tuple(r for r in REGIONS if r != "road")
+OFF_ROAD = DEFAULT_SCHEME.off_road
 
 #: NHTSA's limit on a single off-road glance, seconds.
 LONG_GLANCE_S = 2.0

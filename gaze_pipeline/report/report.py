@@ -20,6 +20,7 @@ from gaze_pipeline.evaluation import (
     owlness_increase_correlation,
 )
 from gaze_pipeline.report.figures import glance_timeline_figure  # noqa: E402
+from gaze_pipeline.scheme import DEFAULT_SCHEME  # noqa: E402
 from gaze_pipeline.warehouse.atomic import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
@@ -324,6 +325,9 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         )
     return [
         "# Gaze classification report",
+        "",
+        f"Coding scheme {DEFAULT_SCHEME.name!r} (fingerprint {DEFAULT_SCHEME.fingerprint()}): regions "
+        f"{', '.join(DEFAULT_SCHEME.regions)}; on the road: {', '.join(DEFAULT_SCHEME.on_road)}.",
         "",
         f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
         f"{repeats}, random forests of {preset['n_estimators']} trees (depth "
