@@ -556,6 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev):
         add(sub)
     coding.add_agree(sub, POSITIVE_FLOAT)
+    coding.add_rank(sub)
     return parser
 
 

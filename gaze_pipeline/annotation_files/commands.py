@@ -2,6 +2,7 @@
 and ``gaze-pipeline agree``."""
 
 import argparse
+import sys
 from pathlib import Path
 
 from gaze_pipeline.agreement import TRANSITION_TOLERANCE_S
@@ -161,3 +162,55 @@ def add_agree(sub, positive_float) -> None:
     )
     add_import_args(p)
     p.set_defaults(func=cmd_agree)
+
+
+def cmd_rank(args: argparse.Namespace) -> int:
+    from gaze_pipeline.ranking import rank_for_annotation
+    from gaze_pipeline.warehouse.drives import data_dir, roster_annotated
+    from gaze_pipeline.warehouse.partitions import read_partition
+
+    root = args.warehouse or data_dir() / "warehouse"
+    roster_path = root / "driver_roster.parquet"
+    if not roster_path.is_file():
+        raise GlanceError(
+            f"{roster_path}: no driver roster; materialize the asset graph first (gaze-pipeline demo, or the "
+            "sensor), or give the warehouse with --warehouse DIR"
+        )
+    import pandas as pd
+
+    annotated = roster_annotated(pd.read_parquet(roster_path))
+    drivers = sorted(annotated.index) if args.all else sorted(annotated.index[~annotated.to_numpy()])
+    decisions, missing = {}, []
+    for d in drivers:
+        try:
+            decisions[d] = read_partition(root, "gaze_decisions", d)[0]
+        except FileNotFoundError:
+            missing.append(d)
+    if not decisions:
+        what = "drivers" if args.all else "unannotated drivers"
+        print(f"no {what} with gaze_decisions in {root}: nothing to rank", file=sys.stderr)
+        return 1
+    table = rank_for_annotation(decisions)
+    print(f"{len(table)} drives, most worth annotating first (mean entropy of the forest's votes per frame):")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    if missing:
+        print(
+            f"no gaze_decisions yet for {', '.join(missing)}: materialize them to rank them", file=sys.stderr
+        )
+    return 0
+
+
+def add_rank(sub) -> None:
+    """Register ``rank`` on the CLI's subparsers."""
+    p = sub.add_parser(
+        "rank",
+        help="the unannotated drives, most worth annotating first (the model's uncertainty on each)",
+        description="Order the drives nobody annotated by how unsure the trained model is on them: the mean "
+        "over a drive's usable frames of the normalised entropy of the forest's class probabilities "
+        "(gaze_decisions' proba_<region>), with the share of decisions the paper's pruning drops beside it. "
+        "Annotate from the top (gaze_pipeline/ranking.py says why the rule is sound; "
+        "benchmarks/annotation_ranking.py measures it against random orders).",
+    )
+    p.add_argument("--warehouse", type=Path, metavar="DIR", help="default $GAZE_DATA_DIR/warehouse")
+    p.add_argument("--all", action="store_true", help="rank the annotated drives too")
+    p.set_defaults(func=cmd_rank)
