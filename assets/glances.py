@@ -24,7 +24,8 @@ from .vision import driver_roster_asset, drivers_partitions
 #: Bump an asset's number when the same inputs would give different outputs (see evaluation.py).
 # glance_tables 3: NaN, not 0, for what an unannotated drive cannot be compared with.
 # predicted_glances 3: writes the glances for correction (_glances.eaf, _glances.boris) beside them.
-CODE_VERSIONS = {"predicted_glances": "3", "glance_tables": "3", "glance_summary": "2"}
+# glance_tables 4, glance_summary 3: the per-frame kappa against the annotation (the model as a coder).
+CODE_VERSIONS = {"predicted_glances": "3", "glance_tables": "4", "glance_summary": "3"}
 
 
 class GlanceConfig(dg.Config):
@@ -154,7 +155,14 @@ def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
     scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s, annotated)
     default_row = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
     mine = metrics[metrics.method == gm.DEFAULT_METHOD].set_index("metric")
-    recall = {f"{gm.DEFAULT_METHOD}_recall": float(default_row.recall)} if annotated else {}
+    recall = (
+        {
+            f"{gm.DEFAULT_METHOD}_recall": float(default_row.recall),
+            f"{gm.DEFAULT_METHOD}_kappa": float(default_row.kappa),
+        }
+        if annotated
+        else {}
+    )
     yield dg.Output(
         scores,
         output_name="glance_scores",

@@ -283,6 +283,20 @@ def test_drive_glances_and_their_tables_cover_every_method():
     # Hold carries the left glance over the 5 unannotated frames to the drive's end: still matched.
     assert hold.true_glances == 2 and hold.recalled == 2
     assert hold.duration_error_median_s == pytest.approx((0.0 + 0.5) / 2)
+    # The model as a coder: its per-frame kappa against the annotation, as scikit-learn computes it.
+    from sklearn.metrics import cohen_kappa_score
+
+    from gaze_pipeline.agreement import paired_frames
+
+    def frames(table):
+        out = np.full(25, None, dtype=object)
+        for region, s, e in zip(table.region, table.start_frame, table.end_frame):
+            out[s:e] = region
+        return out
+
+    fa, fb = paired_frames(frames(g[g.source == "hold"]), frames(g[g.source == "annotated"]))
+    assert "(uncoded)" in set(fb) and hold.kappa == pytest.approx(cohen_kappa_score(fa, fb))
+    assert scores[scores.region != "all"].kappa.isna().all()
     share = metrics[(metrics.method == "viterbi") & (metrics.metric == "eyes_off_road_share")].iloc[0]
     assert share.annotated == pytest.approx(0.5)
     with pytest.raises(ValueError, match="24 annotated frames for a video of 25"):
@@ -341,6 +355,10 @@ def test_population_summary_pools_glances_over_drives_and_counts_shares_within_f
     assert out.loc["viterbi", "share_within"] == pytest.approx(0.5)
     assert out.loc["viterbi", "share_error_points_median"] == pytest.approx((2.5 + (25 / 28 - 0.5) * 100) / 2)
     assert np.isnan(out.loc["viterbi", "recall_center_stack"])  # no true glance to find
+    # The model as a coder: the median over the two drives of their per-frame kappa.
+    kappas = pd.concat(rows_s).query("method == 'viterbi' and region == 'all'").kappa
+    assert kappas.iloc[0] > 0.9 > kappas.iloc[1]
+    assert out.loc["viterbi", "kappa_median"] == pytest.approx(kappas.median())
 
 
 def test_a_drive_without_a_frame_with_features_gets_no_glance_and_no_metric():

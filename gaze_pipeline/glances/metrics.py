@@ -4,6 +4,7 @@ glances), side by side for annotated and predicted glances, and their summary ov
 import numpy as np
 import pandas as pd
 
+from gaze_pipeline.agreement import cohen_kappa, paired_frames
 from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.glances.hmm import METHODS
 from gaze_pipeline.glances.matching import SCORE_COLUMNS, glance_scores
@@ -90,6 +91,21 @@ def metrics_side_by_side(predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s:
 COMPARED_SCORES = ["recall", "precision"] + [c for c in SCORE_COLUMNS if c.endswith("_s")]
 
 
+def frame_kappa(predicted: pd.DataFrame, true: pd.DataFrame) -> float:
+    """Per-frame Cohen's kappa of one method's glances against the annotated ones (glance tables
+    with ``start_frame``, ``end_frame``, exclusive, and ``region``): the model as a coder, by
+    :mod:`gaze_pipeline.agreement`'s rules (frames either covers; a frame one leaves out is uncoded
+    there)."""
+    n = int(max([*predicted.end_frame, *true.end_frame], default=0))
+    codes = []
+    for table in (predicted, true):
+        frames = np.full(n, None, dtype=object)
+        for region, s, e in zip(table.region, table.start_frame, table.end_frame):
+            frames[int(s) : int(e)] = region
+        codes.append(frames)
+    return cohen_kappa(*paired_frames(*codes))
+
+
 def drive_glance_tables(
     glances: pd.DataFrame, max_gap_s: float = 0.5, annotated: bool = True
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -107,8 +123,9 @@ def drive_glance_tables(
     Returns
     -------
     (scores, metrics) : DataFrame, DataFrame
-        ``scores``: ``method`` and the columns of :func:`glance_scores`, one row per method and
-        region; ``metrics``: ``method`` and the columns of :func:`metrics_side_by_side`.
+        ``scores``: ``method``, the columns of :func:`glance_scores`, one row per method and region,
+        and ``kappa`` (:func:`frame_kappa`, on the ``all`` rows); ``metrics``: ``method`` and the
+        columns of :func:`metrics_side_by_side`.
     """
     true = glances[glances.source == "annotated"].reset_index(drop=True)
     scores, metrics = [], []
@@ -117,11 +134,13 @@ def drive_glance_tables(
         scores.append(glance_scores(pred, true).assign(method=method))
         metrics.append(metrics_side_by_side(pred, true, max_gap_s).assign(method=method))
     scores, metrics = pd.concat(scores, ignore_index=True), pd.concat(metrics, ignore_index=True)
+    kappa = {m: frame_kappa(glances[glances.source == m], true) for m in METHODS} if annotated else {}
+    scores["kappa"] = np.where(scores.region == "all", scores.method.map(kappa).astype(float), np.nan)
     if not annotated:
         scores[COMPARED_SCORES] = np.nan
         metrics[["annotated", "difference"]] = np.nan
     return (
-        scores.reindex(columns=["method", *SCORE_COLUMNS]),
+        scores.reindex(columns=["method", *SCORE_COLUMNS, "kappa"]),
         metrics.reindex(columns=["method", "metric", "annotated", "predicted", "difference"]),
     )
 
@@ -147,7 +166,8 @@ def population_summary(
         ``precision_all`` likewise; ``onset_error_abs_s`` and ``duration_error_abs_s``, the median
         over drives of each drive's median absolute error; ``share_error_points_median``, the
         median over drives of |predicted - annotated| eyes-off-road share, points; and
-        ``share_within`` (the fraction of drives within ``within_points``).
+        ``share_within`` (the fraction of drives within ``within_points``); ``kappa_median``, the
+        median over drives of the per-frame kappa against the annotation (:func:`frame_kappa`).
     """
     rows = []
     for method in METHODS:
@@ -169,6 +189,7 @@ def population_summary(
         error = error[np.isfinite(error)]
         row["share_error_points_median"] = float(np.median(error)) if len(error) else np.nan
         row["share_within"] = float((error <= within_points + 1e-9).mean()) if len(error) else np.nan
+        row["kappa_median"] = float(every.kappa.median()) if "kappa" in every else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -415,7 +415,8 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         return []
     shown = inputs.glance_summary[
         ["method", "drivers", "recall_road", "recall_rearview_mirror", "recall_all", "precision_all",
-         "onset_error_abs_s", "duration_error_abs_s", "share_error_points_median", "share_within"]
+         "onset_error_abs_s", "duration_error_abs_s", "share_error_points_median", "share_within",
+         "kappa_median"]
     ]  # fmt: skip
     return [
         "## Glances (beyond the paper)",
@@ -427,7 +428,10 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         "confident decision held, `viterbi` a hidden Markov model over the forest's probabilities "
         "with the transitions of the other drivers' annotations, its likeliest sequence of regions; "
         "`posterior` the same model's likeliest region frame by frame. `share_within` is the share of "
-        "drives whose eyes-off-road share is within 5 points of the annotation's.",
+        "drives whose eyes-off-road share is within 5 points of the annotation's. `kappa_median` is the "
+        "model as a coder: the median over drives of the per-frame Cohen's kappa between the method's "
+        "regions and the annotation's, every drive's decisions from a forest that never saw it "
+        "(leave-one-driver-out).",
         "",
         markdown_table(shown, ".2f"),
         "",
