@@ -154,7 +154,7 @@ def _each_coding(path: Path):
 
 
 @pytest.mark.parametrize("name", REAL)
-def test_every_real_tier_and_observation_reads_or_says_what_to_change(name):
+def test_every_real_tier_and_observation_reads_or_says_what_to_change(name, tmp_path):
     path = requires_realdata("annotations") / name
     read = 0
     for settings, what in _each_coding(path):
@@ -168,7 +168,27 @@ def test_every_real_tier_and_observation_reads_or_says_what_to_change(name):
             else:
                 read += 1
                 assert np.all(np.diff(glances.start_s) >= 0) and np.all(glances.end_s > glances.start_s)
+                _round_trips(glances, tmp_path)
     assert read, f"nothing of {name} read"
+
+
+def _round_trips(glances: Glances, folder: Path) -> None:
+    """What was read goes out as .eaf and .boris and comes back the same within 1 ms (an empty tier
+    has nothing to send: BORIS refuses an observation without a state event)."""
+    from gaze_pipeline.annotation_files import write_for_correction
+
+    if not glances.label:
+        return
+
+    codes = tuple(sorted(set(glances.label)))
+    paths = write_for_correction(
+        folder / "rt.eaf", folder / "rt.boris", {"coder": glances}, None, 25.0, 0.0, codes
+    )
+    for kind, key in (("eaf", "tier"), ("boris", "subject")):
+        back = read_annotations(paths[kind], ImportSettings(**{key: "coder"}), scheme=None)
+        assert back.label == glances.label
+        assert np.abs(back.start_s - glances.start_s).max(initial=0) <= 0.001
+        assert np.abs(back.end_s - glances.end_s).max(initial=0) <= 0.001
 
 
 def test_real_files_read_as_written():
