@@ -17,7 +17,7 @@ from .evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
-from .glances import glance_summary, glance_tables, predicted_glances
+from .glances import annotation_ranking, glance_summary, glance_tables, predicted_glances
 from .resources import Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
@@ -32,7 +32,7 @@ EVALUATE_DRIVER = (loso_folds, gaze_decisions, predicted_glances, glance_tables)
 #: The evaluation over every driver, after the folds.
 EVALUATE = (
     loso_results, owlness_asset, owl_lizard_groups, correlation_screen, glance_summary, gaze_report,
-    gaze_model,
+    gaze_model, annotation_ranking,
 )  # fmt: skip
 
 evaluate_driver = dg.define_asset_job(

@@ -13,8 +13,9 @@ from pydantic import Field
 from gaze_pipeline import glances as gm
 from gaze_pipeline.annotation_files import glances_of_table, write_for_correction
 from gaze_pipeline.learning import frame_rate
+from gaze_pipeline.ranking import rank_for_annotation
 from gaze_pipeline.report.figures import glance_timeline_figure
-from gaze_pipeline.warehouse.drives import check_driver_id, drive_folder, find_video
+from gaze_pipeline.warehouse.drives import check_driver_id, drive_folder, find_video, roster_annotated
 
 from . import metadata
 from .evaluation import NIGHTLY, TIMELINE_SOURCES, EvaluationSettings, _eligible, gaze_decisions
@@ -25,7 +26,12 @@ from .vision import driver_roster_asset, drivers_partitions
 # glance_tables 3: NaN, not 0, for what an unannotated drive cannot be compared with.
 # predicted_glances 3: writes the glances for correction (_glances.eaf, _glances.boris) beside them.
 # glance_tables 4, glance_summary 3: the per-frame kappa against the annotation (the model as a coder).
-CODE_VERSIONS = {"predicted_glances": "3", "glance_tables": "4", "glance_summary": "3"}
+CODE_VERSIONS = {
+    "predicted_glances": "3",
+    "glance_tables": "4",
+    "glance_summary": "3",
+    "annotation_ranking": "1",
+}
 
 
 class GlanceConfig(dg.Config):
@@ -205,4 +211,33 @@ def glance_summary(warehouse: Warehouse) -> dg.Output:
     return dg.Output(
         summary,
         metadata={"dagster/row_count": len(summary), "summary": metadata.table(summary, floatfmt=".2f")},
+    )
+
+
+@dg.asset(
+    io_manager_key="warehouse_io",
+    deps=["gaze_decisions", driver_roster_asset],
+    group_name="glances",
+    automation_condition=NIGHTLY,
+    description="The drives nobody annotated, most worth annotating first: the mean normalised entropy of "
+    "the forest's votes over each drive's usable frames (gaze_decisions), the share of decisions pruned "
+    "beside it (gaze_pipeline.ranking; `gaze-pipeline rank` prints it).",
+    code_version=CODE_VERSIONS["annotation_ranking"],
+    kinds={"pandas", "parquet"},
+)
+def annotation_ranking(warehouse: Warehouse) -> dg.Output:
+    annotated = roster_annotated(warehouse.read_table("driver_roster"))
+    decisions = {}
+    for driver in sorted(annotated.index[~annotated.to_numpy()]):
+        try:
+            decisions[driver] = warehouse.read_partition("gaze_decisions", driver)[0]
+        except FileNotFoundError:  # not evaluated yet: ranked at the next materialization
+            continue
+    ranking = rank_for_annotation(decisions)
+    return dg.Output(
+        ranking,
+        metadata={
+            "dagster/row_count": len(ranking),
+            "ranking": metadata.table(ranking.head(20), floatfmt=".3f"),
+        },
     )

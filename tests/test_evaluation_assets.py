@@ -158,6 +158,10 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
         re.search(rf"\|\s*{UNANNOTATED}\s*\|\s*unannotated\s*\|", report) and "outside_timeline.png" in report
     )
     assert (warehouse / "gaze_report" / "outside_timeline.png").stat().st_size > 1000
+    # What to annotate next: the one unannotated drive, with the forest's doubt on it (issue 46).
+    ranking = pd.read_parquet(warehouse / "annotation_ranking.parquet")
+    assert list(ranking.driver) == [UNANNOTATED] and 0 < ranking.mean_entropy.iloc[0] < 1
+    assert ranking.decisions.iloc[0] == len(unannotated)
     # classify on its video with the saved model gives the warehouse's decisions, probability for
     # probability: the same vision pass, and the same forest (gaze_model's draws).
     out = tmp_path / "classified"
