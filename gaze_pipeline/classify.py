@@ -18,6 +18,7 @@ from gaze_pipeline import glances as gm
 from gaze_pipeline.errors import ForestFileError
 from gaze_pipeline.learning import decision_table, frame_rate, normalise
 from gaze_pipeline.learning.forest_store import load_forest, read_header
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 from gaze_pipeline.vision.extract import VisionTables, extract_video, vision_path, vision_settings
 from gaze_pipeline.vision.video import probe_video
 
@@ -45,6 +46,9 @@ class GazeModel:
         The vision settings its training features came from (``pupil_method``).
     prior : TemporalPrior
         The glance HMM's prior from the training drivers' annotations.
+    scheme : dict
+        The coding scheme its training labels were mapped with (:meth:`CodingScheme.as_dict`; a model
+        saved before schemes were recorded has the paper's, the only one there was).
     drivers : list of str
         The drivers it was trained on.
     """
@@ -57,6 +61,7 @@ class GazeModel:
     vision: dict
     prior: gm.TemporalPrior
     drivers: list[str]
+    scheme: dict
 
 
 def read_gaze_model(path: str | Path) -> GazeModel:
@@ -93,20 +98,35 @@ def read_gaze_model(path: str | Path) -> GazeModel:
         vision=dict(about["vision"]),
         prior=gm.TemporalPrior.from_dict(about["glance_prior"]),
         drivers=list(about.get("drivers", [])),
+        scheme=dict(about.get("scheme") or DEFAULT_SCHEME.as_dict()),
     )
 
 
 def check_compatible(
-    model: GazeModel, pupil_method: str, fps: float, video: str | Path = "the video", front_end: str = "dlib"
+    model: GazeModel,
+    pupil_method: str,
+    fps: float,
+    video: str | Path = "the video",
+    scheme: CodingScheme = DEFAULT_SCHEME,
+    front_end: str = "dlib",
 ) -> None:
     """Refuse a run whose features the model was not trained on, before the pass over the video.
 
     Raises
     ------
     ValueError
-        If the run's front end (``dlib`` or ``mesh``) or pupil method is not the model's, or the
-        video's frame rate is not the one the glance prior counts transitions at.
+        If the model was trained on another coding scheme than ``scheme``, the run's front end
+        (``dlib`` or ``mesh``) or pupil method is not the model's, or the video's frame rate is not
+        the one the glance prior counts transitions at.
     """
+    if model.scheme.get("fingerprint") != scheme.fingerprint():
+        trained = f"{model.scheme.get('name')!r} (regions {', '.join(model.scheme.get('regions', []))})"
+        raise ValueError(
+            f"{model.path}: the model was trained on coding scheme {trained}, fingerprint "
+            f"{model.scheme.get('fingerprint')}; this run's is {scheme.describe()}, fingerprint "
+            f"{scheme.fingerprint()}: give the scheme the model was trained on (--scheme FILE), or train a "
+            "model on this one (materialize gaze_model)"
+        )
     trained_front = model_front_end(model)
     if trained_front != front_end:
         raise ValueError(
@@ -175,6 +195,7 @@ def classify_video(
     front_end: str | None = None,
     centre_first_s: float | None = None,
     progress: bool = True,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> Classification:
     """Gaze region per frame and glances for one video, from a saved model.
 
@@ -193,6 +214,8 @@ def classify_video(
         costs); default the whole video.
     progress : bool, default True
         A progress bar with frames/s on stderr for the pass over the video.
+    scheme : CodingScheme, default the paper's
+        The run's coding scheme: a model trained on another is refused.
 
     Raises
     ------
@@ -203,7 +226,7 @@ def classify_video(
     """
     front_end = front_end or model_front_end(model)
     method = pupil_method or vision_settings(front_end, model.vision.get("pupil_method"))["pupil_method"]
-    check_compatible(model, method, probe_video(video).fps, video, front_end)
+    check_compatible(model, method, probe_video(video).fps, video, scheme, front_end)
     if centre_first_s is not None and model.normalisation != "driver_median":
         raise ValueError(
             f"{model.path}: the model's features are not centred (normalisation {model.normalisation!r}), "
@@ -236,9 +259,13 @@ def classify_video(
     return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine))
 
 
-def write_classification(result: Classification, out_dir: str | Path, title: str) -> dict[str, Path]:
+def write_classification(
+    result: Classification, out_dir: str | Path, title: str, video: str | Path | None = None
+) -> dict[str, Path]:
     """``out_dir/decisions.parquet`` and ``glances.parquet`` as one set (a kill leaves both old or
-    both new), then ``out_dir/timeline.png`` (``title`` above it). Returns the paths."""
+    both new), then ``out_dir/timeline.png`` (``title`` above it), and with ``video`` the glances
+    for a coder to correct, ``glances.eaf`` and ``glances.boris`` (a tier / subject per method:
+    the default temporal model's and the kept decisions'). Returns the paths."""
     import matplotlib.pyplot as plt
 
     from gaze_pipeline.report.figures import glance_timeline_figure
@@ -261,4 +288,14 @@ def write_classification(result: Classification, out_dir: str | Path, title: str
         out_dir / "timeline.png", lambda tmp: fig.savefig(tmp, format="png", dpi=100)
     )
     plt.close(fig)
+    if video is not None:
+        from gaze_pipeline.annotation_files import glances_of_table, write_for_correction
+
+        flags = result.tables.pruning_flags
+        n, fps = len(flags), frame_rate(flags.frame, flags.timestamp_s)  # the video's rate
+        codings = {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}
+        paths |= write_for_correction(
+            out_dir / "glances.eaf", out_dir / "glances.boris",
+            {k: glances_of_table(v) for k, v in codings.items()}, video, fps, n / fps,
+        )  # fmt: skip
     return paths

@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 
 from gaze_pipeline import __version__
-from gaze_pipeline.annotations import read_glances
+from gaze_pipeline.annotation_files import commands as coding
 from gaze_pipeline.errors import GazePipelineError
 from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import PRESETS
@@ -171,8 +171,8 @@ def cmd_extract(args: argparse.Namespace) -> int:
     # Everything that can be checked before the long pass over the video is checked first.
     writable_folder(args.out, "--out")
     info = probe_video(args.video)
-    glances = read_glances(args.glances) if args.glances else None
     duration = info.frame_count / info.fps
+    glances = coding.glances_of_args(args, duration)  # any annotation format, or None
     problem = coverage_problem(glances, duration, args.glances) if glances is not None else None
     if problem:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
@@ -212,14 +212,10 @@ def cmd_classify(args: argparse.Namespace) -> int:
     model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
     method = None if args.method == "model" else args.method
     result = classify_video(
-        args.video,
-        model,
-        method,
-        front_end=args.vision,
-        centre_first_s=args.centre_first_s,
-        progress=not args.quiet,
-    )
-    paths = write_classification(result, args.out, Path(args.video).name)
+        args.video, model, method, front_end=args.vision, centre_first_s=args.centre_first_s,
+        progress=not args.quiet, scheme=coding.scheme_of(args),
+    )  # fmt: skip
+    paths = write_classification(result, args.out, Path(args.video).name, args.video)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
     kept = f"{d.kept.mean():.1%}" if len(d) else "none"
     print(
@@ -404,9 +400,11 @@ def _add_extract(sub) -> None:
     p.add_argument(
         "--glances",
         type=Path,
-        metavar="CSV",
-        help="glance annotations (start_s,end_s,label) to label the frames",
+        metavar="FILE",
+        help="glance annotations to label the frames: glances.csv (start_s,end_s,label), an ELAN .eaf, a "
+        "BORIS .boris project or tabular export (.tsv/.csv)",
     )
+    coding.add_import_args(p)
     _vision_arg(p)
     _method_arg(p)
     p.add_argument(
@@ -431,8 +429,9 @@ def _add_classify(sub) -> None:
         "usable frame with the saved gaze_model (the forest trained on every eligible annotated driver), and "
         "segment the decisions into glances with the glance HMM whose prior the model keeps. Writes "
         "DIR/decisions.parquet (frame, timestamp_s, region, confidence, kept, proba_<region>), "
-        "DIR/glances.parquet (region, start_s, end_s, duration_s; posterior decoding) and DIR/timeline.png, "
-        "and prints the eyes-off-road summary.",
+        "DIR/glances.parquet (region, start_s, end_s, duration_s; posterior decoding), DIR/timeline.png, and "
+        "DIR/glances.eaf and DIR/glances.boris (tiers or subjects 'posterior' and 'kept', linked to VIDEO) "
+        "for a coder to correct in ELAN or BORIS, and prints the eyes-off-road summary.",
     )
     _video_args(p)
     p.add_argument(
@@ -459,6 +458,7 @@ def _add_classify(sub) -> None:
         "system deciding during the drive must (default: the whole video; benchmarks/centring_window.py "
         "measures the cost)",
     )
+    coding.add_scheme_arg(p, "the run's; a model trained on another is refused (default: the paper's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_classify)
 
@@ -581,6 +581,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev):
         add(sub)
+    coding.add_agree(sub, POSITIVE_FLOAT)
+    coding.add_rank(sub)
     return parser
 
 

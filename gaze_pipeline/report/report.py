@@ -20,6 +20,7 @@ from gaze_pipeline.evaluation import (
     owlness_increase_correlation,
 )
 from gaze_pipeline.report.figures import glance_timeline_figure  # noqa: E402
+from gaze_pipeline.scheme import DEFAULT_SCHEME  # noqa: E402
 from gaze_pipeline.warehouse.atomic import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
@@ -341,6 +342,9 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
     return [
         "# Gaze classification report",
         "",
+        f"Coding scheme {DEFAULT_SCHEME.name!r} (fingerprint {DEFAULT_SCHEME.fingerprint()}): regions "
+        f"{', '.join(DEFAULT_SCHEME.regions)}; on the road: {', '.join(DEFAULT_SCHEME.on_road)}.",
+        "",
         f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
         f"{repeats}, random forests of {preset['n_estimators']} trees (depth "
         f"{preset['max_depth']}), confidence threshold {preset['confidence_threshold']:g}. "
@@ -427,7 +431,8 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         return []
     shown = inputs.glance_summary[
         ["method", "drivers", "recall_road", "recall_rearview_mirror", "recall_all", "precision_all",
-         "onset_error_abs_s", "duration_error_abs_s", "share_error_points_median", "share_within"]
+         "onset_error_abs_s", "duration_error_abs_s", "share_error_points_median", "share_within",
+         "kappa_median"]
     ]  # fmt: skip
     return [
         "## Glances (beyond the paper)",
@@ -439,7 +444,10 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         "confident decision held, `viterbi` a hidden Markov model over the forest's probabilities "
         "with the transitions of the other drivers' annotations, its likeliest sequence of regions; "
         "`posterior` the same model's likeliest region frame by frame. `share_within` is the share of "
-        "drives whose eyes-off-road share is within 5 points of the annotation's.",
+        "drives whose eyes-off-road share is within 5 points of the annotation's. `kappa_median` is the "
+        "model as a coder: the median over drives of the per-frame Cohen's kappa between the method's "
+        "regions and the annotation's, every drive's decisions from a forest that never saw it "
+        "(leave-one-driver-out).",
         "",
         markdown_table(shown, ".2f"),
         "",
