@@ -393,7 +393,17 @@ def main(argv: list[str] | None = None) -> int:
     print("\ntargets (issue 24: the HOG tracker)")
     report(targets(results["tracker"], totals["tracker"], sunglasses, face_floor=None, ratio=4, pupils=0.85))
     print("\ntargets (issue 45: the mesh front end)")
-    report(targets(results["mesh"], totals["mesh"], sunglasses, face_floor=0.99, ratio=6, pupils=0.95))
+    report(
+        targets(
+            results["mesh"],
+            totals["mesh"],
+            sunglasses,
+            face_floor=0.99,
+            ratio=6,
+            pupils=0.95,
+            sunglasses_max=0.10,
+        )
+    )
     if peer:
         mesh, mp = totals["mesh"], totals["mediapipe"]
         print(
@@ -427,9 +437,18 @@ def overall(by_clip: dict[str, Score]) -> Score:
 
 
 def targets(
-    results: dict[str, Score], total: Score, sunglasses: set[str], *, face_floor, ratio: float, pupils: float
+    results: dict[str, Score],
+    total: Score,
+    sunglasses: set[str],
+    *,
+    face_floor,
+    ratio: float,
+    pupils: float,
+    sunglasses_max: float | None = None,
 ) -> list[tuple[str, bool, str]]:
-    """(what, met, figure) for one path: faces, the same face as naive, speed, pupils."""
+    """(what, met, figure) for one path: faces, the same face as naive, speed, pupils; behind
+    sunglasses the share with both pupils is checked against ``sunglasses_max`` (issue 45's), or
+    printed where there is none (issue 24 had none)."""
     checks = []
     for name, s in results.items():
         if face_floor is not None:
@@ -454,10 +473,15 @@ def targets(
     for name, s in results.items():
         if not s.project_faces:
             continue
-        if name in sunglasses:
+        if name in sunglasses and sunglasses_max is None:
+            print(
+                f"  {name}: sunglasses, any pupil found on {_share(s.project_any_pupil, s.project_faces)} "
+                "of the frames with a face (each is a reflection; look at the pupils sheet)"
+            )
+        elif name in sunglasses:
             checks.append(
-                (f"{name} (sunglasses): both pupils on <= 10% of frames with a face",
-                 s.project_pupils <= 0.10 * s.project_faces, _share(s.project_pupils, s.project_faces))
+                (f"{name} (sunglasses): both pupils on <= {sunglasses_max:.0%} of frames with a face",
+                 s.project_pupils <= sunglasses_max * s.project_faces, _share(s.project_pupils, s.project_faces))
             )  # fmt: skip
         else:
             checks.append(

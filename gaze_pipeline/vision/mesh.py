@@ -196,7 +196,7 @@ class Roi:
 
     def crop(self, image: np.ndarray, size: int, flip: bool = False) -> np.ndarray:
         """The region resampled to ``size`` x ``size`` (border replicated, as MediaPipe crops),
-        mirrored left-right with ``flip``."""
+        mirrored left-right with ``flip``; a grayscale ``image`` gives a grayscale crop."""
         crop = cv2.warpAffine(
             image,
             self._affine(size),
@@ -216,7 +216,8 @@ class Roi:
         xy = np.array(points, dtype=np.float64)
         if flip:
             xy[:, 0] = size - xy[:, 0]
-        return (xy - 0.5) @ self._affine(size)[:, :2].T + self._affine(size)[:, 2]
+        affine = self._affine(size)
+        return (xy - 0.5) @ affine[:, :2].T + affine[:, 2]
 
 
 def _rotated_square(points: np.ndarray, start: np.ndarray, end: np.ndarray, scale: float) -> Roi:
@@ -244,6 +245,13 @@ def roi_of_eye(corner_a: np.ndarray, corner_b: np.ndarray) -> Roi:
     """An eye's crop from its two corners, 2.3 times their box's long side
     (``iris_landmark_landmarks_to_roi.pbtxt``)."""
     return _rotated_square(np.stack([corner_a, corner_b]), corner_a, corner_b, 2.3)
+
+
+def _tensor(crop: np.ndarray, scale: float, offset: float = 0.0) -> np.ndarray:
+    """A crop as the models take it: float32, ``crop / scale + offset``, three channels (a
+    grayscale crop repeated, as an RGB frame of a gray scene)."""
+    tensor = crop.astype(np.float32) * np.float32(1 / scale) + np.float32(offset)
+    return np.repeat(tensor[:, :, None], 3, axis=2) if tensor.ndim == 2 else tensor
 
 
 # -- step 1: face detection ---------------------------------------------------------------------------
@@ -306,7 +314,8 @@ def detect_faces(
 
     Parameters
     ----------
-    image : ndarray of shape (height, width, 3), uint8, RGB
+    image : ndarray of shape (height, width, 3) or (height, width), uint8
+        RGB, or grayscale (fed to the model as three equal channels).
     min_score : float, default 0.5
         MediaPipe's ``min_detection_confidence``.
     suppression_iou : float, default 0.3
@@ -329,7 +338,7 @@ def detect_faces(
         crop = cv2.resize(big, (size, size), interpolation=cv2.INTER_AREA)
     else:
         crop = region.crop(image, size)
-    regressors, logits = model(crop.astype(np.float32) / 127.5 - 1.0)
+    regressors, logits = model(_tensor(crop, 127.5, -1.0))
     scores = 1.0 / (1.0 + np.exp(-np.clip(logits[:, 0].astype(np.float64), -100, 100)))
     keep = np.flatnonzero(scores >= min_score)
     if not len(keep):
@@ -362,7 +371,8 @@ def fit_mesh(image: np.ndarray, roi: Roi) -> tuple[np.ndarray, float]:
 
     Parameters
     ----------
-    image : ndarray of shape (height, width, 3), uint8, RGB
+    image : ndarray of shape (height, width, 3) or (height, width), uint8
+        RGB, or grayscale (fed to the model as three equal channels).
     roi : Roi
 
     Returns
@@ -372,8 +382,7 @@ def fit_mesh(image: np.ndarray, roi: Roi) -> tuple[np.ndarray, float]:
         The model's face-presence score, a sigmoid in [0, 1].
     """
     model = _model("landmarks")
-    crop = roi.crop(image, model.size).astype(np.float32) / 255.0
-    points, flag = model(crop)
+    points, flag = model(_tensor(roi.crop(image, model.size), 255.0))
     presence = float(1.0 / (1.0 + np.exp(-np.clip(flag.ravel()[0], -100, 100))))
     return roi.to_frame(points.reshape(N_MESH, 3)[:, :2], model.size), presence
 
@@ -386,7 +395,8 @@ def fit_iris(image: np.ndarray, corner_a: np.ndarray, corner_b: np.ndarray, mirr
 
     Parameters
     ----------
-    image : ndarray of shape (height, width, 3), uint8, RGB
+    image : ndarray of shape (height, width, 3) or (height, width), uint8
+        RGB, or grayscale (fed to the model as three equal channels).
     corner_a, corner_b : ndarray of shape (2,)
         The eye's corners, left then right in the image.
     mirrored : bool
@@ -394,10 +404,11 @@ def fit_iris(image: np.ndarray, corner_a: np.ndarray, corner_b: np.ndarray, mirr
     """
     model = _model("iris")
     roi = roi_of_eye(corner_a, corner_b)
-    crop = roi.crop(image, model.size, flip=mirrored).astype(np.float32) / 255.0
-    contour, iris = model(crop)
-    iris = roi.to_frame(iris.reshape(5, 3)[:, :2], model.size, flip=mirrored)
-    contour = roi.to_frame(contour.reshape(71, 3)[:, :2], model.size, flip=mirrored)
+    contour, iris = model(_tensor(roi.crop(image, model.size, flip=mirrored), 255.0))
+    points = roi.to_frame(
+        np.vstack([iris.reshape(5, 3), contour.reshape(71, 3)])[:, :2], model.size, mirrored
+    )
+    iris, contour = points[:5], points[5:]
     radius = float(np.linalg.norm(iris[1:] - iris[0], axis=1).mean())
     return Iris(iris[0], radius, contour)
 
@@ -550,7 +561,8 @@ class MeshTracker:
 
         Parameters
         ----------
-        rgb : ndarray of shape (height, width, 3), uint8
+        rgb : ndarray of shape (height, width, 3) or (height, width), uint8
+            RGB, or grayscale.
         """
         face = None
         if self._roi is not None:
@@ -663,7 +675,7 @@ def _gray_and_rgb(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             "give the video at its recorded size"
         )
     if image.ndim == 2:
-        return image, cv2.merge([image, image, image])
+        return image, image  # the models' crops repeat a grayscale crop's channel (_tensor)
     if image.ndim == 3 and image.shape[2] == 3:
         return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), image
     raise ValueError(f"a frame must be (height, width) or (height, width, 3), got shape {image.shape}")
