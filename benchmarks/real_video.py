@@ -479,10 +479,9 @@ def targets(
                 "of the frames with a face (each is a reflection; look at the pupils sheet)"
             )
         elif name in sunglasses:
-            checks.append(
-                (f"{name} (sunglasses): both pupils on <= {sunglasses_max:.0%} of frames with a face",
-                 s.project_pupils <= sunglasses_max * s.project_faces, _share(s.project_pupils, s.project_faces))
-            )  # fmt: skip
+            what = f"{name} (sunglasses): both pupils on <= {sunglasses_max:.0%} of frames with a face"
+            met = s.project_pupils <= sunglasses_max * s.project_faces
+            checks.append((what, met, _share(s.project_pupils, s.project_faces)))
         else:
             checks.append(
                 (f"{name}: both pupils >= {pupils:.0%} of frames with a face",
