@@ -32,7 +32,7 @@ class ImageError(GazePipelineError, ValueError):
 
 
 class ModelNotFoundError(GazePipelineError, FileNotFoundError):
-    """A model file from face-recognition-models is missing."""
+    """A model file (face-recognition-models's, or a face-mesh model) is missing or corrupt."""
 
 
 class GlanceError(GazePipelineError, ValueError):
