@@ -4,12 +4,20 @@ manager that stores asset outputs through it (hive layout, one set per drive).""
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 
 import dagster as dg
 import pandas as pd
 import pyarrow as pa
 from pydantic import Field
 
+from gaze_pipeline.vision.previews import (
+    DEFAULT_POLICY,
+    POLICIES,
+    POLICY_VARIABLE,
+    check_policy,
+    preview_policy,
+)
 from gaze_pipeline.warehouse.atomic import row_count, to_arrow, write_atomic, write_parquet_atomic
 from gaze_pipeline.warehouse.drives import data_dir
 from gaze_pipeline.warehouse.partitions import (
@@ -134,6 +142,19 @@ class Warehouse(dg.ConfigurableResource):
         return self.folder("loso_folds", driver) / "_repeats.parquet"
 
 
+class Previews(dg.ConfigurableResource):
+    """The previews policy (:mod:`gaze_pipeline.vision.previews`): what the pictures of a drive that
+    the warehouse and the event log keep may hold. Set once for the code location by
+    ``$GAZE_PREVIEWS``; ``docs/privacy.md`` says where each policy stores what."""
+
+    policy: Literal[POLICIES] = Field(
+        default=DEFAULT_POLICY,
+        description="landmarks (the default): landmarks, pupils and head axes drawn on a plain canvas, no "
+        "pixel of the video; face (opt-in): the same over the video frames, so face pixels are stored in "
+        f"the warehouse and the event log; none: no picture. Set by ${POLICY_VARIABLE}.",
+    )
+
+
 class WarehouseIOManager(dg.ConfigurableIOManager):
     """Asset outputs (DataFrames) stored in the :class:`Warehouse`: a partition per driver, and a
     drive's ``features`` only beside the vision tables they were built from. The three vision tables
@@ -173,12 +194,21 @@ class WarehouseIOManager(dg.ConfigurableIOManager):
         return df
 
 
-def warehouse_resources(warehouse: Warehouse | None = None) -> dict[str, dg.ConfigurableResource]:
-    """The ``warehouse`` resource and the ``warehouse_io`` IO manager that writes through it.
+def warehouse_resources(
+    warehouse: Warehouse | None = None, previews: str | None = None
+) -> dict[str, dg.ConfigurableResource]:
+    """The ``warehouse`` resource, the ``warehouse_io`` IO manager that writes through it, and the
+    ``previews`` policy of what pictures it keeps (``previews``, else ``$GAZE_PREVIEWS``, else
+    ``landmarks``; a policy that does not exist is refused here, when the code location loads).
 
     Without an argument the warehouse is configured at launch, so a ``base_dir`` set in a run's
     config (``resources: warehouse: config: base_dir``) reaches the IO manager too; a Warehouse
     given here (tests, scripts) is shared as it is.
     """
     warehouse = warehouse if warehouse is not None else Warehouse.configure_at_launch()
-    return {"warehouse": warehouse, "warehouse_io": WarehouseIOManager(warehouse=warehouse)}
+    policy = preview_policy() if previews is None else previews
+    return {
+        "warehouse": warehouse,
+        "warehouse_io": WarehouseIOManager(warehouse=warehouse),
+        "previews": Previews(policy=check_policy(policy, "previews")),
+    }

@@ -3,7 +3,6 @@ features with their glance regions; then the roster of drivers with enough data 
 
 from typing import Literal
 
-import cv2
 import dagster as dg
 import numpy as np
 import pandas as pd
@@ -18,8 +17,8 @@ from gaze_pipeline.annotations import (
     coverage_problem,
     read_glances,
 )
-from gaze_pipeline.vision.draw import draw_landmarks
 from gaze_pipeline.vision.extract import VisionPath, build_features, extract_video
+from gaze_pipeline.vision.previews import STORED, preview_tile
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.vision.video import probe_video
 from gaze_pipeline.warehouse.atomic import to_arrow
@@ -29,7 +28,7 @@ from gaze_pipeline.warehouse.stamps import check_stamps, set_id
 from gaze_pipeline.warehouse.table_sets import VISION_TABLES
 
 from . import metadata
-from .resources import Warehouse, drives_dir
+from .resources import Previews, Warehouse, drives_dir
 
 drivers_partitions = dg.DynamicPartitionsDefinition(name="drivers")
 
@@ -108,15 +107,22 @@ def _check(asset: str, problems: list[str]) -> dg.AssetCheckResult:
     )
 
 
-def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, object]]) -> dict:
-    """The frames with their landmarks and pupils: the full picture in the warehouse beside the
-    driver's pupils, a thumbnail and the file's path in metadata."""
-    picture = np.hstack([cv2.resize(draw_landmarks(image, result), (400, 300)) for image, result in frames])
+def _picture(warehouse: Warehouse, driver: str, frames: list, policy: str) -> dict:
+    """The frames' landmarks, pupils and head axes under the previews policy (on a plain canvas by
+    default): the full picture in the warehouse beside the driver's pupils, a thumbnail and the
+    file's path in metadata; under ``none`` nothing is drawn or stored."""
+    tiles = [preview_tile(image, result, policy) for _, image, result in frames]
+    if policy == "none" or not tiles:
+        # A picture an earlier run stored under another policy goes too.
+        (warehouse.folder("pupils", driver) / "_preview.png").unlink(missing_ok=True)
+        return {}
+    picture = np.hstack(tiles)
     png = metadata.png_bytes(picture)
     path = warehouse.write_file("pupils", "_preview.png", lambda tmp: tmp.write_bytes(png), driver=driver)
     return {
-        "picture": metadata.thumbnail(picture, "landmarks and pupils"),
+        "picture": metadata.thumbnail(picture, f"landmarks and pupils ({policy})"),
         "picture_file": dg.MetadataValue.path(str(path)),
+        "picture_frames": dg.MetadataValue.json([int(i) for i, _, _ in frames]),
     }
 
 
@@ -146,7 +152,9 @@ def _picture(warehouse: Warehouse, driver: str, frames: list[tuple[np.ndarray, o
     description="Face detection, 68-point alignment and pupil detection over one driver's video, "
     "in one pass.",
 )
-def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, warehouse: Warehouse):
+def vision_tables(
+    context: dg.AssetExecutionContext, config: VisionConfig, warehouse: Warehouse, previews: Previews
+):
     drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
     info = probe_video(drive.video)
     glances = read_glances(drive.glances) if drive.annotated else None
@@ -154,13 +162,13 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
     settings = {"pupil_method": config.pupil_method}
     stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}
     stamp |= {"vision": settings, "annotated": drive.annotated}
-    keep: list[tuple[np.ndarray, object]] = []
+    keep: list[tuple[int, np.ndarray, object]] = []
     step = max(1, info.frame_count // 4)
 
     def keep_some(i, image, result):
         # Three frames with a face, spread over the drive, for the picture in the UI.
         if len(keep) < 3 and result.face is not None and i >= step * (len(keep) + 1):
-            keep.append((image, result))
+            keep.append((i, image, result))
 
     tables = extract_video(
         drive.video,
@@ -178,8 +186,9 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         "annotated": drive.annotated,
         "content_hash": content,
         "set": stamp["set"],
+        "previews": STORED[previews.policy],
     }
-    previews = {
+    shown = {
         "landmarks": ["frame", "timestamp_s", "face_found", "face_score", "x30", "y30"],
         "pupils": ["frame", "right_x", "right_y", "right_found", "right_reason", "left_found"],
         "pruning_flags": ["frame", "face_found", "eye_closed", "alignment_failure", "usable", "label"],
@@ -190,11 +199,10 @@ def vision_tables(context: dg.AssetExecutionContext, config: VisionConfig, wareh
         metas[name] = common | {
             "dagster/row_count": len(df),
             "dagster/column_schema": _schema_metadata(name),
-            "preview": _preview(df, previews[name]),
+            "preview": _preview(df, shown[name]),
             "path": dg.MetadataValue.path(str(warehouse.path(name, drive.driver_id))),
         }
-    if keep:
-        metas["pupils"] |= _picture(warehouse, drive.driver_id, keep)
+    metas["pupils"] |= _picture(warehouse, drive.driver_id, keep, previews.policy)
     # Metadata first, so nothing can fail between the write and the results. All old or all new for
     # every reader: the three tables are committed together.
     warehouse.write_vision_set(

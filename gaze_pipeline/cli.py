@@ -15,6 +15,7 @@ from gaze_pipeline.annotations import read_glances
 from gaze_pipeline.errors import GazePipelineError
 from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import PRESETS
+from gaze_pipeline.privacy import add_forget, open_ui_warning
 from gaze_pipeline.vision.face import FaceDetector, StillFaceDetector
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
 from gaze_pipeline.vision.video import ImageError, read_image
@@ -190,10 +191,13 @@ def cmd_classify(args: argparse.Namespace) -> int:
     from gaze_pipeline import glances as gm
     from gaze_pipeline.classify import classify_video, read_gaze_model, write_classification
     from gaze_pipeline.warehouse.drives import data_dir
+    from gaze_pipeline.warehouse.forget import withdrawn_warning
 
     # The model and the output folder are checked before the long pass over the video.
     writable_folder(args.out, "--out")
     model = read_gaze_model(args.model or data_dir() / "warehouse" / "gaze_model" / "model.forest")
+    if warning := withdrawn_warning(model.path):  # kept by `gaze-pipeline forget --keep-models`
+        print(warning, file=sys.stderr)
     method = None if args.method == "model" else args.method
     result = classify_video(
         args.video, model, method, centre_first_s=args.centre_first_s, progress=not args.quiet
@@ -252,8 +256,10 @@ def _dagster_env() -> dict[str, str]:
     holding the project's dagster.yaml."""
     import shutil
 
+    from gaze_pipeline.vision.previews import preview_policy
     from gaze_pipeline.warehouse.drives import data_dir
 
+    preview_policy()  # a policy that does not exist: one line here, not the code location's traceback
     env = dict(os.environ)
     # Resolved once, here: the Dagster processes run from the project folder, where a relative
     # GAZE_DATA_DIR would name another folder.
@@ -281,12 +287,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if folder.exists() and not folder.is_dir():
             raise UsageError(f"{folder}: {what} is a file; remove it or set GAZE_DATA_DIR to a folder")
     writable_folder(data_dir() / "warehouse", "the warehouse folder")
+    env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}  # checked first
     if not drives.is_dir() or not any(p.is_dir() and not p.name.startswith(".") for p in drives.iterdir()):
         print(f"rendering {args.drivers} sample drives of {args.seconds:g} s into {drives}")
         render_population(args.drivers, args.seconds, args.seed, drives, progress=not args.quiet)
     else:
         print(f"using the drives already in {drives}")
-    env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}
     env["GAZE_NORMALISATION"] = args.normalisation
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
@@ -327,6 +333,8 @@ def cmd_dev(args: argparse.Namespace) -> int:
         print(args.dev_help(), flush=True)
         return subprocess.run([_dagster(), "dev", "--help"]).returncode
     env = _dagster_env()
+    if warning := open_ui_warning(args.extra):
+        print(warning, file=sys.stderr, flush=True)
     print(f"DAGSTER_HOME={env['DAGSTER_HOME']}", flush=True)
     os.chdir(Path(__file__).resolve().parents[1])
     command = dev_command(args.extra)
@@ -548,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev):
+    for add in (_add_locate, _add_extract, _add_classify, _add_synth, _add_demo, _add_dev, add_forget):
         add(sub)
     return parser
 
