@@ -14,6 +14,7 @@ through the storages' own tables; docs/privacy.md says what this cannot reach (b
 """
 
 import argparse
+import json
 import re
 import shutil
 import sqlite3
@@ -22,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import dagster as dg
+from dagster._core.scheduler.instigation import SensorInstigatorData
 from dagster._core.storage.dagster_run import IN_PROGRESS_RUN_STATUSES
 from dagster._core.storage.event_log.schema import (
     AssetCheckExecutionsTable,
@@ -208,6 +210,21 @@ def _scrub_index(instance: dg.DagsterInstance, driver: str) -> list[str]:
             conn.execute(AssetCheckExecutionsTable.delete().where(AssetCheckExecutionsTable.c.id.in_(gone)))
             done.append(f"removed {len(set(gone))} asset check executions")
     schedules = instance.schedule_storage
+    for state in schedules.all_instigator_state() if schedules is not None else []:
+        data = state.instigator_data
+        if isinstance(data, SensorInstigatorData) and mentions(dg.serialize_value(data)):
+            # The new_drives sensor's cursor keeps each drive's sizes by id: the driver's entry goes,
+            # the others stay (a cursor that is not such a dict is dropped: the sensor rebuilds it).
+            try:
+                cursor = {k: v for k, v in json.loads(data.cursor or "{}").items() if k != driver}
+                cursor = json.dumps(cursor, sort_keys=True)
+            except (ValueError, AttributeError):
+                cursor = None
+            last_key = None if mentions(data.last_run_key or "") else data.last_run_key
+            schedules.update_instigator_state(
+                state.with_data(data._replace(cursor=cursor, last_run_key=last_key))
+            )
+            done.append(f"removed the driver from the cursor of sensor {state.name}")
     if schedules is not None and hasattr(schedules, "connect"):
         with schedules.connect() as conn:
             ticks = [

@@ -8,8 +8,17 @@ The demo here is ``gaze-pipeline demo``'s graph at a tiny preset on a persistent
 """
 
 import base64
+import contextlib
+import json
+import os
 import re
 import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
 from pathlib import Path
 
 import cv2
@@ -23,7 +32,7 @@ from assets.vision import features, vision_tables
 from gaze_pipeline.vision.previews import CANVAS
 from gaze_pipeline.vision.video import read_frames
 
-from .conftest import render_drives
+from .conftest import render_drives, stop_process_group
 
 ROOT = Path(__file__).resolve().parents[1]
 DRIVERS = ["d001", "d002", "d003"]
@@ -193,6 +202,182 @@ def test_other_policies(data, policy):
         ((_, path, frames),) = vision_previews(instance)
         assert frame_share(cv2.imread(str(path)), data / "drives" / "d001" / "video.mp4", frames) > 0.5
         assert "face pixels" in meta["previews"].value
+
+
+# -- the front door: nginx with passwords in front of the operators' and the analysts' webservers -------
+
+STACK = ROOT / "deploy" / "front-door" / "stack.py"
+NGINX = shutil.which("nginx") or next((p for p in ("/usr/sbin/nginx",) if Path(p).is_file()), None)
+HTPASSWD = shutil.which("htpasswd")
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+USERS = {"operator": ("olga", "operators-secret"), "analyst": ("anil", "analysts-secret")}
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def front_door(data: Path):
+    """stack.py on free loopback ports over the demo's instance, in its own process group; yields the
+    two doors' URLs once nginx and both webservers answer."""
+    folder = Path(tempfile.mkdtemp(prefix="gaze-front-door-"))
+    folder.chmod(0o755)  # nginx's workers run as nobody when the tests run as root
+    files = {}
+    for door, (name, password) in USERS.items():
+        files[door] = folder / f"{door}s.htpasswd"
+        subprocess.run(
+            [HTPASSWD, "-b", "-B", "-c", str(files[door]), name, password], check=True, capture_output=True
+        )
+        files[door].chmod(0o644)
+    ports = {"operator": _free_port(), "analyst": _free_port()}
+    log = (folder / "stack.log").open("w")
+    stack = subprocess.Popen(
+        [sys.executable, str(STACK), "--operators", str(files["operator"]),
+         "--analysts", str(files["analyst"]), "--operator-port", str(ports["operator"]),
+         "--analyst-port", str(ports["analyst"]), "--runtime", str(folder / "runtime")],
+        env=os.environ | {"GAZE_DATA_DIR": str(data), "DAGSTER_HOME": str(data / "dagster_home")},
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 300
+        while "operators: http://" not in (folder / "stack.log").read_text():
+            assert stack.poll() is None and time.monotonic() < deadline, (folder / "stack.log").read_text()
+            time.sleep(1)
+        yield {door: f"http://127.0.0.1:{port}" for door, port in ports.items()}
+    finally:
+        stop_process_group(stack)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _status(url: str, credentials: tuple[str, str] | None = None, data: bytes | None = None) -> int:
+    request = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
+    if credentials:
+        request.add_header(
+            "Authorization", "Basic " + base64.b64encode(":".join(credentials).encode()).decode()
+        )
+    try:
+        with urllib.request.urlopen(request, timeout=30) as answer:
+            return answer.status
+    except urllib.error.HTTPError as err:
+        return err.code
+
+
+def _websocket_status(url: str, credentials: tuple[str, str] | None = None) -> int:
+    """The status line of a websocket handshake on ``/graphql`` (101: switched, proxied through)."""
+    import socket
+
+    host, port = url.removeprefix("http://").split(":")
+    auth = (
+        f"Authorization: Basic {base64.b64encode(':'.join(credentials).encode()).decode()}\r\n"
+        if credentials
+        else ""
+    )
+    request = (
+        f"GET /graphql HTTP/1.1\r\nHost: {host}:{port}\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n"
+        "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+        f"Sec-WebSocket-Protocol: graphql-ws\r\n{auth}\r\n"
+    )
+    with socket.create_connection((host, int(port)), timeout=30) as s:
+        s.sendall(request.encode())
+        return int(s.recv(1024).split(b" ", 2)[1])
+
+
+LAUNCH = json.dumps({"query": (
+    'mutation { launchPipelineExecution(executionParams: {selector: {repositoryLocationName: '
+    '"assets.definitions", repositoryName: "__repository__", pipelineName: "update_roster"}}) '
+    "{ __typename } }"
+)}).encode()  # fmt: skip
+
+
+@pytest.mark.skipif(NGINX is None or HTPASSWD is None, reason="apt-get install nginx-light apache2-utils")
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_front_door_asks_for_passwords_and_the_analysts_door_is_read_only(demo):
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    data, instance = demo
+    with front_door(data) as doors:
+        for door, url in doors.items():
+            name, password = USERS[door]
+            for credentials in (
+                None,
+                (name, "wrong"),
+                USERS["analyst" if door == "operator" else "operator"],
+            ):
+                assert _status(url + "/", credentials) == 401, (door, credentials)
+                assert _status(url + "/graphql", credentials, LAUNCH) == 401, (door, credentials)
+                assert _websocket_status(url, credentials) == 401, (door, credentials)
+            assert _status(url + "/server_info", USERS[door]) == 200
+            assert _websocket_status(url, USERS[door]) == 101  # the websocket is proxied
+        # The analysts' webserver refuses a launch itself, whatever the page shows.
+        request = urllib.request.Request(doors["analyst"] + "/graphql", data=LAUNCH)
+        request.add_header("Content-Type", "application/json")
+        request.add_header(
+            "Authorization", "Basic " + base64.b64encode(":".join(USERS["analyst"]).encode()).decode()
+        )
+        with urllib.request.urlopen(request, timeout=30) as answer:
+            assert json.load(answer)["data"]["launchPipelineExecution"]["__typename"] == "UnauthorizedError"
+        runs_before = len(instance.get_runs())
+        expect = sync_api.expect
+        root = ["--no-sandbox"] if os.geteuid() == 0 else []
+        with sync_api.sync_playwright() as p:
+            browser = p.chromium.launch(
+                executable_path=CHROMIUM, headless=True, args=[*root, "--disable-dev-shm-usage"]
+            )
+            for door in ("analyst", "operator"):
+                name, password = USERS[door]
+                context = browser.new_context(http_credentials={"username": name, "password": password})
+                page = context.new_page()
+                page.set_default_timeout(120_000)
+                page.goto(doors[door] + "/asset-groups")
+                # A fresh instance's first visit shows Dagster's "Join the community" dialog over the
+                # graph (the read-only webserver does not): skipped with its button when it is there.
+                dialog = page.get_by_role("dialog").filter(has_text="Join the Dagster community")
+                graph = page.locator("foreignObject.group", has_text="vision")
+                try:
+                    expect(graph.or_(dialog).first).to_be_visible(timeout=120_000)
+                    if dialog.is_visible():
+                        dialog.get_by_role("button", name="Skip").click()
+                    expect(graph).to_be_visible(timeout=120_000)
+                except AssertionError:
+                    page.screenshot(path=f"/tmp/front_door_{door}.png", full_page=True)
+                    raise
+                page.goto(doors[door] + "/assets/driver_roster")
+                button = page.locator("button").filter(has_text=re.compile(r"^Materialize$"))
+                if door == "analyst":
+                    expect(button).to_be_disabled(timeout=120_000)
+                else:
+                    button.click()
+                    expect(page.get_by_text(re.compile(r"^Launched run [0-9a-f]{8}$"))).to_be_visible(
+                        timeout=120_000
+                    )
+                context.close()
+            browser.close()
+        runs = instance.get_runs()
+        assert len(runs) == runs_before + 1 and runs[0].tags.get("dagster/from_ui") == "true"
+        deadline = time.monotonic() + 300
+        while not instance.get_run_by_id(runs[0].run_id).is_finished:
+            assert time.monotonic() < deadline, "the operator's run did not finish in 300 s"
+            time.sleep(2)
+        assert instance.get_run_by_id(runs[0].run_id).status == dg.DagsterRunStatus.SUCCESS
+
+
+def test_the_stack_refuses_a_missing_or_unreadable_password_file(tmp_path):
+    good = tmp_path / "ok.htpasswd"
+    good.write_text("olga:$2y$05$abcdefghijklmnopqrstuv\n")
+    garbage = tmp_path / "garbage.htpasswd"
+    garbage.write_bytes(b"\xff\xfe\x00 not a password file")
+    for operators, why in ((tmp_path / "absent.htpasswd", "no such file"), (garbage, "cannot be read")):
+        done = subprocess.run(
+            [sys.executable, str(STACK), "--operators", str(operators), "--analysts", str(good)],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert done.returncode == 2, done.stderr
+        assert done.stderr.count("\n") == 1 and why in done.stderr and "htpasswd -c -B" in done.stderr
+        assert done.stdout == ""
 
 
 # -- withdrawal: gaze-pipeline forget, last on the demo's instance --------------------------------------
