@@ -240,13 +240,17 @@ def _vacuum(instance: dg.DagsterInstance) -> list[str]:
     """The deleted rows' bytes: SQLite keeps them in free pages until VACUUM, Postgres in dead tuples
     until its vacuum (VACUUM FULL rewrites the tables)."""
     storages = [instance.run_storage, instance.event_log_storage, instance.schedule_storage]
-    engines = {id(e): e for s in storages for e in [getattr(s, "_engine", None)] if e is not None}
+    # One database may back all three storages (each with an engine of its own): vacuumed once.
+    engines = {str(e.url): e for s in storages for e in [getattr(s, "_engine", None)] if e is not None}
     done = []
     for engine in engines.values():
         if engine.dialect.name == "postgresql":
             with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
-                conn.exec_driver_sql("VACUUM FULL")
-            done.append(f"VACUUM FULL on the Postgres database {engine.url.database}")
+                # ANALYZE too: the planner's statistics (pg_statistic) keep a column's most common
+                # values, the driver's id among them; the old statistics rows go with a last pass.
+                conn.exec_driver_sql("VACUUM FULL ANALYZE")
+                conn.exec_driver_sql("VACUUM FULL pg_catalog.pg_statistic")
+            done.append(f"VACUUM FULL on the Postgres database {engine.url.database}, statistics renewed")
     root = Path(instance.root_directory)
     files = sorted(root.rglob("*.db"))
     for path in files:

@@ -226,3 +226,39 @@ def test_sensor_and_partition_run_on_postgres(postgres, rendered, tmp_path, monk
     assert not list(home.rglob("*.db")), list(home.rglob("*.db"))
     for table in PER_DRIVE:
         assert (data / "warehouse" / table / f"driver={DRIVER}" / "data.parquet").is_file()
+    _forget_on_postgres(postgres, home, data)
+
+
+def _postgres_files(env: dict[str, str]) -> list[Path]:
+    """The database cluster's table files (base/, global/); not pg_wal/, which keeps what was written
+    until the server recycles its segments (docs/privacy.md)."""
+    with contextlib.closing(_connect(env)) as conn:
+        conn.autocommit = True
+        conn.cursor().execute("CHECKPOINT")  # what is in shared buffers, on disk
+    (directory,) = _query(env, "SHOW data_directory")[0]
+    return [p for sub in ("base", "global") for p in Path(directory, sub).rglob("*") if p.is_file()]
+
+
+def _forget_on_postgres(env: dict[str, str], home: Path, data: Path) -> None:
+    """gaze-pipeline forget of the drive on the Postgres instance: no row names it, and after VACUUM
+    FULL no table file of the cluster holds its id (before it, they did)."""
+    from assets.forget import forget
+    from assets.resources import Warehouse
+
+    needle = DRIVER.encode()
+    assert any(needle in p.read_bytes() for p in _postgres_files(env))  # the search can find it
+    with dg.DagsterInstance.from_config(str(home)) as instance:
+        done = forget(instance, Warehouse(), DRIVER, video=True, keep_models=False)
+    assert any("VACUUM FULL on the Postgres database dagster" in line for line in done), done
+    tables = [t for (t,) in _query(env, "SELECT tablename FROM pg_tables WHERE schemaname = 'public'")]
+    named = {
+        t: _query(env, f"SELECT count(*) FROM {t} AS r WHERE r::text ~ %s", rf"\m{DRIVER}\M")[0][0]
+        for t in tables
+    }
+    assert not {t: n for t, n in named.items() if n}, named
+    left = [p.name for p in _postgres_files(env) if needle in p.read_bytes()]
+    relations = _query(env, "SELECT relname FROM pg_class WHERE relfilenode::text = ANY(%s)", left)
+    assert not left, relations
+    assert not (data / "drives" / DRIVER).exists() and not list(
+        (data / "warehouse").glob(f"*/driver={DRIVER}")
+    )
