@@ -74,7 +74,7 @@ class Plan:
 
     def lines(self, video: bool, keep_models: bool) -> list[str]:
         out = [f"  warehouse folder {p}" for p in self.files.partitions]
-        out += [f"  unfinished table set {p}" for p in self.files.journals]
+        out += [f"  table-set lock or journal {p}" for p in self.files.journals]
         verb = "mark (kept with --keep-models)" if keep_models else "delete"
         out += [f"  {verb} the model {p}, trained with the driver" for p in self.files.models]
         if self.files.drive is not None:
