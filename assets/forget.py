@@ -19,6 +19,7 @@ import re
 import shutil
 import sqlite3
 import sys
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -133,8 +134,12 @@ def _delete_run(instance: dg.DagsterInstance, run_id: str) -> None:
     shutil.rmtree(root / "storage" / run_id, ignore_errors=True)
 
 
-def _rebuild(instance: dg.DagsterInstance, runs_before: list[dg.DagsterRun]) -> list[str]:
-    """The cross-driver tables again, with the run config their last runs had (the evaluation preset)."""
+def _rebuild(
+    instance: dg.DagsterInstance, warehouse: Warehouse, runs_before: list[dg.DagsterRun], token: str
+) -> list[str]:
+    """The cross-driver tables again, with the run config their last runs had (the evaluation preset).
+    A table that cannot be rebuilt (too few drivers left, say) still holds the driver's rows: it is
+    removed and wiped from the event log, so it shows as needing a run."""
     from .definitions import defs
 
     done = []
@@ -148,17 +153,27 @@ def _rebuild(instance: dg.DagsterInstance, runs_before: list[dg.DagsterRun]) -> 
             instance=instance,
             asset_selection=[dg.AssetKey(a) for a in assets],
             raise_on_error=False,
-            tags={"gaze/forget": "rebuild"},
+            tags={"gaze/forget": token},  # this forget's rebuild: not among the runs to delete
         )
-        if not result.success:
-            failures = [
-                e.step_failure_data.error.message for e in result.all_node_events if e.is_step_failure
-            ]
-            done.append(
-                f"could not rebuild {', '.join(assets)}: {failures[0].strip() if failures else 'failed'}"
-            )
+        rebuilt = {e.asset_key.path[-1] for e in result.get_asset_materialization_events()}
+        if rebuilt:
+            done.append(f"rebuilt {', '.join(a for a in assets if a in rebuilt)} without the driver")
+        if result.success:
             continue
-        done.append(f"rebuilt {', '.join(assets)} without the driver (run {result.run_id})")
+        failures = [e.step_failure_data.error.message for e in result.all_node_events if e.is_step_failure]
+        stale = [a for a in assets if a not in rebuilt]
+        for asset in stale:
+            warehouse.path(asset).unlink(missing_ok=True)
+            if warehouse.folder(asset).is_dir():
+                shutil.rmtree(warehouse.folder(asset))
+        instance.wipe_assets([dg.AssetKey(a) for a in stale])
+        if not rebuilt:
+            _delete_run(instance, result.run_id)
+        why = failures[0].strip().splitlines()[0] if failures else "failed"
+        done.append(
+            f"could not rebuild {', '.join(stale)} ({why}): removed and wiped from the event log; "
+            "materialize them again when enough drivers are left"
+        )
     return done
 
 
@@ -271,7 +286,8 @@ def forget(
     own_run: str | None = None,
 ) -> list[str]:
     """Forget ``driver`` (checked by :func:`plan` first); returns what was done, a line each.
-    ``own_run``: the forget_driver job's run, left alone."""
+    ``own_run``: the forget_driver job's run, left alone. The rebuild's runs are this forget's own,
+    tagged ``gaze/forget``; an earlier forget's rebuild that names this driver goes like any run."""
     p = plan(instance, warehouse, driver, own_run)
     runs_before = list(instance.get_runs())  # newest first
     done = remove_driver_files(p.files, video, keep_models, drives_dir() / ".withdrawn")
@@ -285,12 +301,14 @@ def forget(
         _delete_run(instance, run.run_id)
     if p.runs:
         done.append(f"deleted the driver's {len(p.runs)} runs with their event logs")
-    done += _rebuild(instance, [r for r in runs_before if r.run_id not in {x.run_id for x in p.runs}])
+    token = uuid.uuid4().hex
+    gone = {x.run_id for x in p.runs}
+    done += _rebuild(instance, warehouse, [r for r in runs_before if r.run_id not in gone], token)
     mentions = _mentions(driver)
     older = [
         r
         for r in instance.get_runs()
-        if r.tags.get("gaze/forget") != "rebuild" and r.run_id != own_run and _names(instance, r, mentions)
+        if r.tags.get("gaze/forget") != token and r.run_id != own_run and _names(instance, r, mentions)
     ]
     for run in older:
         _delete_run(instance, run.run_id)

@@ -484,7 +484,10 @@ def test_forget_removes_every_byte_of_the_driver(demo, capfd):
 
 
 def test_the_forget_driver_job_does_the_same(data):
+    import pandas as pd
+
     from assets.definitions import defs
+    from assets.forget import forget
 
     with dg.instance_for_test() as instance:
         instance.add_dynamic_partitions("drivers", ["d001", "d002"])
@@ -493,6 +496,8 @@ def test_the_forget_driver_job_does_the_same(data):
                 [vision_tables, features], partition_key=d, instance=instance,
                 resources=warehouse_resources(Warehouse()),
             ).success  # fmt: skip
+        roster = {"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}}
+        _run(instance, "update_roster", roster)
         kept = _hashes(data / "warehouse" / "pupils" / "driver=d001")
         result = defs.resolve_job_def("forget_driver").execute_in_process(
             run_config=QUIET | {"ops": {"forget_driver_op": {"config": {"driver": "d002", "video": True}}}},
@@ -504,7 +509,19 @@ def test_the_forget_driver_job_does_the_same(data):
         )
         assert _hashes(data / "warehouse" / "pupils" / "driver=d001") == kept
         assert instance.get_dynamic_partitions("drivers") == ["d001"]
-        assert [r.job_name for r in instance.get_runs()] == ["forget_driver", "__ephemeral_asset_job__"]
+        assert [r.job_name for r in instance.get_runs()] == [
+            "update_roster",
+            "forget_driver",
+            "__ephemeral_asset_job__",
+        ]  # fmt: skip  (the roster rebuilt without d002, the forget, d001's vision run)
+        assert list(pd.read_parquet(data / "warehouse" / "driver_roster.parquet").driver) == ["d001"]
+        # The last driver: the roster is rebuilt empty, and the first forget's rebuild run, which
+        # named d001 in its metadata, goes like any other.
+        done = forget(instance, Warehouse(), "d001", video=False, keep_models=False)
+        assert "rebuilt driver_roster without the driver" in done, done
+        assert pd.read_parquet(data / "warehouse" / "driver_roster.parquet").empty
+        assert not [r for r in instance.get_runs() if "d001" in dg.serialize_value(r)]
+        assert (data / "drives" / ".withdrawn" / "d001" / "video.mp4").is_file()  # kept, aside
 
 
 def test_a_kept_model_is_marked_and_classify_warns(tmp_path):
