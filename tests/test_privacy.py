@@ -524,6 +524,27 @@ def test_the_forget_driver_job_does_the_same(data):
         assert (data / "drives" / ".withdrawn" / "d001" / "video.mp4").is_file()  # kept, aside
 
 
+def test_a_table_that_cannot_be_rebuilt_goes(data):
+    from assets.forget import forget
+
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", ["d001", "d002"])
+        for d in ("d001", "d002"):
+            assert dg.materialize(
+                [vision_tables, features], partition_key=d, instance=instance,
+                resources=warehouse_resources(Warehouse()),
+            ).success  # fmt: skip
+        _run(instance, "update_roster", {"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}})
+        # The other driver's features are damaged: the roster cannot be rebuilt, and the old one,
+        # which lists d002, must not stay.
+        (data / "warehouse" / "features" / "driver=d001" / "data.parquet").write_bytes(b"PAR1 damaged")
+        done = forget(instance, Warehouse(), "d002", video=True, keep_models=False)
+        assert any(line.startswith("could not rebuild driver_roster (") for line in done), done
+        assert not (data / "warehouse" / "driver_roster.parquet").exists()
+        assert not instance.fetch_materializations(dg.AssetKey("driver_roster"), limit=1).records
+        assert not [r for r in instance.get_runs() if "d002" in dg.serialize_value(r)]
+
+
 def test_a_kept_model_is_marked_and_classify_warns(tmp_path):
     from gaze_pipeline.warehouse.forget import mark_withdrawn, withdrawn_warning
 
