@@ -35,6 +35,7 @@ from dagster._core.storage.event_log.sql_event_log import SqlEventLogStorage
 from dagster._core.storage.schedules.schema import JobTickTable
 
 from gaze_pipeline.errors import GazePipelineError
+from gaze_pipeline.privacy import models_trained_with
 from gaze_pipeline.warehouse.drives import check_driver_id
 from gaze_pipeline.warehouse.forget import DriverFiles, driver_files, remove_driver_files
 
@@ -94,7 +95,7 @@ def plan(instance: dg.DagsterInstance, warehouse: Warehouse, driver: str, own_ru
     """What forgetting ``driver`` removes; ForgetError (nothing removed) for an unknown driver or a
     run in progress (other than ``own_run``, the forget_driver job's)."""
     check_driver_id(driver, "driver")
-    files = driver_files(warehouse.root, drives_dir(), driver)
+    files = driver_files(warehouse.root, drives_dir(), driver, models_trained_with(warehouse.root, driver))
     partition = instance.has_dynamic_partition(drivers_partitions.name, driver)
     runs = list(instance.get_runs(dg.RunsFilter(tags={"dagster/partition": driver})))
     if not (files or partition or runs):

@@ -4,8 +4,21 @@ loopback, and ``gaze-pipeline forget`` (the withdrawal of a participant; its Dag
 whole story."""
 
 import ipaddress
+from pathlib import Path
 
 FRONT_DOOR = "deploy/front-door/README.md"
+
+
+def models_trained_with(warehouse: Path, driver: str) -> list[Path]:
+    """The model files in the warehouse (``<table>/*.forest``) whose header names ``driver`` among
+    the drivers they were trained on."""
+    from gaze_pipeline.learning.forest_store import read_header
+
+    return [
+        path
+        for path in sorted(Path(warehouse).glob("*/*.forest"))
+        if driver in read_header(path).get("metadata", {}).get("drivers", [])
+    ]
 
 
 def dev_host(extra: list[str]) -> str:
@@ -55,7 +68,6 @@ first. Backups and copies made outside the project are out of its reach: docs/pr
 def cmd_forget(args) -> int:
     import subprocess
     import sys
-    from pathlib import Path
 
     from gaze_pipeline.cli import _dagster_env
     from gaze_pipeline.warehouse.drives import check_driver_id

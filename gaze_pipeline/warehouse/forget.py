@@ -4,7 +4,8 @@ removes there (the instance's part is ``assets/forget.py``).
 Every per-driver table keeps a driver in ``<warehouse>/<table>/driver=<id>/`` (its data, its previews
 and timelines, a fold's saved repeats), and a set being written in ``.txn/.<id>.*``. The deployable
 model (``gaze_model/model.forest``) names the drivers it was trained on in its header; it learned from
-their faces, so it goes too, or stays marked with how many withdrawn participants it was trained with.
+their faces, so it goes too, or stays marked with how many withdrawn participants it was trained with
+(which models those are, the caller says: storage reads no model).
 """
 
 import json
@@ -43,25 +44,16 @@ class DriverFiles:
         return bool(self.partitions or self.journals or self.models or self.drive)
 
 
-def models_trained_with(warehouse: Path, driver: str) -> list[Path]:
-    """The model files whose header names ``driver`` among the drivers they were trained on."""
-    from gaze_pipeline.learning.forest_store import read_header  # storage reads headers, no model
-
-    found = []
-    for path in sorted(Path(warehouse).glob("*/*.forest")):
-        if driver in read_header(path).get("metadata", {}).get("drivers", []):
-            found.append(path)
-    return found
-
-
-def driver_files(warehouse: Path, drives: Path, driver: str) -> DriverFiles:
-    """Every file of ``driver`` (checked id) in the warehouse and the drives folder."""
+def driver_files(warehouse: Path, drives: Path, driver: str, models: list[Path]) -> DriverFiles:
+    """Every file of ``driver`` (checked id) in the warehouse and the drives folder; ``models``: the
+    model files trained with it (``gaze_pipeline.privacy.models_trained_with``: storage reads no
+    model)."""
     check_driver_id(driver, "driver")
     warehouse, drives = Path(warehouse), Path(drives)
     return DriverFiles(
         partitions=sorted(p for p in warehouse.glob(f"*/driver={driver}") if p.is_dir()),
         journals=sorted((warehouse / ".txn").glob(f".{driver}.*")),
-        models=models_trained_with(warehouse, driver) if warehouse.is_dir() else [],
+        models=list(models),
         drive=(drives / driver) if (drives / driver).is_dir() else None,
     )
 
