@@ -11,7 +11,7 @@ from gaze_pipeline.errors import ModelNotFoundError
 from gaze_pipeline.synth.clips import render_photo_clip
 from gaze_pipeline.vision import mesh
 from gaze_pipeline.vision.extract import extract_video
-from gaze_pipeline.vision.mesh import MeshPath, MeshTracker, ssd_anchors
+from gaze_pipeline.vision.mesh import MeshPath, MeshTracker, models, ssd_anchors
 from gaze_pipeline.vision.mesh_markup import IBUG68_FROM_MESH
 
 from .conftest import requires_realdata
@@ -26,25 +26,25 @@ WHEEL_SHA256 = {
 
 def test_the_committed_models_are_the_official_wheels_files():
     for name, digest in WHEEL_SHA256.items():
-        assert hashlib.sha256((mesh.MODEL_DIR / name).read_bytes()).hexdigest() == digest, name
+        assert hashlib.sha256((models.MODEL_DIR / name).read_bytes()).hexdigest() == digest, name
     recorded = dict(
-        reversed(line.split()) for line in (mesh.MODEL_DIR / "SHA256SUMS").read_text().splitlines()
+        reversed(line.split()) for line in (models.MODEL_DIR / "SHA256SUMS").read_text().splitlines()
     )
     assert recorded == WHEEL_SHA256
-    assert "Apache License" in (mesh.MODEL_DIR / "LICENSE").read_text()
-    assert "mediapipe==0.10.21" in (mesh.MODEL_DIR / "NOTICE").read_text()
+    assert "Apache License" in (models.MODEL_DIR / "LICENSE").read_text()
+    assert "mediapipe==0.10.21" in (models.MODEL_DIR / "NOTICE").read_text()
 
 
 @pytest.fixture
 def model_copy(tmp_path, monkeypatch):
     """The model folder copied to tmp_path and put in the package's place, caches cleared."""
     folder = tmp_path / "mesh_models"
-    shutil.copytree(mesh.MODEL_DIR, folder)
-    monkeypatch.setattr(mesh, "MODEL_DIR", folder)
-    for cached in (mesh._model, mesh._recorded_sums, mesh._sha256):
+    shutil.copytree(models.MODEL_DIR, folder)
+    monkeypatch.setattr(models, "MODEL_DIR", folder)
+    for cached in (models._model, models._recorded_sums, models._sha256):
         cached.cache_clear()
     yield folder
-    for cached in (mesh._model, mesh._recorded_sums, mesh._sha256):
+    for cached in (models._model, models._recorded_sums, models._sha256):
         cached.cache_clear()
 
 
