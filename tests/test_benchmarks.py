@@ -158,3 +158,31 @@ def test_the_paper_table_comes_from_a_records_rows_and_owlness(bench):
     assert table["r(owlness, increase), kept"] < -0.9  # d6 left out
     assert table["repeats per fold, head: max"] == 2
     assert table["forests grown"] == 24
+
+
+def test_front_ends_are_compared_on_the_drivers_both_evaluated(bench, tmp_path):
+    paired = bench("front_ends_paired")
+    rng = np.random.default_rng(45)
+    rows = [
+        {"driver": d, "features": fs, "repeat": r, "accuracy": rng.uniform(0.6, 1.0),
+         "accuracy_all": rng.uniform(0.3, 0.9), "kept_decisions": 10}
+        for d in ("d001", "d002", "d003", "d004") for fs in ("head", "head_eye") for r in range(3)
+    ]  # fmt: skip
+    dlib = pd.DataFrame(rows)
+    # The mesh: every decision 5 points better on d002-d004; d001 not evaluated, d005 only by it.
+    mesh = dlib[dlib.driver != "d001"].assign(accuracy_all=lambda df: df.accuracy_all + 0.05)
+    mesh = pd.concat([mesh, dlib[dlib.driver == "d004"].assign(driver="d005")])
+    for folder, table in (("data", dlib), ("data-mesh", mesh)):
+        (tmp_path / "pop" / folder / "warehouse").mkdir(parents=True)
+        table.to_parquet(tmp_path / "pop" / folder / "warehouse" / "loso_results.parquet")
+    drivers = paired.per_driver(tmp_path / "pop")
+    assert sorted(drivers.index) == [f"pop/d00{i}" for i in range(1, 6)]
+    table = paired.paired_table(drivers)
+    every = table.loc["every decision, head + eye"]
+    assert every["drivers in both"] == 3 and every["mesh better / worse"] == "3 / 0"
+    assert every["mesh - dlib"] == pytest.approx(0.05)
+    assert every["95% interval"] == "+0.050 .. +0.050"
+    kept = table.loc["kept accuracy, head"]
+    assert kept["mesh - dlib"] == pytest.approx(0.0) and kept["mesh better / worse"] == "0 / 0"
+    own = dlib.groupby(["driver", "features"]).accuracy_all.mean().unstack()["head"].mean()
+    assert table.loc["every decision, head", "dlib, own drivers"] == pytest.approx(own)
