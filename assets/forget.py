@@ -371,9 +371,13 @@ def main(argv: list[str] | None = None) -> int:
                 print("dry run: nothing removed")
                 return 0
             if not args.yes:
-                answer = input(f"remove driver {args.driver} for good? type its id to confirm: ").strip()
+                try:
+                    answer = input(f"remove driver {args.driver} for good? type its id to confirm: ").strip()
+                except EOFError:  # no one to ask (a script, a pipe): not a yes
+                    print()
+                    answer = ""
                 if answer != args.driver:
-                    print("not confirmed: nothing removed")
+                    print(f"not confirmed: nothing removed (type {args.driver} at the prompt, or pass --yes)")
                     return 1
             for line in forget(instance, warehouse, args.driver, args.video, args.keep_models):
                 print(f"  {line}")

@@ -9,6 +9,7 @@ The demo here is ``gaze-pipeline demo``'s graph at a tiny preset on a persistent
 
 import base64
 import contextlib
+import io
 import json
 import os
 import re
@@ -401,7 +402,7 @@ def _forget(capfd, *args: str) -> tuple[int, str, str]:
     return status, out, err
 
 
-def test_forget_refuses_an_unknown_driver_and_a_run_in_progress(demo, capfd):
+def test_forget_refuses_an_unknown_driver_a_run_in_progress_and_no_confirmation(demo, capfd, monkeypatch):
     data, instance = demo
     before = _hashes(data / "warehouse") | _hashes(data / "drives")
     status, _, err = _forget(capfd, "d009", "--yes")
@@ -421,6 +422,15 @@ def test_forget_refuses_an_unknown_driver_and_a_run_in_progress(demo, capfd):
         instance.delete_run(run.run_id)
     status, out, _ = _forget(capfd, "d002", "--video", "--dry-run")
     assert status == 0 and "dry run: nothing removed" in out and "pupils/driver=d002" in out
+    # Asked (no --yes): another id, an empty line, or no one to answer (end of input) is not a yes.
+    from assets.forget import main as forget_main  # in this process, so its input() reads sys.stdin
+
+    for answer in ("d001\n", "\n", ""):
+        monkeypatch.setattr("sys.stdin", io.StringIO(answer))
+        status = forget_main(["d002", "--video"])
+        out, _ = capfd.readouterr()
+        assert status == 1 and "type its id to confirm" in out, (answer, out)
+        assert "not confirmed: nothing removed (type d002 at the prompt, or pass --yes)" in out, out
     assert _hashes(data / "warehouse") | _hashes(data / "drives") == before
     assert "d002" in instance.get_dynamic_partitions("drivers")
 
