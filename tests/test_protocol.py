@@ -1,6 +1,8 @@
 """The faster paths to the paper's protocol: chunked forests, the ydf and oneDAL engines, the stopping
 rule."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -166,6 +168,10 @@ def test_a_fold_stopped_after_any_repeat_goes_on_from_what_it_saved(fold_runs):
     moved = features.assign(x30=features.x30 + 1e-9)
     assert fold_key(moved, eligible, stop)["features"] != key["features"]
     assert fold_key(features, eligible, Preset(**(stop.as_dict() | {"stop_se": 0.02}))) != key
+    # Another set of drivers is another key, and the key names none of them (a withdrawn
+    # participant's id would stay in every other fold's stamp).
+    assert fold_key(features, eligible[:-1], stop)["eligible"] != key["eligible"]
+    assert not any(d in json.dumps(key) for d in eligible)
 
 
 def test_decision_rates_use_the_videos_frame_rate():

@@ -4,6 +4,7 @@ tested on the held-out driver with the classes balanced by super-sampling; the p
 fresh randomness, for head features alone and for head and eye features."""
 
 import hashlib
+import json
 import zlib
 from collections.abc import Callable
 
@@ -251,14 +252,19 @@ def repeat_draws(
 
 
 def fold_key(features: pd.DataFrame, eligible: list[str], preset: Preset) -> dict:
-    """What one fold's results depend on besides the held-out driver, as JSON: the preset, the
-    eligible drivers and a hash of every value of ``features``. Repeats saved by a stopped run
-    (``loso_fold``'s ``on_repeat``) are taken up again (``done``) only under the same key."""
+    """What one fold's results depend on besides the held-out driver, as JSON: the preset, a digest
+    of the eligible drivers and a hash of every value of ``features``. Repeats saved by a stopped
+    run (``loso_fold``'s ``on_repeat``) are taken up again (``done``) only under the same key.
+
+    The drivers are a digest, not a list: the key is every fold's stamp (and the combined
+    results'), and a participant who withdraws must not stay named in the other drivers' folds,
+    which ``gaze-pipeline forget`` leaves as they are (docs/privacy.md)."""
     # One hash per row, sorted: the same rows in another order (another read) are the same fold.
     values = np.sort(pd.util.hash_pandas_object(features.sort_index(axis=1), index=False).to_numpy())
+    drivers = json.dumps(sorted(eligible)).encode()
     return {
         "preset": preset.as_dict(),
-        "eligible": sorted(eligible),
+        "eligible": {"drivers": len(eligible), "sha256": hashlib.sha256(drivers).hexdigest()[:16]},
         "features": hashlib.sha256(values.tobytes()).hexdigest()[:16],
     }
 
