@@ -55,9 +55,11 @@ def test_dev_score_of_every_candidate(harness, photos):
     assert set(errors) == set(harness[0].CANDIDATES)
     share = {k: np.mean(v <= 0.05) for k, v in errors.items()}
     assert share["cdf"] > share["centroid"]
-    # The faces not found are misses at every level, for every method.
+    # The faces not found are misses at every level, for every method: dlib's for the methods on
+    # its landmarks, the mesh's own for the iris (it finds its faces itself).
     missed = sum(p.landmarks is None for p in photos)
-    assert all(np.sum(np.isinf(v)) == missed for v in errors.values())
+    assert all(np.sum(np.isinf(v)) == missed for k, v in errors.items() if k != "iris")
+    assert np.sum(np.isinf(errors["iris"])) == sum(p.iris is None for p in photos)
 
 
 def test_tuning_sees_only_the_training_folds(harness):
