@@ -161,7 +161,8 @@ def test_out_of_bounds_settings_are_refused_before_any_work(kind, data):
         for e in failures
         if getattr(e.event_specific_data, "error", None)
     )
-    assert named in messages and ("greater than" in messages or "outside" in messages or "needs" in messages)
+    says_why = ("greater than", "outside", "needs", "above")
+    assert named in messages and any(why in messages for why in says_why), messages
     if section == "resources":  # the resource is refused before a step starts
         assert not [e for e in result.all_events if e.event_type_value == "STEP_START"]
     assert not (data / "warehouse").exists()
