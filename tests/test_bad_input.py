@@ -82,6 +82,16 @@ PARSER = {
     "extract without --out": (["extract", "v.mp4"], "--out"),
     "extract unknown option": (["extract", "v.mp4", "--out", "o", "--fast"], "--fast"),
     "unknown command": (["train"], "train"),
+    # A dlib front end's option on a mesh run (the default front end) would be ignored: refused.
+    "locate --method on the mesh": (
+        ["locate", "x.png", "--method", "cdf"],
+        "--method: only the dlib front end",
+    ),
+    "locate --cnn on the mesh": (["locate", "x.png", "--vision", "mesh", "--cnn"], "add --vision dlib"),
+    "extract --profile-every on the mesh": (
+        ["extract", "v.mp4", "--out", "o", "--profile-every", "5"],
+        "--profile-every: only the dlib",
+    ),
 }
 
 

@@ -88,7 +88,10 @@ def test_tracking_follows_the_face_like_full_detection(tmp_path, astronaut_frame
 def test_locate_prints_json_and_draws(tmp_path, astronaut, capsys):
     path = tmp_path / "astronaut.png"
     cv2.imwrite(str(path), astronaut)
-    assert main(["locate", str(path), "--draw", str(tmp_path / "draw"), "--method", "cdf"]) == 0
+    assert (
+        main(["locate", str(path), "--draw", str(tmp_path / "draw"), "--vision", "dlib", "--method", "cdf"])
+        == 0
+    )
     record = json.loads(capsys.readouterr().out.strip())
     assert record["image"] == str(path)
     (face,) = record["faces"]

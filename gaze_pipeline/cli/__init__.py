@@ -9,7 +9,7 @@ import sys
 
 from gaze_pipeline import __version__
 from gaze_pipeline.annotation_files import commands as coding
-from gaze_pipeline.cli._common import EPILOG, POSITIVE_FLOAT, UsageError, writable_folder
+from gaze_pipeline.cli._common import EPILOG, POSITIVE_FLOAT, UsageError, refuse_dlib_options, writable_folder
 from gaze_pipeline.cli.orchestration import _add_demo, _add_dev, _dagster_env, dev_command
 from gaze_pipeline.cli.synth import _add_synth
 from gaze_pipeline.cli.vision import _add_classify, _add_extract, _add_locate
@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         add(sub)
     coding.add_agree(sub, POSITIVE_FLOAT)
     coding.add_rank(sub)
+    parser.set_defaults(commands=sub.choices)  # each command's parser, for its options' defaults
     return parser
 
 
@@ -42,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.extra = extra  # dev passes them on to dagster dev
     try:
+        refuse_dlib_options(args, args.commands[args.command])
         return args.func(args)
     # and plain ValueError, which the library's checks of its own arguments (sizes, counts) raise.
     except (GazePipelineError, ValueError) as err:

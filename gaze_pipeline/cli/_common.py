@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 from gaze_pipeline.errors import GazePipelineError
+from gaze_pipeline.vision.extract import DEFAULT_FRONT_END
 from gaze_pipeline.vision.pupil import DEFAULT_METHOD, METHODS
 
 EPILOG = """\
@@ -93,11 +94,37 @@ def _method_arg(parser: argparse.ArgumentParser) -> None:
     )
 
 
+#: Options only the dlib front end reads (HOG, dlib's pupil methods, the CNN detector).
+DLIB_OPTIONS = ("method", "upsample", "threshold", "cnn", "profile_every")
+
+
+def refuse_dlib_options(args: argparse.Namespace, command: argparse.ArgumentParser) -> None:
+    """A dlib front end's option given for a run on the mesh would be ignored without a word: refused,
+    saying what to do.
+
+    Raises
+    ------
+    UsageError
+        If ``args.vision`` is ``"mesh"`` and an option of :data:`DLIB_OPTIONS` differs from the
+        command's default.
+    """
+    if getattr(args, "vision", None) != "mesh":
+        return
+    given = [n for n in DLIB_OPTIONS if hasattr(args, n) and getattr(args, n) != command.get_default(n)]
+    if given:
+        flags = ", ".join("--" + n.replace("_", "-") for n in given)
+        default = " (the default front end)" if DEFAULT_FRONT_END == "mesh" else ""
+        raise UsageError(
+            f"{flags}: only the dlib front end reads it, and this run is on the mesh{default}; "
+            f"add --vision dlib, or leave out {flags}"
+        )
+
+
 def _method(args: argparse.Namespace) -> str:
     return DEFAULT_METHOD if args.method == "default" else args.method
 
 
-def _vision_arg(parser: argparse.ArgumentParser, default: str | None = "dlib") -> None:
+def _vision_arg(parser: argparse.ArgumentParser, default: str | None = DEFAULT_FRONT_END) -> None:
     parser.add_argument(
         "--vision",
         choices=("dlib", "mesh"),
@@ -105,5 +132,5 @@ def _vision_arg(parser: argparse.ArgumentParser, default: str | None = "dlib") -
         help="front end: 'dlib' is the paper's (HOG face detection, the 68-point fit, --method for pupils); "
         "'mesh' is MediaPipe's face mesh tracked from frame to frame with its iris model (finds the "
         "turned heads HOG loses; --method does not apply)"
-        + (" (default: dlib)" if default else " (default: the model's)"),
+        + (f" (default: {default})" if default else " (default: the model's)"),
     )

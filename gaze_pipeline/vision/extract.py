@@ -112,7 +112,11 @@ class VisionPath:
 #: method of :data:`~gaze_pipeline.vision.pupil.METHODS`); ``mesh`` is MediaPipe's face mesh with its
 #: iris model (:mod:`gaze_pipeline.vision.mesh`).
 FRONT_ENDS = ("dlib", "mesh")
-DEFAULT_FRONT_END = "dlib"
+#: The mesh by default: on real driver video it finds the driver on 99.7-100 % of every shared
+#: clip's frames where HOG finds 0-99.8 %, at 1.9 times the HOG tracker's speed, and on rendered
+#: populations its head + eye accuracy is at least dlib's (docs/results/2026-12-24-mesh-front-end.md).
+#: ``dlib`` is the paper's method, exactly.
+DEFAULT_FRONT_END = "mesh"
 
 
 def vision_settings(front_end: str = DEFAULT_FRONT_END, method: str = DEFAULT_METHOD) -> dict:
