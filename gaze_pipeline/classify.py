@@ -246,17 +246,17 @@ def classify_video(
     )
     decisions = decision_table(
         feats.frame.to_numpy(), feats.timestamp_s.to_numpy(), np.full(len(feats), None, object),
-        model.forest.classes_, proba, model.confidence_threshold,
+        model.forest.classes_, proba, model.confidence_threshold, scheme.regions,
     ).drop(columns="true_region")  # fmt: skip
     fps = frame_rate(flags.frame, flags.timestamp_s)
-    obs = gm.observations_from_decisions(decisions, len(flags), fps)
+    obs = gm.observations_from_decisions(decisions, len(flags), fps, scheme.regions)
     glances = gm.drive_glances(
         obs, model.prior, np.full(len(flags), gm.NO_REGION), model.confidence_threshold
     )
     by = {m: g.drop(columns="source").reset_index(drop=True) for m, g in glances.groupby("source")}
     empty = pd.DataFrame(columns=list(gm.GLANCE_COLUMNS))
     mine, kept = by.get(gm.DEFAULT_METHOD, empty), by.get("kept", empty)
-    return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine))
+    return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine, scheme=scheme))
 
 
 def write_classification(

@@ -5,9 +5,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.features import owlness
 from gaze_pipeline.learning import CONFIDENCE_SWEEP
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 
 GROUPS = ("lizard", "mixed", "owl")
 
@@ -156,20 +156,24 @@ def owlness_increase_correlation(
 
 
 def driver_summaries(
-    features: pd.DataFrame, pruning_flags: pd.DataFrame, owl: pd.DataFrame, accuracy: pd.DataFrame
+    features: pd.DataFrame,
+    pruning_flags: pd.DataFrame,
+    owl: pd.DataFrame,
+    accuracy: pd.DataFrame,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> pd.DataFrame:
     """Per-driver variables for the correlation screen: owlness and movement magnitudes, the mean
-    off-centre head and pupil movement per region, detection rates, usable frames and head-only
-    accuracy."""
+    off-centre head and pupil movement per region of ``scheme`` (the centre: the mean over its
+    on-road regions' frames), detection rates, usable frames and head-only accuracy."""
     rows = []
     for driver, df in features.groupby("driver", observed=True, sort=True):
         nose = df[["nose_tip_x", "nose_tip_y"]].to_numpy()
         pupil = df[["right_pupil_x", "right_pupil_y"]].to_numpy()
-        road = (df.region == "road").to_numpy()
+        road = df.region.isin(scheme.on_road).to_numpy()
         centre_nose = nose[road].mean(axis=0) if road.any() else nose.mean(axis=0)
         centre_pupil = pupil[road].mean(axis=0) if road.any() else pupil.mean(axis=0)
         row = {"driver": str(driver)}
-        for r in REGIONS:
+        for r in scheme.regions:
             m = (df.region == r).to_numpy()
             row[f"head_offset_{r}"] = (
                 float(np.linalg.norm(nose[m] - centre_nose, axis=1).mean()) if m.any() else np.nan
@@ -208,6 +212,16 @@ def correlation_screen(summaries: pd.DataFrame, target: str = "increase") -> pd.
     return out.reindex(out.r.abs().sort_values(ascending=False).index).reset_index(drop=True)
 
 
+def regions_of(results: pd.DataFrame) -> tuple[str, ...]:
+    """The coding scheme's regions a fold results table (``loso_results``) was scored in, in order:
+    its ``accuracy_<region>`` columns (:func:`gaze_pipeline.learning.result_columns`)."""
+    return tuple(
+        c.removeprefix("accuracy_")
+        for c in results.columns
+        if c.startswith("accuracy_") and c != "accuracy_all" and not c.startswith("accuracy_above_")
+    )
+
+
 def overall(results: pd.DataFrame) -> pd.DataFrame:
     """Per feature set: accuracy, per-region accuracy, kept share and decision rates, each the mean
     over drivers of the driver's mean over repeats, so every driver weighs the same (the paper's
@@ -220,7 +234,7 @@ def overall(results: pd.DataFrame) -> pd.DataFrame:
         "decision_rate_detected_hz",
         "decision_rate_all_hz",
     ]
-    cols += [f"accuracy_{r}" for r in REGIONS]
+    cols += [f"accuracy_{r}" for r in regions_of(results)]
     per_driver = results.groupby(["features", "driver"])[cols].mean()
     return per_driver.groupby("features").mean().reindex(["head", "head_eye"]).reset_index()
 
@@ -230,9 +244,10 @@ def confusion(results: pd.DataFrame, feature_set: str) -> pd.DataFrame:
     mean counts per repeat, summed over drivers, so a driver weighs the same whatever the repeats
     the stopping rule ran for it and this feature set."""
     sub = results[results.features == feature_set]
-    cols = [f"confusion_{t}__{p}" for t in REGIONS for p in REGIONS]
-    m = sub.groupby("driver")[cols].mean().sum().to_numpy(float).reshape(len(REGIONS), len(REGIONS))
-    return pd.DataFrame(m, index=list(REGIONS), columns=list(REGIONS))
+    regions = regions_of(results)
+    cols = [f"confusion_{t}__{p}" for t in regions for p in regions]
+    m = sub.groupby("driver")[cols].mean().sum().to_numpy(float).reshape(len(regions), len(regions))
+    return pd.DataFrame(m, index=list(regions), columns=list(regions))
 
 
 def confidence_tradeoff(results: pd.DataFrame) -> pd.DataFrame:

@@ -5,10 +5,15 @@ A scheme is a TOML file (the default, the paper's 11 labels and 6 regions, is
 ``gaze_pipeline/schemes/paper.toml``; its comments document the format). The label and region lists
 the rest of the project uses (:data:`gaze_pipeline.annotations.LABELS` and friends) are read from
 the default file, so the code keeps no list of its own.
+
+The scheme is part of the project's config, set once by an operator: ``$GAZE_SCHEME`` names the
+file (:func:`active_scheme`), ``--scheme FILE`` on ``synth`` and ``demo`` sets it for a run; unset,
+the paper's.
 """
 
 import hashlib
 import json
+import os
 import tomllib
 from dataclasses import dataclass, replace
 from importlib.resources import files
@@ -69,6 +74,21 @@ class CodingScheme:
         }
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
+    def digest(self) -> str:
+        """A digest of everything in the scheme that changes a table: the fingerprint's fields and the
+        labels and aliases (which codes of a drive's annotations read as which label). Not the name
+        or the directions, which only the renderer reads."""
+        key = {
+            "fingerprint": self.fingerprint(),
+            "labels": self.labels,
+            "aliases": sorted(self.aliases.items()),
+        }
+        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+    def short_name(self, region: str) -> str:
+        """A region's name for a figure's axis: its words, one to a line."""
+        return region.replace("_", "\n").replace(" ", "\n")
+
     def with_mapping(self, region_of_label: dict[str, str]) -> "CodingScheme":
         """The same scheme with another label -> region mapping (the ``features`` config's, when an
         operator changed it), so what a model records is what it learned."""
@@ -87,6 +107,10 @@ class CodingScheme:
     def describe(self) -> str:
         """``name (regions a, b, ...)``, for messages."""
         return f"{self.name!r} (regions {', '.join(self.regions)})"
+
+
+#: Names a region cannot have: the glance tables' rows for every region and for none.
+RESERVED = ("all", "none")
 
 
 def read_scheme(path: str | Path) -> CodingScheme:
@@ -114,6 +138,11 @@ def read_scheme(path: str | Path) -> CodingScheme:
             raise SchemeError(f"{path}: [[region]] number {i} needs a name and a list of labels")
         if name in regions:
             raise SchemeError(f"{path}: region {name!r} is named twice; give each [[region]] its own name")
+        if name in RESERVED:
+            raise SchemeError(
+                f"{path}: region {name!r}: the tables use {' and '.join(map(repr, RESERVED))} "
+                "themselves (every region, no region); rename it"
+            )
         regions.append(name)
         for label in labels:
             if label in region_of_label:
@@ -166,3 +195,37 @@ def read_scheme(path: str | Path) -> CodingScheme:
 
 #: The paper's scheme, the project's default.
 DEFAULT_SCHEME = read_scheme(Path(str(files("gaze_pipeline") / "schemes" / "paper.toml")))
+
+
+#: The environment variable that names the project's coding scheme file.
+SCHEME_VARIABLE = "GAZE_SCHEME"
+
+
+def is_default(scheme: CodingScheme) -> bool:
+    """Whether ``scheme`` reads every table as the paper's does (its :meth:`~CodingScheme.digest`)."""
+    return scheme.digest() == DEFAULT_SCHEME.digest()
+
+
+def active_scheme() -> CodingScheme:
+    """The project's coding scheme: the file ``$GAZE_SCHEME`` names (read and checked on every
+    call, so a changed file is seen), else :data:`DEFAULT_SCHEME`.
+
+    Raises
+    ------
+    SchemeError
+        On a file that cannot be used; the line names the variable and the file.
+    """
+    path = os.environ.get(SCHEME_VARIABLE)
+    if not path:
+        return DEFAULT_SCHEME
+    try:
+        return read_scheme(Path(path).expanduser())
+    except SchemeError as err:
+        raise SchemeError(f"{SCHEME_VARIABLE}: {err}") from None
+
+
+def versioned(code_version: str, scheme: CodingScheme) -> str:
+    """An asset's Dagster code version under ``scheme``: ``code_version`` itself for the paper's
+    scheme (so nothing it wrote goes stale), else with the scheme's digest, so changing the scheme
+    marks what the old one wrote as needing a rerun."""
+    return code_version if is_default(scheme) else f"{code_version}+scheme-{scheme.digest()}"

@@ -10,6 +10,7 @@ import pandas as pd
 from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.glances.segmentation import GLANCE_COLUMNS, NO_REGION, label_codes, region_codes, segment
 from gaze_pipeline.learning import confidence_ratio, frame_rate
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 
 #: Ways to give frames a region: the paper's kept decisions, every decision, hysteresis, the HMM
 #: decoded as a whole sequence (Viterbi) and frame by frame (posterior decoding).
@@ -69,7 +70,10 @@ class TemporalPrior:
 
 
 def estimate_prior(
-    pruning_flags: pd.DataFrame, pseudo_count: float = 1.0, min_glance_quantile: float = 0.05
+    pruning_flags: pd.DataFrame,
+    pseudo_count: float = 1.0,
+    min_glance_quantile: float = 0.05,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> TemporalPrior:
     """Count region-to-region transitions between consecutive annotated frames of each driver.
 
@@ -78,7 +82,7 @@ def estimate_prior(
     pruning_flags : DataFrame
         The training drivers' ``pruning_flags`` tables (:mod:`gaze_pipeline.warehouse.schema`) with a
         ``driver`` column: ``frame``, ``timestamp_s``, ``usable`` and ``label`` are used. Labels map
-        to regions by the paper's mapping; frames without a region break the chain.
+        to regions by ``scheme``'s mapping; frames without a region break the chain.
     pseudo_count : float, default 1
         Added to every transition count, so a transition no training driver made is unlikely, not
         impossible.
@@ -86,14 +90,18 @@ def estimate_prior(
         Each region's shortest glance (:attr:`TemporalPrior.min_frames`) is this quantile of the
         lengths of its annotated glances, glances cut by a drive's start or end left out; 0 allows
         one-frame glances (a plain HMM).
+    scheme : CodingScheme, default the paper's
+        The coding scheme: its regions are the chain's states, in order.
     """
     df = pruning_flags.sort_values(["driver", "frame"], kind="stable")
     if df.empty:
         raise ValueError("no training frames to estimate glance transitions from")
-    codes = label_codes(df.label.to_numpy(dtype=object, na_value=None))
+    codes = label_codes(
+        df.label.to_numpy(dtype=object, na_value=None), scheme.region_of_label, scheme.regions
+    )
     driver = df.driver.astype(str).to_numpy()
     frame = df.frame.to_numpy()
-    k = len(REGIONS)
+    k = len(scheme.regions)
     pair = (codes[1:] >= 0) & (codes[:-1] >= 0) & (driver[1:] == driver[:-1]) & (np.diff(frame) == 1)
     counts = np.full((k, k), float(pseudo_count))
     np.add.at(counts, (codes[:-1][pair], codes[1:][pair]), 1.0)
@@ -138,18 +146,27 @@ class FrameObservations:
     fps : float
     frame : ndarray of shape (m,), int
         The frames with features (strictly increasing, each below ``frames_total``).
-    proba : ndarray of shape (m, 6)
-        Class probabilities on those frames, columns in ``REGIONS`` order.
+    proba : ndarray of shape (m, k)
+        Class probabilities on those frames, columns in ``regions`` order.
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions, in order: the codes every method gives index them.
     """
 
     frames_total: int
     fps: float
     frame: np.ndarray
     proba: np.ndarray
+    regions: tuple[str, ...] = REGIONS
 
     @classmethod
     def from_forest(
-        cls, frames_total: int, fps: float, frame: np.ndarray, classes: np.ndarray, proba: np.ndarray
+        cls,
+        frames_total: int,
+        fps: float,
+        frame: np.ndarray,
+        classes: np.ndarray,
+        proba: np.ndarray,
+        regions: tuple[str, ...] = REGIONS,
     ) -> "FrameObservations":
         """From a forest's ``classes_`` and ``predict_proba`` on the frames with features; classes the
         forest never saw get probability 0.
@@ -157,7 +174,7 @@ class FrameObservations:
         Raises
         ------
         ValueError
-            On a frame outside the video, frames out of order, or a class outside ``REGIONS``.
+            On a frame outside the video, frames out of order, or a class outside ``regions``.
         """
         frame = np.asarray(frame, dtype=np.int64)
         proba = np.asarray(proba, dtype=float)
@@ -171,28 +188,31 @@ class FrameObservations:
             )
         if len(frame) > 1 and not np.all(np.diff(frame) > 0):
             raise ValueError("decision frames must be strictly increasing (one decision per frame)")
-        unknown = set(map(str, classes)) - set(REGIONS)
+        regions = tuple(regions)
+        unknown = set(map(str, classes)) - set(regions)
         if unknown:
-            raise ValueError(f"classes outside the paper's regions: {sorted(unknown)}")
-        ordered = np.zeros((len(frame), len(REGIONS)))
+            raise ValueError(f"classes outside the coding scheme's regions: {sorted(unknown)}")
+        ordered = np.zeros((len(frame), len(regions)))
         for j, c in enumerate(classes):
-            ordered[:, REGIONS.index(str(c))] = proba[:, j]
-        return cls(int(frames_total), float(fps), frame, ordered)
+            ordered[:, regions.index(str(c))] = proba[:, j]
+        return cls(int(frames_total), float(fps), frame, ordered, regions)
 
 
-def observations_from_decisions(decisions: pd.DataFrame, frames_total: int, fps: float) -> FrameObservations:
+def observations_from_decisions(
+    decisions: pd.DataFrame, frames_total: int, fps: float, regions: tuple[str, ...] = REGIONS
+) -> FrameObservations:
     """:class:`FrameObservations` from a driver's ``gaze_decisions`` table (the output of
     :func:`gaze_pipeline.learning.decisions_for_driver`): its ``frame`` and ``proba_<region>``
-    columns."""
-    missing = [f"proba_{r}" for r in REGIONS if f"proba_{r}" not in decisions]
+    columns, one per region of the coding scheme (``regions``, default the paper's)."""
+    missing = [f"proba_{r}" for r in regions if f"proba_{r}" not in decisions]
     if missing:
         raise ValueError(
             f"the decisions lack {', '.join(missing)}: written by an older gaze-pipeline; "
             "rematerialize gaze_decisions"
         )
-    proba = decisions[[f"proba_{r}" for r in REGIONS]].to_numpy(float)
+    proba = decisions[[f"proba_{r}" for r in regions]].to_numpy(float)
     return FrameObservations.from_forest(
-        frames_total, fps, decisions.frame.to_numpy(), np.array(REGIONS), proba
+        frames_total, fps, decisions.frame.to_numpy(), np.array(regions), proba, regions
     )
 
 
@@ -228,7 +248,7 @@ def _expanded_chain(prior: TemporalPrior) -> tuple[np.ndarray, np.ndarray, np.nd
     in a row, entered at the first and left from the last, whose self-loop keeps the region's mean
     glance length ``1 / (1 - t_rr)``. Returns the region of each state, the log initial
     probabilities (a drive may start in any state of a glance) and the log transition matrix."""
-    k = len(REGIONS)
+    k = len(prior.initial)
     m = np.maximum(np.asarray(prior.min_frames, dtype=np.int64), 1)
     region = np.repeat(np.arange(k), m)
     first = np.concatenate([[0], np.cumsum(m)[:-1]])
@@ -250,6 +270,11 @@ def _expanded_chain(prior: TemporalPrior) -> tuple[np.ndarray, np.ndarray, np.nd
 def _check_hmm(obs: FrameObservations, prior: TemporalPrior, emission_weight: float) -> None:
     if not 0 < emission_weight <= 1:
         raise ValueError(f"emission_weight must be in (0, 1], not {emission_weight}")
+    if len(prior.initial) != len(obs.regions):
+        raise ValueError(
+            f"the prior has {len(prior.initial)} regions but the decisions {len(obs.regions)} "
+            f"({', '.join(obs.regions)}): estimate the prior under the same coding scheme"
+        )
     if abs(prior.fps - obs.fps) > 0.5:
         raise ValueError(
             f"the prior counts transitions at {prior.fps:g} frames/s but this video runs at {obs.fps:g}; "
@@ -260,9 +285,9 @@ def _check_hmm(obs: FrameObservations, prior: TemporalPrior, emission_weight: fl
 def _log_emissions(
     obs: FrameObservations, prior: TemporalPrior, emission_weight: float, floor: float
 ) -> np.ndarray:
-    """Per frame and region, the log likelihood of what the frame shows (shape (frames_total, 6)):
+    """Per frame and region, the log likelihood of what the frame shows (shape (frames_total, k)):
     the forest's probabilities mixed with ``floor`` of the uniform, or "no features"."""
-    k = len(REGIONS)
+    k = len(obs.regions)
     log_emit = np.tile(np.log(prior.missing), (obs.frames_total, 1))
     p = (1 - floor) * obs.proba + floor / k
     log_emit[obs.frame] = np.log(p) + np.log1p(-prior.missing)
@@ -326,11 +351,11 @@ def region_posteriors(
 
     Returns
     -------
-    ndarray of shape (frames_total, 6)
-        Rows sum to 1; columns in ``REGIONS`` order.
+    ndarray of shape (frames_total, k)
+        Rows sum to 1; columns in ``obs.regions`` order.
     """
     _check_hmm(obs, prior, emission_weight)
-    n, k = obs.frames_total, len(REGIONS)
+    n, k = obs.frames_total, len(obs.regions)
     if n == 0:
         return np.zeros((0, k))
     region, log_init, log_a = _expanded_chain(prior)
@@ -382,7 +407,7 @@ def timeline(
         for each method (null where it gives none).
     """
     n = obs.frames_total
-    names = np.array(REGIONS + (None,), dtype=object)  # index -1 reads None
+    names = np.array(tuple(obs.regions) + (None,), dtype=object)  # index -1 reads None
     has = np.zeros(n, dtype=bool)
     has[obs.frame] = True
     confidence = np.full(n, np.nan)
@@ -421,13 +446,15 @@ def method_codes(
     }
 
 
-def predicted_glances(timeline_table: pd.DataFrame, method: str, fps: float) -> pd.DataFrame:
+def predicted_glances(
+    timeline_table: pd.DataFrame, method: str, fps: float, regions: tuple[str, ...] = REGIONS
+) -> pd.DataFrame:
     """The glances of one method's column of a :func:`timeline` table (columns
-    :data:`GLANCE_COLUMNS`)."""
+    :data:`GLANCE_COLUMNS`; ``regions``: the coding scheme's, default the paper's)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, not {method!r}")
-    codes = region_codes(timeline_table[f"region_{method}"].to_numpy(dtype=object, na_value=None))
-    return segment(codes, fps, timeline_table.frame.to_numpy())
+    codes = region_codes(timeline_table[f"region_{method}"].to_numpy(dtype=object, na_value=None), regions)
+    return segment(codes, fps, timeline_table.frame.to_numpy(), regions)
 
 
 def drive_glances(
@@ -446,7 +473,7 @@ def drive_glances(
         From the other drivers (:func:`estimate_prior`).
     reference : ndarray of shape (frames_total,), int
         The annotation's region code per frame (:func:`label_codes` of ``pruning_flags.label``, or
-        :func:`annotated_codes`).
+        :func:`annotated_codes`), into ``obs.regions``.
     threshold, emission_weight : float
         See :func:`confident_codes` and :func:`viterbi_codes`.
 
@@ -457,9 +484,9 @@ def drive_glances(
     """
     if len(reference) != obs.frames_total:
         raise ValueError(f"{len(reference)} annotated frames for a video of {obs.frames_total}")
-    tables = {"annotated": segment(reference, obs.fps)}
+    tables = {"annotated": segment(reference, obs.fps, regions=obs.regions)}
     for method, codes in method_codes(obs, prior, threshold, emission_weight).items():
-        tables[method] = segment(codes, obs.fps)
+        tables[method] = segment(codes, obs.fps, regions=obs.regions)
     return pd.concat([t.assign(source=name) for name, t in tables.items()], ignore_index=True).reindex(
         columns=["source", *GLANCE_COLUMNS]
     )

@@ -65,7 +65,11 @@ SCORE_COLUMNS = (
 
 
 def glance_scores(
-    predicted: pd.DataFrame, true: pd.DataFrame, min_duration_s: float = 0.5, min_overlap: float = 0.5
+    predicted: pd.DataFrame,
+    true: pd.DataFrame,
+    min_duration_s: float = 0.5,
+    min_overlap: float = 0.5,
+    regions: tuple[str, ...] = REGIONS,
 ) -> pd.DataFrame:
     """Glance detection precision and recall, onset and duration errors, per region and overall.
 
@@ -78,6 +82,8 @@ def glance_scores(
         this long; either may match a glance of any length on the other side.
     min_overlap : float, default 0.5
         See :func:`match_glances`.
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions, in order.
 
     Returns
     -------
@@ -97,7 +103,7 @@ def glance_scores(
     matched_pred[pairs.predicted.to_numpy(dtype=np.int64)] = True
     pairs = pairs[long_true[pairs.true.to_numpy(dtype=np.int64)]]
     rows = []
-    for region in REGIONS + ("all",):
+    for region in tuple(regions) + ("all",):
         t_in = long_true & ((true.region == region).to_numpy() if region != "all" else True)
         p_in = long_pred & ((predicted.region == region).to_numpy() if region != "all" else True)
         pr = pairs if region == "all" else pairs[pairs.region == region]
@@ -124,10 +130,13 @@ def _median(x: np.ndarray) -> float:
     return float(np.median(x)) if len(x) else float("nan")
 
 
-def glance_confusion(true: pd.DataFrame, predicted_codes: np.ndarray) -> pd.DataFrame:
+def glance_confusion(
+    true: pd.DataFrame, predicted_codes: np.ndarray, regions: tuple[str, ...] = REGIONS
+) -> pd.DataFrame:
     """Per-region confusion at glance level: each true glance counts once, toward the region that
-    the prediction gives most of its frames (ties to the earlier region in ``REGIONS``), or
-    ``"none"`` when the prediction gives none of its frames a region.
+    the prediction gives most of its frames (ties to the earlier region in ``regions``, the coding
+    scheme's, default the paper's), or ``"none"`` when the prediction gives none of its frames a
+    region.
 
     Parameters
     ----------
@@ -142,7 +151,7 @@ def glance_confusion(true: pd.DataFrame, predicted_codes: np.ndarray) -> pd.Data
     DataFrame
         Rows the true region, columns the predicted regions and ``"none"``; glance counts.
     """
-    k = len(REGIONS)
+    k = len(regions)
     counts = np.zeros((k, k + 1), dtype=np.int64)
     if not true.empty:
         start, end = true.start_frame.to_numpy(), true.end_frame.to_numpy()
@@ -156,5 +165,5 @@ def glance_confusion(true: pd.DataFrame, predicted_codes: np.ndarray) -> pd.Data
         # Column k counts frames without a predicted region.
         np.add.at(votes, (glance_id, np.where(predicted_codes[frames] >= 0, predicted_codes[frames], k)), 1)
         winner = np.where(votes[:, :k].any(axis=1), np.argmax(votes[:, :k], axis=1), k)
-        np.add.at(counts, (region_codes(true.region.to_numpy(object)), winner), 1)
-    return pd.DataFrame(counts, index=list(REGIONS), columns=list(REGIONS) + ["none"])
+        np.add.at(counts, (region_codes(true.region.to_numpy(object), regions), winner), 1)
+    return pd.DataFrame(counts, index=list(regions), columns=list(regions) + ["none"])

@@ -9,7 +9,7 @@ from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.glances.hmm import METHODS
 from gaze_pipeline.glances.matching import SCORE_COLUMNS, glance_scores
 from gaze_pipeline.glances.segmentation import region_codes
-from gaze_pipeline.scheme import DEFAULT_SCHEME
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 
 #: Regions whose glances count as eyes off the road: every region but the forward road scene,
 #: mirrors included (NHTSA's eyes-off-road time counts every glance away from the forward road).
@@ -19,7 +19,9 @@ OFF_ROAD = DEFAULT_SCHEME.off_road
 LONG_GLANCE_S = 2.0
 
 
-def drive_metrics(glances: pd.DataFrame, max_gap_s: float = 0.5) -> dict[str, float]:
+def drive_metrics(
+    glances: pd.DataFrame, max_gap_s: float = 0.5, scheme: CodingScheme = DEFAULT_SCHEME
+) -> dict[str, float]:
     """The glance metrics distraction studies report, for one drive.
 
     Parameters
@@ -29,11 +31,14 @@ def drive_metrics(glances: pd.DataFrame, max_gap_s: float = 0.5) -> dict[str, fl
     max_gap_s : float, default 0.5
         Two consecutive glances count as a transition when at most this much time without a region
         separates them (an uncodable spell, or frames the method leaves empty).
+    scheme : CodingScheme, default the paper's
+        The coding scheme: its regions, and which of them are off the road.
 
     Returns
     -------
     dict of str to float
-        ``coded_s`` (time in glances), ``eyes_off_road_s`` (time in glances to :data:`OFF_ROAD`),
+        ``coded_s`` (time in glances), ``eyes_off_road_s`` (time in glances to the scheme's
+        off-road regions, :data:`OFF_ROAD` in the paper's),
         ``eyes_off_road_share`` (of ``coded_s``), ``off_road_glances``, ``long_off_road_glances``
         (off-road glances over :data:`LONG_GLANCE_S`), ``longest_off_road_s`` (0 with none);
         per region ``glances_<r>``, ``mean_duration_<r>_s`` and ``p85_duration_<r>_s`` (85th
@@ -42,7 +47,7 @@ def drive_metrics(glances: pd.DataFrame, max_gap_s: float = 0.5) -> dict[str, fl
     """
     region = glances.region.to_numpy(object)
     dur = glances.duration_s.to_numpy(float)
-    off = np.isin(region, OFF_ROAD)
+    off = np.isin(region, scheme.off_road)
     coded = float(dur.sum())
     out = {
         "coded_s": coded,
@@ -52,26 +57,29 @@ def drive_metrics(glances: pd.DataFrame, max_gap_s: float = 0.5) -> dict[str, fl
         "long_off_road_glances": int((off & (dur > LONG_GLANCE_S + 1e-9)).sum()),
         "longest_off_road_s": float(dur[off].max()) if off.any() else 0.0,
     }
-    for r in REGIONS:
+    regions = scheme.regions
+    for r in regions:
         d = dur[region == r]
         out[f"glances_{r}"] = int(len(d))
         out[f"mean_duration_{r}_s"] = float(d.mean()) if len(d) else np.nan
         out[f"p85_duration_{r}_s"] = float(np.percentile(d, 85)) if len(d) else np.nan
-    codes = region_codes(region)
+    codes = region_codes(region, regions)
     gap = glances.start_s.to_numpy(float)[1:] - glances.end_s.to_numpy(float)[:-1]
     step = gap <= max_gap_s + 1e-9
-    k = len(REGIONS)
+    k = len(regions)
     trans = np.zeros((k, k), dtype=np.int64)
     np.add.at(trans, (codes[:-1][step], codes[1:][step]), 1)
-    for i, a in enumerate(REGIONS):
-        for j, b in enumerate(REGIONS):
+    for i, a in enumerate(regions):
+        for j, b in enumerate(regions):
             if i != j:
                 out[f"transitions_{a}__{b}"] = int(trans[i, j])
     return out
 
 
-def metrics_side_by_side(predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s: float = 0.5) -> pd.DataFrame:
-    """:func:`drive_metrics` of a drive's predicted and annotated glances.
+def metrics_side_by_side(
+    predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s: float = 0.5, scheme: CodingScheme = DEFAULT_SCHEME
+) -> pd.DataFrame:
+    """:func:`drive_metrics` of a drive's predicted and annotated glances (under ``scheme``).
 
     Returns
     -------
@@ -79,7 +87,7 @@ def metrics_side_by_side(predicted: pd.DataFrame, true: pd.DataFrame, max_gap_s:
         ``metric``, ``annotated``, ``predicted``, ``difference`` (predicted - annotated), one row
         per metric in the order of :func:`drive_metrics`.
     """
-    a, p = drive_metrics(true, max_gap_s), drive_metrics(predicted, max_gap_s)
+    a, p = drive_metrics(true, max_gap_s, scheme), drive_metrics(predicted, max_gap_s, scheme)
     out = pd.DataFrame({"metric": list(a), "annotated": [float(a[m]) for m in a]})
     out["predicted"] = [float(p[m]) for m in a]
     out["difference"] = out.predicted - out.annotated
@@ -107,7 +115,10 @@ def frame_kappa(predicted: pd.DataFrame, true: pd.DataFrame) -> float:
 
 
 def drive_glance_tables(
-    glances: pd.DataFrame, max_gap_s: float = 0.5, annotated: bool = True
+    glances: pd.DataFrame,
+    max_gap_s: float = 0.5,
+    annotated: bool = True,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Scores and analysts' metrics of every method of a :func:`~gaze_pipeline.glances.drive_glances` table.
 
@@ -119,6 +130,8 @@ def drive_glance_tables(
     annotated : bool, default True
         False for a drive nobody annotated: what compares with the annotation (recall, precision,
         onset and duration errors; the metrics' ``annotated`` and ``difference``) is NaN, not zero.
+    scheme : CodingScheme, default the paper's
+        The coding scheme the glances' regions are of.
 
     Returns
     -------
@@ -131,8 +144,8 @@ def drive_glance_tables(
     scores, metrics = [], []
     for method in METHODS:
         pred = glances[glances.source == method].reset_index(drop=True)
-        scores.append(glance_scores(pred, true).assign(method=method))
-        metrics.append(metrics_side_by_side(pred, true, max_gap_s).assign(method=method))
+        scores.append(glance_scores(pred, true, regions=scheme.regions).assign(method=method))
+        metrics.append(metrics_side_by_side(pred, true, max_gap_s, scheme).assign(method=method))
     scores, metrics = pd.concat(scores, ignore_index=True), pd.concat(metrics, ignore_index=True)
     kappa = {m: frame_kappa(glances[glances.source == m], true) for m in METHODS} if annotated else {}
     scores["kappa"] = np.where(scores.region == "all", scores.method.map(kappa).astype(float), np.nan)
@@ -146,7 +159,10 @@ def drive_glance_tables(
 
 
 def population_summary(
-    scores: pd.DataFrame, metrics: pd.DataFrame, within_points: float = 5.0
+    scores: pd.DataFrame,
+    metrics: pd.DataFrame,
+    within_points: float = 5.0,
+    regions: tuple[str, ...] = REGIONS,
 ) -> pd.DataFrame:
     """Per method, the glance figures of many drives (issue 15's targets among them).
 
@@ -157,6 +173,8 @@ def population_summary(
     within_points : float, default 5
         A drive's predicted eyes-off-road share is "within" when it is this many percentage points
         or fewer from the annotation's.
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions (a ``recall_<region>`` column each).
 
     Returns
     -------
@@ -174,7 +192,7 @@ def population_summary(
         s = scores[scores.method == method]
         m = metrics[(metrics.method == method) & (metrics.metric == "eyes_off_road_share")]
         row = {"method": method, "drivers": int(s.driver.nunique())}
-        for region in (*REGIONS, "all"):
+        for region in (*regions, "all"):
             r = s[s.region == region]
             row[f"recall_{region}"] = (
                 r.recalled.sum() / r.true_glances.sum() if r.true_glances.sum() else np.nan

@@ -17,36 +17,46 @@ order."""
 NO_REGION = -1
 
 
-def region_codes(regions: np.ndarray) -> np.ndarray:
-    """Region names (``None`` or NaN for no region) to indices into ``REGIONS`` (-1 for none).
+def region_codes(regions: np.ndarray, names: tuple[str, ...] = REGIONS) -> np.ndarray:
+    """Region names (``None`` or NaN for no region) to indices into ``names`` (-1 for none).
+
+    Parameters
+    ----------
+    regions : ndarray of shape (n,), object
+    names : tuple of str, default the paper's 6 regions
+        The coding scheme's regions, in order.
 
     Raises
     ------
     ValueError
-        On a name that is not one of the paper's six regions.
+        On a name that is not one of ``names``.
     """
-    lookup = {r: i for i, r in enumerate(REGIONS)}
+    lookup = {r: i for i, r in enumerate(names)}
     out = np.full(len(regions), NO_REGION, dtype=np.int64)
     for i, r in enumerate(regions):  # object arrays of strings: no vectorised lookup in numpy
         if isinstance(r, str):
             if r not in lookup:
-                raise ValueError(f"frame {i}: region {r!r} is not one of {', '.join(REGIONS)}")
+                raise ValueError(f"frame {i}: region {r!r} is not one of {', '.join(names)}")
             out[i] = lookup[r]
     return out
 
 
-def segment(codes: np.ndarray, fps: float, frame: np.ndarray | None = None) -> pd.DataFrame:
+def segment(
+    codes: np.ndarray, fps: float, frame: np.ndarray | None = None, regions: tuple[str, ...] = REGIONS
+) -> pd.DataFrame:
     """Cut a per-frame region sequence into glances.
 
     Parameters
     ----------
     codes : ndarray of shape (n,), int
-        Region index per frame (into ``REGIONS``), -1 where the frame has no region.
+        Region index per frame (into ``regions``), -1 where the frame has no region.
     fps : float
         The video's frame rate.
     frame : ndarray of shape (n,), int, optional
         The frame index of each element, strictly increasing; default ``0 .. n-1``. A run breaks
         where consecutive indices are not adjacent: a glance never spans frames the video lacks.
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions, which the codes index.
 
     Returns
     -------
@@ -68,20 +78,23 @@ def segment(codes: np.ndarray, fps: float, frame: np.ndarray | None = None) -> p
     if len(frame) > 1 and not np.all(np.diff(frame) > 0):
         raise ValueError("frame indices must be strictly increasing")
     if not len(codes):
-        return _glance_table(np.array([], np.int64), np.array([], np.int64), np.array([], np.int64), fps)
+        empty = np.array([], np.int64)
+        return _glance_table(empty, empty, empty, fps, regions)
     new_run = np.ones(len(codes), dtype=bool)
     new_run[1:] = (codes[1:] != codes[:-1]) | (np.diff(frame) != 1)
     starts = np.flatnonzero(new_run)
     ends = np.append(starts[1:], len(codes)) - 1  # last element of each run
     keep = codes[starts] != NO_REGION
     starts, ends = starts[keep], ends[keep]
-    return _glance_table(codes[starts], frame[starts], frame[ends] + 1, fps)
+    return _glance_table(codes[starts], frame[starts], frame[ends] + 1, fps, regions)
 
 
-def _glance_table(code: np.ndarray, start: np.ndarray, end: np.ndarray, fps: float) -> pd.DataFrame:
+def _glance_table(
+    code: np.ndarray, start: np.ndarray, end: np.ndarray, fps: float, regions: tuple[str, ...]
+) -> pd.DataFrame:
     return pd.DataFrame(
         {
-            "region": np.array(REGIONS, dtype=object)[code] if len(code) else np.array([], dtype=object),
+            "region": np.array(regions, dtype=object)[code] if len(code) else np.array([], dtype=object),
             "start_frame": start.astype(np.int64),
             "end_frame": end.astype(np.int64),
             "start_s": start / fps,
@@ -92,10 +105,13 @@ def _glance_table(code: np.ndarray, start: np.ndarray, end: np.ndarray, fps: flo
     )
 
 
-def label_codes(labels: np.ndarray, region_of_label: dict[str, str] | None = None) -> np.ndarray:
+def label_codes(
+    labels: np.ndarray, region_of_label: dict[str, str] | None = None, regions: tuple[str, ...] = REGIONS
+) -> np.ndarray:
     """Region codes of study labels per frame (e.g. ``pruning_flags.label``); -1 for no label and
-    for labels without a region (uncodable, other)."""
-    return region_codes(region_of(np.asarray(labels, dtype=object), region_of_label))
+    for labels without a region (uncodable, other). ``region_of_label`` and ``regions`` are the
+    coding scheme's (default the paper's)."""
+    return region_codes(region_of(np.asarray(labels, dtype=object), region_of_label), regions)
 
 
 def annotated_codes(

@@ -94,6 +94,7 @@ def decision_table(
     classes: np.ndarray,
     proba: np.ndarray,
     threshold: float,
+    regions: tuple[str, ...] = REGIONS,
 ) -> pd.DataFrame:
     """Per frame, what a deployed system outputs: the top region, its confidence, whether it is kept.
 
@@ -107,12 +108,14 @@ def decision_table(
         The forest's class probabilities.
     threshold : float
         Decisions whose confidence ``p1 / p2`` is at most this are not kept (the paper: 10).
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions: one ``proba_<region>`` column each, in order.
 
     Returns
     -------
     DataFrame
         ``frame``, ``timestamp_s``, ``region``, ``confidence`` (p1 / p2), ``kept``, ``true_region``
-        and ``proba_<region>`` for each of ``REGIONS`` (0 for a class the forest never saw).
+        and ``proba_<region>`` for each of ``regions`` (0 for a class the forest never saw).
     """
     d = decide_proba(classes, proba, threshold)
     classes = list(classes)
@@ -127,12 +130,16 @@ def decision_table(
             # driver's partition has one Arrow type and the hive folder reads as one table.
             "true_region": pd.Series(np.asarray(true_region, dtype=object), dtype="str"),
         }
-        | {f"proba_{r}": proba[:, classes.index(r)] if r in classes else 0.0 for r in REGIONS}
+        | {f"proba_{r}": proba[:, classes.index(r)] if r in classes else 0.0 for r in regions}
     )
 
 
 def decisions_for_driver(
-    features: pd.DataFrame, driver: str, eligible: list[str], preset: Preset
+    features: pd.DataFrame,
+    driver: str,
+    eligible: list[str],
+    preset: Preset,
+    regions: tuple[str, ...] = REGIONS,
 ) -> pd.DataFrame:
     """What a deployed system outputs for ``driver``: per usable frame, the region and confidence of a
     head + eye forest that never saw the driver.
@@ -140,7 +147,8 @@ def decisions_for_driver(
     An eligible driver gets the forest of every other eligible driver (its held-out forest); any
     other driver (unannotated, or too few frames to train on) gets the deployable forest, trained
     on every eligible driver with the draws of :func:`train_on_drivers` at :data:`DEPLOYED_SALT`:
-    the ``gaze_model`` forest, probability for probability.
+    the ``gaze_model`` forest, probability for probability. ``regions`` are the coding scheme's
+    (default the paper's 6): the ``proba_<region>`` columns.
 
     Returns
     -------
@@ -161,6 +169,7 @@ def decisions_for_driver(
         classes,
         proba,
         preset.confidence_threshold,
+        regions,
     )
 
 
@@ -168,17 +177,27 @@ def _seed(preset: Preset, driver: str, repeat: int) -> np.random.Generator:
     return np.random.default_rng([preset.seed, zlib.crc32(driver.encode()), repeat])
 
 
-RESULT_COLUMNS = (
-    ["driver", "repeat", "features", "accuracy", "kept_share", "decisions", "kept_decisions"]
-    + [f"accuracy_{r}" for r in REGIONS]
-    + ["natural_kept_share", "decision_rate_detected_hz", "decision_rate_all_hz", "accuracy_all"]
-    + [f"{m}_above_{t:g}" for t in CONFIDENCE_SWEEP for m in ("accuracy", "kept_share")]
-    + [f"confusion_{t}__{p}" for t in REGIONS for p in REGIONS]
-)
+def result_columns(regions: tuple[str, ...] = REGIONS) -> list[str]:
+    """The columns of a fold's results under a coding scheme's ``regions`` (per-region accuracy
+    and confusion counts, one per region and pair of regions)."""
+    return (
+        ["driver", "repeat", "features", "accuracy", "kept_share", "decisions", "kept_decisions"]
+        + [f"accuracy_{r}" for r in regions]
+        + ["natural_kept_share", "decision_rate_detected_hz", "decision_rate_all_hz", "accuracy_all"]
+        + [f"{m}_above_{t:g}" for t in CONFIDENCE_SWEEP for m in ("accuracy", "kept_share")]
+        + [f"confusion_{t}__{p}" for t in regions for p in regions]
+    )
 
 
-def combine_folds(folds: pd.DataFrame, eligible: list[str]) -> pd.DataFrame:
-    """The eligible drivers' fold results (:func:`loso_fold`) as one table of :data:`RESULT_COLUMNS`.
+#: The columns of a fold's results under the paper's scheme.
+RESULT_COLUMNS = result_columns()
+
+
+def combine_folds(
+    folds: pd.DataFrame, eligible: list[str], regions: tuple[str, ...] = REGIONS
+) -> pd.DataFrame:
+    """The eligible drivers' fold results (:func:`loso_fold`) as one table of
+    :func:`result_columns` (of the coding scheme's ``regions``, default the paper's 6).
 
     Raises
     ------
@@ -198,8 +217,9 @@ def combine_folds(folds: pd.DataFrame, eligible: list[str]) -> pd.DataFrame:
     results = (
         folds[drivers.isin(eligible)].reset_index(drop=True).assign(driver=lambda f: f.driver.astype(str))
     )
-    results = results.reindex(columns=list(RESULT_COLUMNS))
-    always = [c for c in RESULT_COLUMNS if not c.startswith("accuracy") or c == "accuracy_all"]
+    columns = result_columns(regions)
+    results = results.reindex(columns=columns)
+    always = [c for c in columns if not c.startswith("accuracy") or c == "accuracy_all"]
     gaps = results[always].isna()
     if gaps.any().any():
         stale = sorted(results.driver[gaps.any(axis=1)].unique())
@@ -211,7 +231,7 @@ def combine_folds(folds: pd.DataFrame, eligible: list[str]) -> pd.DataFrame:
     return results
 
 
-def empty_results() -> pd.DataFrame:
+def empty_results(regions: tuple[str, ...] = REGIONS) -> pd.DataFrame:
     """:func:`loso_fold`'s table without a row (a driver that is not eligible), with its column types:
     a column of nothing but nulls would not combine with the other drivers' in a hive read."""
     ints = {"repeat", "decisions", "kept_decisions"}
@@ -221,7 +241,7 @@ def empty_results() -> pd.DataFrame:
             return "str"
         return "int64" if column in ints or column.startswith("confusion_") else "float64"
 
-    return pd.DataFrame({c: pd.Series(dtype=dtype(c)) for c in RESULT_COLUMNS})
+    return pd.DataFrame({c: pd.Series(dtype=dtype(c)) for c in result_columns(regions)})
 
 
 def fold_data(
@@ -275,6 +295,7 @@ def loso_fold(
     done: pd.DataFrame | None = None,
     on_repeat: Callable[[pd.DataFrame], object] | None = None,
     others: pd.DataFrame | None = None,
+    regions: tuple[str, ...] = REGIONS,
 ) -> pd.DataFrame:
     """Every repeat and feature set of one held-out driver.
 
@@ -310,11 +331,13 @@ def loso_fold(
         The results of other drivers' folds already grown with this preset (as this function
         returns them, with ``driver``): ``table_stop``'s rule (``preset.stop_spread``) takes the
         spread between drivers from them and this fold. Ignored by the other rules.
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions, in order (the per-region accuracies and confusion counts).
 
     Returns
     -------
     DataFrame
-        One row per (repeat, feature set), columns :data:`RESULT_COLUMNS`: ``accuracy`` over kept
+        One row per (repeat, feature set), columns :func:`result_columns`: ``accuracy`` over kept
         decisions on the class-balanced test set, per-region accuracy, ``kept_share``; the rates
         in decisions per second over the driver's own (unbalanced) usable frames and over all frames
         of the video; ``accuracy_all`` over every decision, none dropped; ``accuracy_above_<t>``
@@ -342,6 +365,7 @@ def loso_fold(
     train, test = fold_data(normalise(features, preset.normalisation), held_out, eligible)
     sets = feature_sets or compared_features(preset.eyelids)
     rows = _done_rows(done, held_out, sets)
+    columns_out = result_columns(regions)
     grown = {name: sum(r["features"] == name for r in rows) for name in sets}
     other_means = None
     if preset.stop_spread is not None and others is not None and not others.empty:
@@ -372,18 +396,20 @@ def loso_fold(
             )
             truth = test.region.to_numpy()[test_idx]
             rows.append(
-                score_repeat(held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps)
+                score_repeat(
+                    held_out, repeat, name, truth, balanced, natural.kept, frames_total, fps, regions
+                )
             )
             grown[name] += 1
         if on_repeat is not None:
-            on_repeat(_as_results(rows, sets))
-    return _as_results(rows, sets)
+            on_repeat(_as_results(rows, sets, columns_out))
+    return _as_results(rows, sets, columns_out)
 
 
-def _as_results(rows: list[dict], sets: dict) -> pd.DataFrame:
+def _as_results(rows: list[dict], sets: dict, columns: list[str]) -> pd.DataFrame:
     order = list(sets)
     rows = sorted(rows, key=lambda r: (r["repeat"], order.index(r["features"])))  # as a run from repeat 0
-    return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+    return pd.DataFrame(rows, columns=columns)
 
 
 def _done_rows(done: pd.DataFrame | None, held_out: str, sets: dict) -> list[dict]:

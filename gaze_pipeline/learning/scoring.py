@@ -60,7 +60,17 @@ def decide_proba(classes: np.ndarray, proba: np.ndarray, threshold: float) -> De
     return Decisions(np.asarray(classes)[np.argmax(proba, axis=1)], confidence, confidence > threshold)
 
 
-def score_repeat(driver, repeat, name, truth, d: Decisions, natural_kept, frames_total, fps) -> dict:
+def score_repeat(
+    driver,
+    repeat,
+    name,
+    truth,
+    d: Decisions,
+    natural_kept,
+    frames_total,
+    fps,
+    regions: tuple[str, ...] = REGIONS,
+) -> dict:
     right = d.region == truth
 
     def accuracy(among: np.ndarray) -> float:
@@ -89,14 +99,14 @@ def score_repeat(driver, repeat, name, truth, d: Decisions, natural_kept, frames
         above = d.confidence > t
         row[f"accuracy_above_{t:g}"] = accuracy(above)
         row[f"kept_share_above_{t:g}"] = float(above.mean())
-    for r in REGIONS:
+    for r in regions:  # the coding scheme's, in order
         row[f"accuracy_{r}"] = accuracy(kept & (truth == r))
     # scikit-learn refuses an empty input: with nothing kept, every count is 0.
     counts = (
-        confusion_matrix(truth[kept], d.region[kept], labels=list(REGIONS))
+        confusion_matrix(truth[kept], d.region[kept], labels=list(regions))
         if kept.any()
-        else np.zeros((len(REGIONS), len(REGIONS)), int)
+        else np.zeros((len(regions), len(regions)), int)
     )
-    for (i, t), (j, p) in itertools.product(enumerate(REGIONS), repeat=2):
+    for (i, t), (j, p) in itertools.product(enumerate(regions), repeat=2):
         row[f"confusion_{t}__{p}"] = int(counts[i, j])
     return row

@@ -11,21 +11,22 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from gaze_pipeline.annotations import REGIONS  # noqa: E402
 from gaze_pipeline.evaluation import (
     GROUPS,
     confidence_tradeoff,
     confusion,
     overall,
     owlness_increase_correlation,
+    regions_of,
 )
 from gaze_pipeline.report.figures import glance_timeline_figure  # noqa: E402
-from gaze_pipeline.scheme import DEFAULT_SCHEME  # noqa: E402
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme, is_default  # noqa: E402
 from gaze_pipeline.warehouse.atomic import write_atomic  # noqa: E402
 
 LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
-SHORT = {"road": "road", "center_stack": "center\nstack", "instrument_cluster": "instrument\ncluster",
-         "rearview_mirror": "rearview\nmirror", "left": "left", "right": "right"}  # fmt: skip
+#: The regions whose glance recall the report's glance table shows under the paper's scheme (under
+#: another, every region's).
+PAPER_RECALLS = ("road", "rearview_mirror")
 
 
 #: What an undefined number shows in the report's tables (an accuracy with no decision kept, a group
@@ -60,14 +61,22 @@ def _save(fig: plt.Figure, path: Path) -> None:
     plt.close(fig)
 
 
+def _short(region: str) -> str:
+    """A region's name on a figure's axis: its words, one to a line."""
+    return DEFAULT_SCHEME.short_name(region)
+
+
 def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
+    regions = regions_of(results)  # the coding scheme's, however many
+    k = len(regions)
+    size = (11, 4.8) if k <= 6 else (11 + 1.1 * (k - 6), 4.8 + 0.55 * (k - 6))
+    fig, axes = plt.subplots(1, 2, figsize=size, layout="constrained")
     for ax, fs in zip(axes, ("head", "head_eye")):
         m = confusion(results, fs).to_numpy(float)
         share = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
         ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
-        for i in range(len(REGIONS)):
-            for j in range(len(REGIONS)):
+        for i in range(k):
+            for j in range(k):
                 ax.text(
                     j,
                     i,
@@ -79,20 +88,23 @@ def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
                 )
         acc = np.trace(m) / max(m.sum(), 1)
         ax.set_title(f"{LABEL[fs]}: {acc:.1%} of kept decisions (pooled, a repeat per driver)", fontsize=10)
-        ax.set_xticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
-        ax.set_yticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
+        ax.set_xticks(range(k), [_short(r) for r in regions], fontsize=8)
+        ax.set_yticks(range(k), [_short(r) for r in regions], fontsize=8)
         ax.set_xlabel("predicted")
         ax.set_ylabel("true")
     _save(fig, path)
 
 
 def _region_increase_figure(table: pd.DataFrame, path: Path) -> None:
+    regions = regions_of(table)
     head, both = table.set_index("features").loc["head"], table.set_index("features").loc["head_eye"]
-    inc = [both[f"accuracy_{r}"] - head[f"accuracy_{r}"] for r in REGIONS]
-    fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
-    ax.bar(range(6), np.array(inc) * 100, color=["#4c72b0" if v >= 0 else "#c44e52" for v in inc])
+    inc = [both[f"accuracy_{r}"] - head[f"accuracy_{r}"] for r in regions]
+    fig, ax = plt.subplots(
+        figsize=(7 if len(regions) <= 6 else 7 + 0.9 * (len(regions) - 6), 3.6), layout="constrained"
+    )
+    ax.bar(range(len(regions)), np.array(inc) * 100, color=["#4c72b0" if v >= 0 else "#c44e52" for v in inc])
     ax.axhline(0, color="black", lw=0.8)
-    ax.set_xticks(range(6), [SHORT[r] for r in REGIONS], fontsize=8)
+    ax.set_xticks(range(len(regions)), [_short(r) for r in regions], fontsize=8)
     ax.set_ylabel("accuracy increase (points)")
     ax.set_title("Increase in accuracy per region from adding eye pose")
     _save(fig, path)
@@ -254,6 +266,8 @@ class ReportInputs:
     vision : dict, optional
         The vision settings the features came from (``front_end``, ``pupil_method``); the report says
         which front end ran.
+    scheme : CodingScheme, default the paper's
+        The coding scheme the tables were labelled and scored with; the report names it.
     """
 
     results: pd.DataFrame
@@ -268,6 +282,7 @@ class ReportInputs:
     outside: pd.DataFrame | None = None
     outside_timelines: dict | None = None
     vision: dict | None = None
+    scheme: CodingScheme = DEFAULT_SCHEME
 
     @cached_property
     def overall(self) -> pd.DataFrame:
@@ -342,8 +357,8 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
     return [
         "# Gaze classification report",
         "",
-        f"Coding scheme {DEFAULT_SCHEME.name!r} (fingerprint {DEFAULT_SCHEME.fingerprint()}): regions "
-        f"{', '.join(DEFAULT_SCHEME.regions)}; on the road: {', '.join(DEFAULT_SCHEME.on_road)}.",
+        f"Coding scheme {inputs.scheme.name!r} (fingerprint {inputs.scheme.fingerprint()}): regions "
+        f"{', '.join(inputs.scheme.regions)}; on the road: {', '.join(inputs.scheme.on_road)}.",
         "",
         f"Leave-one-driver-out over {inputs.accuracy.driver.nunique()} eligible drivers, "
         f"{repeats}, random forests of {preset['n_estimators']} trees (depth "
@@ -429,8 +444,9 @@ def _screen_section(inputs: ReportInputs) -> list[str]:
 def _glance_section(inputs: ReportInputs) -> list[str]:
     if inputs.glance_summary is None:
         return []
+    recalls = PAPER_RECALLS if is_default(inputs.scheme) else inputs.scheme.regions
     shown = inputs.glance_summary[
-        ["method", "drivers", "recall_road", "recall_rearview_mirror", "recall_all", "precision_all",
+        ["method", "drivers", *[f"recall_{r}" for r in recalls], "recall_all", "precision_all",
          "onset_error_abs_s", "duration_error_abs_s", "share_error_points_median", "share_within",
          "kappa_median"]
     ]  # fmt: skip

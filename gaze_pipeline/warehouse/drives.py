@@ -17,6 +17,7 @@ import pandas as pd
 from gaze_pipeline.annotation_files import SETTINGS_FILE, ImportSettings, load_settings, read_annotations
 from gaze_pipeline.annotations import REGIONS, GlanceError, Glances
 from gaze_pipeline.errors import DriveError, TableSetError
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 
 #: The annotation files a drive folder may hold (one of them): the project's own format, an ELAN
 #: file, a BORIS project, a BORIS tabular export (:mod:`gaze_pipeline.annotation_files`).
@@ -126,12 +127,13 @@ class Drive:
     def settings(self) -> ImportSettings:
         return load_settings(*self.settings_files)
 
-    def read_glances(self, duration_s: float | None = None) -> Glances:
+    def read_glances(self, duration_s: float | None = None, scheme: CodingScheme = DEFAULT_SCHEME) -> Glances:
         """The drive's glances, from whichever annotation file it has (GlanceError if it has none or
-        it does not read; ``duration_s``: the video's length, past which annotations are refused)."""
+        it does not read; ``duration_s``: the video's length, past which annotations are refused;
+        ``scheme``: the coding scheme whose labels and aliases the codes must be)."""
         if self.glances is None:
             raise GlanceError(f"{self.folder}: unannotated (no {' or '.join(ANNOTATION_FILES)})")
-        return read_annotations(self.glances, self.settings, video=self.video, duration_s=duration_s)
+        return read_annotations(self.glances, self.settings, scheme, video=self.video, duration_s=duration_s)
 
     def content_hash(self) -> str:
         """SHA-256 of the video and the glance annotations: changes when either changes, and when
@@ -238,7 +240,10 @@ def scan_drives(root: str | Path) -> tuple[list[Drive], list[tuple[Path, str]]]:
 
 
 def driver_roster(
-    features: pd.DataFrame, min_frames_per_region: int = 120, annotated: dict[str, bool | None] | None = None
+    features: pd.DataFrame,
+    min_frames_per_region: int = 120,
+    annotated: dict[str, bool | None] | None = None,
+    regions: tuple[str, ...] = REGIONS,
 ) -> pd.DataFrame:
     """Per driver, usable frames per region and eligibility for training.
 
@@ -252,6 +257,8 @@ def driver_roster(
     annotated : dict, optional
         Per driver, whether its drive has a ``glances.csv`` (the tables' stamps record it). A driver
         missing here, or ``None``, is annotated when some frame of it has a label.
+    regions : tuple of str, default the paper's 6
+        The coding scheme's regions, in order: a driver needs the frames in every one.
 
     Returns
     -------
@@ -266,7 +273,7 @@ def driver_roster(
         else pd.DataFrame()
     )
     drivers = sorted(features.driver.unique()) if len(features) else []
-    counts = counts.reindex(index=drivers, columns=list(REGIONS), fill_value=0).astype(np.int64)
+    counts = counts.reindex(index=drivers, columns=list(regions), fill_value=0).astype(np.int64)
     out = counts.add_prefix("frames_").reset_index().rename(columns={"index": "driver"})
     out.insert(0, "driver", out.pop("driver"))
     out["usable_frames"] = (

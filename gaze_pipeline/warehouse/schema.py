@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from gaze_pipeline.annotations import LABELS, REGIONS
 from gaze_pipeline.markup import N_LANDMARKS
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 
 _KEY = [
     ("frame", pa.int64(), "0-based frame index in the video"),
@@ -98,9 +98,9 @@ def describe(table: str) -> dict[str, str]:
     return {name: doc for name, _, doc in TABLES[table]}
 
 
-def table_problems(name: str, df: pd.DataFrame) -> list[str]:
-    """What is wrong with a per-frame table: schema and dtypes, frame order, label vocabulary,
-    finite features. Empty when all is well."""
+def table_problems(name: str, df: pd.DataFrame, scheme: CodingScheme = DEFAULT_SCHEME) -> list[str]:
+    """What is wrong with a per-frame table: schema and dtypes, frame order, label vocabulary and
+    regions (``scheme``'s, default the paper's), finite features. Empty when all is well."""
     problems = []
     expected = arrow_schema(name)
     if list(df.columns) != expected.names:
@@ -116,13 +116,13 @@ def table_problems(name: str, df: pd.DataFrame) -> list[str]:
     if len(frames) > 1 and not np.all(np.diff(frames) > 0):
         problems.append("frame index is not strictly increasing")
     if "label" in df:
-        bad = set(df["label"].dropna()) - set(LABELS)
+        bad = set(df["label"].dropna()) - set(scheme.labels)
         if bad:
             problems.append(f"labels outside the vocabulary: {sorted(bad)}")
     if "region" in df:
-        bad = set(df["region"].dropna()) - set(REGIONS)
+        bad = set(df["region"].dropna()) - set(scheme.regions)
         if bad:
-            problems.append(f"regions outside the paper's six: {sorted(bad)}")
+            problems.append(f"regions outside scheme {scheme.name!r}'s {len(scheme.regions)}: {sorted(bad)}")
     if name == "features":
         numeric = df.drop(columns=["frame", "timestamp_s", "label", "region"])
         if not np.isfinite(numeric.to_numpy(dtype=float)).all():
