@@ -18,7 +18,6 @@ from pydantic import Field, model_validator
 
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline import glances as gm
-from gaze_pipeline.annotations import REGIONS
 from gaze_pipeline.features import DEFAULT_NORMALISATION, EYELIDS, NORMALISATIONS
 from gaze_pipeline.learning import (
     DEPLOYED_SALT,
@@ -37,7 +36,7 @@ from gaze_pipeline.learning import (
 )
 from gaze_pipeline.learning.forest_store import save_forest
 from gaze_pipeline.report import ReportInputs, write_report
-from gaze_pipeline.scheme import DEFAULT_SCHEME
+from gaze_pipeline.scheme import CodingScheme, versioned
 from gaze_pipeline.warehouse.drives import (
     MIN_ELIGIBLE,
     check_driver_id,
@@ -47,7 +46,7 @@ from gaze_pipeline.warehouse.drives import (
 )
 
 from . import metadata
-from .resources import Warehouse
+from .resources import SCHEME, Warehouse
 from .vision import driver_roster_asset, drivers_partitions, features
 
 HEAD_EYE = FEATURE_SETS["head_eye"]
@@ -61,6 +60,8 @@ CODE_VERSIONS = {
     "loso_folds": "3", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
     "correlation_screen": "1", "gaze_report": "7", "gaze_model": "5", "gaze_decisions": "3",
 }  # fmt: skip
+# Under a coding scheme other than the paper's, each carries the scheme's digest (as in vision.py).
+CODE_VERSIONS = {name: versioned(version, SCHEME) for name, version in CODE_VERSIONS.items()}
 # loso_folds 3, gaze_decisions 3, gaze_model 4: features centred on each driver's median by default.
 # gaze_decisions 2: a driver outside the eligible set gets gaze_model's forest (DEPLOYED_SALT).
 # gaze_model 3: its header keeps the pupil method and the glance prior. gaze_report 6: unannotated drives.
@@ -204,7 +205,7 @@ def loso_folds(
     why = why_not_eligible(warehouse.read_table("driver_roster"), driver)
     if why is not None:
         return dg.Output(
-            empty_results(),
+            empty_results(SCHEME.regions),
             metadata={"dagster/row_count": 0, "skipped": f"driver {driver} not eligible: {why}"},
         )
     start = time.perf_counter()
@@ -225,7 +226,7 @@ def loso_folds(
 
     results = loso_fold(
         feature_rows, driver, eligible, preset, frames_total, fps, n_jobs=evaluation.n_jobs, done=done,
-        on_repeat=save, others=others,
+        on_repeat=save, others=others, regions=SCHEME.regions,
     )  # fmt: skip
     results.attrs["fold_key"] = key
     warehouse.drop_saved_repeats(driver)
@@ -260,7 +261,7 @@ def loso_folds(
 )
 def loso_results(warehouse: Warehouse) -> dg.Output:
     eligible = _eligible(warehouse)
-    results = combine_folds(warehouse.read_partitions("loso_folds"), eligible)
+    results = combine_folds(warehouse.read_partitions("loso_folds"), eligible, SCHEME.regions)
     return dg.Output(
         results,
         metadata={
@@ -344,6 +345,7 @@ def correlation_screen(warehouse: Warehouse) -> dg.Output:
         warehouse.read_partitions("pruning_flags"),
         warehouse.read_table("owlness"),
         accuracy,
+        SCHEME,
     )
     screen = ev.correlation_screen(summaries)
     return dg.Output(
@@ -434,6 +436,7 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
         results, accuracy, groups, summary, screen, thresholds, evaluation.resolve().as_dict(),
         *_glances(warehouse, sorted(accuracy.driver)), *_outside(warehouse),
         vision=_vision_settings(warehouse, sorted(accuracy.driver)),
+        scheme=_scheme(warehouse, sorted(accuracy.driver)),
     )  # fmt: skip
     path = write_report(warehouse.folder("gaze_report"), inputs)
     table = inputs.overall.set_index("features")
@@ -465,9 +468,9 @@ def _vision_settings(warehouse: Warehouse, drivers: list[str]) -> dict:
     return json.loads(next(iter(found)))
 
 
-def _scheme_record(warehouse: Warehouse, drivers: list[str]) -> dict:
-    """The coding scheme the drivers' features were labelled with, as a model header records it: the
-    default scheme with the label -> region mapping their stamps record (one for all)."""
+def _scheme(warehouse: Warehouse, drivers: list[str]) -> CodingScheme:
+    """The coding scheme the drivers' features were labelled with: the code location's scheme with
+    the label -> region mapping their stamps record (one for all)."""
     found = {
         json.dumps((warehouse.stamp("features", d) or {}).get("region_of_label"), sort_keys=True)
         for d in drivers
@@ -478,7 +481,7 @@ def _scheme_record(warehouse: Warehouse, drivers: list[str]) -> dict:
             "rematerialize features for them with one mapping"
         )
     mapping = json.loads(next(iter(found)))
-    return (DEFAULT_SCHEME.with_mapping(mapping) if mapping else DEFAULT_SCHEME).as_dict()
+    return SCHEME.with_mapping(mapping) if mapping else SCHEME
 
 
 @dg.asset(
@@ -505,14 +508,17 @@ def gaze_model(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mater
     )
     # What `gaze-pipeline classify` needs besides the forest: the vision settings its features came
     # from (a run with others is refused) and the glance HMM's prior from the annotated drives.
-    prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", eligible, columns=gm.FLAG_COLUMNS))
+    scheme = _scheme(warehouse, eligible)
+    prior = gm.estimate_prior(
+        warehouse.read_partitions("pruning_flags", eligible, columns=gm.FLAG_COLUMNS), scheme=scheme
+    )
     about = {
         "preset": preset.as_dict(),
         "training_frames": frames,
         "drivers": eligible,
         "vision": _vision_settings(warehouse, eligible),
         "glance_prior": prior.as_dict(),
-        "scheme": _scheme_record(warehouse, eligible),  # classify refuses a model of another scheme
+        "scheme": scheme.as_dict(),  # classify refuses a model of another scheme
     }
     # Only what prediction needs, thresholds as float32 rounded down: 26.6 MB for a paper-size forest on
     # 35 drivers against 1163 MB pickled and 136 MB joblib-xz (benchmarks/model_size.py).
@@ -549,7 +555,7 @@ def gaze_decisions(
     driver = check_driver_id(context.partition_key)
     eligible = _eligible(warehouse)
     data = warehouse.read_partitions("features", sorted(set(eligible) | {driver}))
-    out = decisions_for_driver(data, driver, eligible, evaluation.resolve())
+    out = decisions_for_driver(data, driver, eligible, evaluation.resolve(), SCHEME.regions)
     kept = out[out.kept & out.true_region.notna()]
     held_out = driver in eligible
     forest = (
@@ -567,7 +573,7 @@ def gaze_decisions(
             "accuracy_kept": float((kept.region == kept.true_region).mean()) if len(kept) else float("nan"),
             "regions": metadata.table(
                 out.region.value_counts(normalize=True)
-                .reindex(list(REGIONS), fill_value=0.0)
+                .reindex(list(SCHEME.regions), fill_value=0.0)
                 .rename_axis("region")
                 .to_frame("share of decisions"),
                 index=True,

@@ -15,22 +15,27 @@ from gaze_pipeline.annotation_files import glances_of_table, write_for_correctio
 from gaze_pipeline.learning import frame_rate
 from gaze_pipeline.ranking import rank_for_annotation
 from gaze_pipeline.report.figures import glance_timeline_figure
+from gaze_pipeline.scheme import versioned
 from gaze_pipeline.warehouse.drives import check_driver_id, drive_folder, find_video, roster_annotated
 
 from . import metadata
 from .evaluation import NIGHTLY, TIMELINE_SOURCES, EvaluationSettings, _eligible, gaze_decisions
-from .resources import Warehouse, drives_dir
+from .resources import SCHEME, Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions
 
 #: Bump an asset's number when the same inputs would give different outputs (see evaluation.py).
 # glance_tables 3: NaN, not 0, for what an unannotated drive cannot be compared with.
 # predicted_glances 3: writes the glances for correction (_glances.eaf, _glances.boris) beside them.
 # glance_tables 4, glance_summary 3: the per-frame kappa against the annotation (the model as a coder).
+# Under a coding scheme other than the paper's, each carries the scheme's digest (see vision.py).
 CODE_VERSIONS = {
-    "predicted_glances": "3",
-    "glance_tables": "4",
-    "glance_summary": "3",
-    "annotation_ranking": "1",
+    name: versioned(version, SCHEME)
+    for name, version in {
+        "predicted_glances": "3",
+        "glance_tables": "4",
+        "glance_summary": "3",
+        "annotation_ranking": "1",
+    }.items()
 }
 
 
@@ -97,15 +102,19 @@ def predicted_glances(
     flags, _ = warehouse.read_partition("pruning_flags", driver, columns=gm.FLAG_COLUMNS)
     decisions, _ = warehouse.read_partition("gaze_decisions", driver)
     others = [d for d in _eligible(warehouse) if d != driver]
-    prior = gm.estimate_prior(warehouse.read_partitions("pruning_flags", others, columns=gm.FLAG_COLUMNS))
+    prior = gm.estimate_prior(
+        warehouse.read_partitions("pruning_flags", others, columns=gm.FLAG_COLUMNS), scheme=SCHEME
+    )
     flags = flags.sort_values("frame")
     if not np.array_equal(flags.frame.to_numpy(), np.arange(len(flags))):
         raise ValueError(
             f"driver {driver}: pruning_flags lacks frames; rematerialize process_driver for {driver}"
         )
     fps = frame_rate(flags.frame, flags.timestamp_s)
-    obs = gm.observations_from_decisions(decisions, len(flags), fps)
-    reference = gm.label_codes(flags.label.to_numpy(dtype=object, na_value=None))
+    obs = gm.observations_from_decisions(decisions, len(flags), fps, SCHEME.regions)
+    reference = gm.label_codes(
+        flags.label.to_numpy(dtype=object, na_value=None), SCHEME.region_of_label, SCHEME.regions
+    )
     glances = gm.drive_glances(
         obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
     )
@@ -158,7 +167,7 @@ def glance_tables(config: GlanceConfig, predicted_glances: pd.DataFrame):
     # A drive with no annotated glance (unannotated, or nothing coded in the 6 regions) has nothing
     # to be scored against: its comparisons are NaN, its predicted metrics stand.
     annotated = bool((predicted_glances.source == "annotated").any())
-    scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s, annotated)
+    scores, metrics = gm.drive_glance_tables(predicted_glances, config.max_gap_s, annotated, SCHEME)
     default_row = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].iloc[0]
     mine = metrics[metrics.method == gm.DEFAULT_METHOD].set_index("metric")
     recall = (
@@ -207,7 +216,9 @@ def glance_summary(warehouse: Warehouse) -> dg.Output:
         raise FileNotFoundError(
             f"glance_scores missing for eligible drivers {', '.join(missing)}: run evaluate_driver for them"
         )
-    summary = gm.population_summary(scores, warehouse.read_partitions("glance_metrics", eligible))
+    summary = gm.population_summary(
+        scores, warehouse.read_partitions("glance_metrics", eligible), regions=SCHEME.regions
+    )
     return dg.Output(
         summary,
         metadata={"dagster/row_count": len(summary), "summary": metadata.table(summary, floatfmt=".2f")},

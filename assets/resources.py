@@ -11,6 +11,7 @@ import pandas as pd
 import pyarrow as pa
 from pydantic import Field
 
+from gaze_pipeline.scheme import active_scheme
 from gaze_pipeline.vision.previews import (
     DEFAULT_POLICY,
     POLICIES,
@@ -29,6 +30,11 @@ from gaze_pipeline.warehouse.partitions import (
 )
 from gaze_pipeline.warehouse.stamps import read_stamp
 from gaze_pipeline.warehouse.table_sets import SET_TABLES, VISION_TABLES
+
+#: The code location's coding scheme: the file $GAZE_SCHEME names, else the paper's. Read once, as the
+#: code location loads, because the assets' code versions carry it (a scheme changed by the operator
+#: takes a reload, and then marks what the old one wrote stale).
+SCHEME = active_scheme()
 
 
 def drives_dir() -> Path:

@@ -9,14 +9,8 @@ import numpy as np
 import pandas as pd
 from pydantic import Field, field_validator
 
-from gaze_pipeline.annotations import (
-    DEFAULT_REGION_OF_LABEL,
-    LABELS,
-    MIN_COVERAGE,
-    REGIONS,
-    coverage,
-    coverage_problem,
-)
+from gaze_pipeline.annotations import MIN_COVERAGE, coverage, coverage_problem
+from gaze_pipeline.scheme import is_default, versioned
 from gaze_pipeline.vision.extract import (
     DEFAULT_FRONT_END,
     FRONT_ENDS,
@@ -35,7 +29,7 @@ from gaze_pipeline.warehouse.stamps import check_stamps, set_id
 from gaze_pipeline.warehouse.table_sets import VISION_TABLES
 
 from . import metadata
-from .resources import Previews, Warehouse, drives_dir
+from .resources import SCHEME, Previews, Warehouse, drives_dir
 
 drivers_partitions = dg.DynamicPartitionsDefinition(name="drivers")
 
@@ -47,7 +41,18 @@ PER_DRIVER_TABLES = VISION_TABLES
 # vision_tables 2: dlib's threshold 0 and the tracker of issue 24 give other tables for the same drive.
 # vision_tables 3: the tables record their front end (dlib or mesh), so every set id changes.
 # driver_roster 2: the annotated column; usable_frames counts every usable frame, labelled or not.
-CODE_VERSIONS = {"vision_tables": "3", "features": "1", "driver_roster": "2"}
+# Under a coding scheme other than the paper's, each carries the scheme's digest (versioned): another
+# scheme reads other labels from the same drive, so what the old one wrote shows stale.
+CODE_VERSIONS = {
+    step: versioned(version, SCHEME)
+    for step, version in {"vision_tables": "3", "features": "1", "driver_roster": "2"}.items()
+}
+
+
+def _scheme_stamp() -> dict:
+    """What a table's stamp records of the coding scheme: nothing under the paper's (the tables it
+    always wrote, byte for byte; a stamp without a scheme is the paper's), else the scheme."""
+    return {} if is_default(SCHEME) else {"scheme": SCHEME.as_dict()}
 
 
 class VisionConfig(dg.Config):
@@ -74,21 +79,22 @@ class FeaturesConfig(dg.Config):
     """Step 4."""
 
     region_of_label: dict[str, str] = Field(
-        default=dict(DEFAULT_REGION_OF_LABEL),
-        description="The study's labels (gaze_pipeline.annotations.LABELS) to the paper's 6 regions; labels "
-        "left out (by default uncodable and other) are excluded.",
+        default=dict(SCHEME.region_of_label),
+        description="The coding scheme's labels to its regions (by default the scheme's own mapping: the "
+        "paper's 11 labels to its 6 regions, unless GAZE_SCHEME names another scheme); labels left out (by "
+        "default the scheme's excluded ones, the paper's uncodable and other) are excluded.",
     )
 
     @field_validator("region_of_label")
     @classmethod
     def _known(cls, mapping: dict[str, str]) -> dict[str, str]:
-        labels = sorted(set(mapping) - set(LABELS))
-        regions = sorted({r for r in mapping.values() if r not in REGIONS})
+        labels = sorted(set(mapping) - set(SCHEME.labels))
+        regions = sorted({r for r in mapping.values() if r not in SCHEME.regions})
         problems = []
         if labels:
-            problems.append(f"labels outside the vocabulary {list(LABELS)}: {labels}")
+            problems.append(f"labels outside the vocabulary {list(SCHEME.labels)}: {labels}")
         if regions:
-            problems.append(f"regions outside {list(REGIONS)}: {regions}")
+            problems.append(f"regions outside {list(SCHEME.regions)}: {regions}")
         if problems:
             raise ValueError("; ".join(problems))
         return mapping
@@ -172,11 +178,11 @@ def vision_tables(
 ):
     drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
     info = probe_video(drive.video)
-    glances = drive.read_glances(info.frame_count / info.fps) if drive.annotated else None
+    glances = drive.read_glances(info.frame_count / info.fps, SCHEME) if drive.annotated else None
     content = drive.content_hash()
     settings = vision_settings(config.vision, config.pupil_method)
     stamp = {"driver": drive.driver_id, "content_hash": content, "set": set_id(content, settings)}
-    stamp |= {"vision": settings, "annotated": drive.annotated}
+    stamp |= {"vision": settings, "annotated": drive.annotated} | _scheme_stamp()
     keep: list[tuple[int, np.ndarray, object]] = []
     step = max(1, info.frame_count // 4)
 
@@ -229,7 +235,7 @@ def vision_tables(
     for name in PER_DRIVER_TABLES:
         df = getattr(tables, name)
         yield dg.MaterializeResult(asset_key=name, metadata=metas[name])
-        yield _check(name, table_problems(name, df))
+        yield _check(name, table_problems(name, df, SCHEME))
     floor = config.face_found_warning_floor
     yield dg.AssetCheckResult(
         asset_key="landmarks",
@@ -289,7 +295,7 @@ def features(
     )
     df = build_features(landmarks, pupils, pruning_flags, config.region_of_label)
     df.attrs["gaze_stamp"] = stamp | {"table": "features", "region_of_label": config.region_of_label}
-    per_region = df.region.value_counts().reindex(list(REGIONS), fill_value=0)
+    per_region = df.region.value_counts().reindex(list(SCHEME.regions), fill_value=0)
     yield dg.Output(
         df,
         metadata={
@@ -302,7 +308,7 @@ def features(
             "preview": _preview(df, ["frame", "x30", "y30", "right_pupil_x", "right_pupil_y", "region"]),
         },
     )
-    yield _check("features", table_problems("features", df))
+    yield _check("features", table_problems("features", df, SCHEME))
 
 
 @dg.asset(
@@ -322,7 +328,7 @@ def driver_roster_asset(config: RosterConfig, warehouse: Warehouse) -> dg.Output
     drivers = sorted(features.driver.astype(str).unique())
     # Whether each drive had a glances.csv, as its vision pass recorded (None in older tables).
     annotated = {d: (warehouse.stamp("features", d) or {}).get("annotated") for d in drivers}
-    df = driver_roster(features, config.min_frames_per_region, annotated)
+    df = driver_roster(features, config.min_frames_per_region, annotated, SCHEME.regions)
     return dg.Output(
         df,
         metadata={

@@ -53,11 +53,14 @@ def add_scheme_arg(parser: argparse.ArgumentParser, what: str) -> None:
     )
 
 
-def scheme_of(args: argparse.Namespace):
-    """The ``--scheme`` file's :class:`~gaze_pipeline.scheme.CodingScheme`, else the default."""
-    from gaze_pipeline.scheme import DEFAULT_SCHEME, read_scheme
+def scheme_of(args: argparse.Namespace, project: bool = True):
+    """The ``--scheme`` file's :class:`~gaze_pipeline.scheme.CodingScheme`, else the project's
+    (``$GAZE_SCHEME``, else the paper's; with ``project`` False, the paper's)."""
+    from gaze_pipeline.scheme import DEFAULT_SCHEME, active_scheme, read_scheme
 
-    return read_scheme(args.scheme) if args.scheme else DEFAULT_SCHEME
+    if args.scheme:
+        return read_scheme(args.scheme)
+    return active_scheme() if project else DEFAULT_SCHEME
 
 
 def import_settings(args: argparse.Namespace, tier: str | None = None) -> ImportSettings:
@@ -103,7 +106,7 @@ def cmd_agree(args: argparse.Namespace) -> int:
 
         info = probe_video(args.video)
         fps, duration = info.fps, info.frame_count / info.fps
-    scheme = scheme_of(args) if args.scheme or args.regions else None
+    scheme = scheme_of(args, project=False) if args.scheme or args.regions else None
     codings = []
     for path, tier in ((args.a, args.tier_a), (b_path, args.tier_b)):
         glances = read_annotations(path, import_settings(args, tier), scheme, args.video, duration)

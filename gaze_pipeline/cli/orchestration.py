@@ -5,6 +5,7 @@ import os
 import sys
 from pathlib import Path
 
+from gaze_pipeline.annotation_files import commands as coding
 from gaze_pipeline.cli._common import (
     NONNEGATIVE_INT,
     POSITIVE_FLOAT,
@@ -48,10 +49,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     import subprocess
     import time
 
+    from gaze_pipeline.scheme import SCHEME_VARIABLE
     from gaze_pipeline.synth import render_population
     from gaze_pipeline.warehouse.drives import data_dir
 
     start = time.perf_counter()
+    scheme = coding.scheme_of(args)  # --scheme, else $GAZE_SCHEME, else the paper's; checked first
     drives = data_dir() / "drives"
     for folder, what in ((data_dir(), "the data folder (GAZE_DATA_DIR)"), (drives, "its drives folder")):
         if folder.exists() and not folder.is_dir():
@@ -60,11 +63,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
     env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}  # checked first
     if not drives.is_dir() or not any(p.is_dir() and not p.name.startswith(".") for p in drives.iterdir()):
         print(f"rendering {args.drivers} sample drives of {args.seconds:g} s into {drives}")
-        render_population(args.drivers, args.seconds, args.seed, drives, progress=not args.quiet)
+        render_population(
+            args.drivers, args.seconds, args.seed, drives, progress=not args.quiet, scheme=scheme
+        )
     else:
         print(f"using the drives already in {drives}")
     env["GAZE_NORMALISATION"] = args.normalisation
     env["GAZE_VISION"] = args.vision
+    if scheme.path is not None and (args.scheme or env.get(SCHEME_VARIABLE)):
+        # Absolute: the Dagster processes run from the project folder.
+        env[SCHEME_VARIABLE] = str(Path(scheme.path).resolve())
+        print(f"coding scheme {scheme.describe()} ({SCHEME_VARIABLE}={env[SCHEME_VARIABLE]})")
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
     cmd += ["--vision-only"] if args.vision_only else []
@@ -169,6 +178,11 @@ def _add_demo(sub) -> None:
         "exactly)",
     )
     _vision_arg(p)
+    coding.add_scheme_arg(
+        p,
+        "the coding scheme of the whole run, set for the code location as GAZE_SCHEME: the sample drives' "
+        "labels, the regions the forests learn, the report's (default: $GAZE_SCHEME, else the paper's)",
+    )
     p.add_argument("--jobs", type=POSITIVE_INT, default=2, help="drivers processed at once (default 2)")
     p.add_argument(
         "--vision-only",

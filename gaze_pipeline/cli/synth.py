@@ -4,6 +4,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from gaze_pipeline.annotation_files import commands as coding
 from gaze_pipeline.cli._common import (
     NONNEGATIVE_INT,
     POSITIVE_FLOAT,
@@ -16,6 +17,7 @@ from gaze_pipeline.cli._common import (
 def cmd_synth(args: argparse.Namespace) -> int:
     from gaze_pipeline.synth import render_population
 
+    scheme = coding.scheme_of(args)  # a file that does not read: one line, before any work
     writable_folder(args.out, "--out")
     if args.faces is not None and not args.faces.is_dir():
         raise UsageError(f"--faces {args.faces}: not a folder; give a folder of frontal face photos")
@@ -32,12 +34,13 @@ def cmd_synth(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         progress=not args.quiet,
         on_refused=refused,
+        scheme=scheme,
     )
     frames = sum(d.frames for d in drives)
     cpu = sum(d.seconds_spent for d in drives)
     print(
         f"rendered {len(drives)} drives ({frames} frames, {frames / max(cpu, 1e-9):.0f} frames/s per core) "
-        f"into {args.out}"
+        f"into {args.out}, coded in scheme {scheme.describe()}"
     )
     return 0
 
@@ -61,6 +64,11 @@ def _add_synth(sub) -> None:
         type=Path,
         metavar="DIR",
         help="folder of frontal face photos to use instead of the scikit-image astronaut",
+    )
+    coding.add_scheme_arg(
+        p,
+        "the glances' labels and regions, looked at toward each region's direction (default: $GAZE_SCHEME, "
+        "else the paper's)",
     )
     p.add_argument("--jobs", type=POSITIVE_INT, help="drivers rendered in parallel (default: CPU count)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -251,6 +251,8 @@ def _add_classify(sub) -> None:
         "system deciding during the drive must (default: the whole video; benchmarks/centring_window.py "
         "measures the cost)",
     )
-    coding.add_scheme_arg(p, "the run's; a model trained on another is refused (default: the paper's)")
+    coding.add_scheme_arg(
+        p, "the run's; a model trained on another is refused (default: $GAZE_SCHEME, else the paper's)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_classify)
