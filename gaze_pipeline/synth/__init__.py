@@ -32,7 +32,15 @@ import pyarrow.parquet as pq
 
 from gaze_pipeline.annotations import region_of, write_glances
 from gaze_pipeline.markup import N_LANDMARKS
-from gaze_pipeline.synth.behaviour import VEHICLES, Strategy, glance_sequence, simulate_motion
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme, is_default
+from gaze_pipeline.synth.behaviour import (
+    VEHICLES,
+    GlancePlan,
+    Strategy,
+    glance_plan,
+    glance_sequence,
+    simulate_motion,
+)
 from gaze_pipeline.synth.face_model import (
     FaceModel,
     Identity,
@@ -58,6 +66,7 @@ __all__ = [
     "DriverSpec",
     "FPS",
     "FaceModel",
+    "GlancePlan",
     "HEIGHT",
     "HeadRenderer",
     "Identity",
@@ -68,6 +77,7 @@ __all__ = [
     "VIDEO_BITRATE",
     "WIDTH",
     "build_face_model",
+    "glance_plan",
     "glance_sequence",
     "open_drive_writer",
     "plan_population",
@@ -184,9 +194,11 @@ def render_drive(
     seconds: float,
     out: str | Path,
     on_frames: Callable[[int], None] | None = None,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> RenderedDrive:
     """Render one drive folder ``out/<driver_id>`` (written to a temporary folder, then renamed,
-    so a half-rendered drive never appears where the pipeline looks)."""
+    so a half-rendered drive never appears where the pipeline looks); its glances are coded in
+    ``scheme`` (default the paper's), toward its directions."""
     import time
 
     start = time.perf_counter()
@@ -198,8 +210,11 @@ def render_drive(
     rng = np.random.default_rng(spec.seed)
     n = int(round(seconds * FPS))
     light = simulate_lighting(rng, n, FPS)
-    glances = glance_sequence(rng, seconds, clear=light.clear(spec.glasses), fps=FPS)
-    motion = simulate_motion(rng, glances, spec.strategy, spec.vehicle, n, FPS, squint=light.glare > 0)
+    plan = glance_plan(scheme)
+    glances = glance_sequence(rng, seconds, clear=light.clear(spec.glasses), fps=FPS, plan=plan)
+    motion = simulate_motion(
+        rng, glances, spec.strategy, spec.vehicle, n, FPS, squint=light.glare > 0, plan=plan
+    )
     renderer = HeadRenderer(model, spec)
 
     landmarks = np.zeros((n, N_LANDMARKS, 2))
@@ -245,7 +260,7 @@ def render_drive(
         "eye_openness": motion.openness,
         "lens_reflection": reflection,
         "label": motion.label.astype(str),
-        "region": region_of(motion.label),
+        "region": region_of(motion.label, scheme.region_of_label),
         "light": condition,
         "detectable": (np.abs(face_yaw) <= DETECTABLE_YAW)
         & (np.abs(face_pitch) <= DETECTABLE_PITCH)
@@ -254,6 +269,8 @@ def render_drive(
     pq.write_table(pa.table(columns), tmp / "truth.parquet")
     write_glances(tmp / "glances.csv", glances)
     meta = spec.as_dict() | {"seconds": seconds, "fps": FPS, "frames": n, "width": WIDTH, "height": HEIGHT}
+    if not is_default(scheme):  # the paper's drives keep the drive.json they always had
+        meta["scheme"] = scheme.as_dict()
     (tmp / "drive.json").write_text(json.dumps(meta, indent=2) + "\n")
     if final.exists():
         shutil.rmtree(final)
@@ -264,13 +281,15 @@ def render_drive(
 _MODELS: dict[str, FaceModel] = {}
 
 
-def _render_worker(spec: DriverSpec, seconds: float, out: str, faces_dir: str | None) -> RenderedDrive:
+def _render_worker(
+    spec: DriverSpec, seconds: float, out: str, faces_dir: str | None, scheme: CodingScheme
+) -> RenderedDrive:
     # Build each source face model once per worker process.
     if spec.photo not in _MODELS:
         for name, gray in source_photos(faces_dir):
             if name == spec.photo:
                 _MODELS[name] = build_face_model(gray, name)
-    return render_drive(spec, _MODELS[spec.photo], seconds, out)
+    return render_drive(spec, _MODELS[spec.photo], seconds, out, scheme=scheme)
 
 
 def render_population(
@@ -282,12 +301,15 @@ def render_population(
     jobs: int | None = None,
     progress: bool = True,
     on_refused: Callable[[str, str], None] | None = None,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> list[RenderedDrive]:
     """Render ``drivers`` drive folders under ``out``, ``jobs`` drivers at a time.
 
     The same ``seed`` gives the same truth and the same frames, whatever ``jobs`` is. A photo of
     ``faces_dir`` that cannot serve as a source face is left out and passed, with the reason, to
-    ``on_refused(name, reason)``; SourcePhotoError when none can.
+    ``on_refused(name, reason)``; SourcePhotoError when none can. The glances are coded in
+    ``scheme`` (default the paper's); the same seed gives the same drivers (faces, owlness,
+    vehicles) under any scheme.
     """
     from tqdm import tqdm
 
@@ -306,11 +328,11 @@ def render_population(
     with tqdm(total=total, unit="frame", desc="rendering drives", disable=not progress) as bar:
         if jobs == 1:
             for spec in specs:
-                done.append(render_drive(spec, models[spec.photo], seconds, out, bar.update))
+                done.append(render_drive(spec, models[spec.photo], seconds, out, bar.update, scheme))
         else:
             faces = None if faces_dir is None else str(faces_dir)
             with ProcessPoolExecutor(jobs) as pool:
-                futures = [pool.submit(_render_worker, s, seconds, str(out), faces) for s in specs]
+                futures = [pool.submit(_render_worker, s, seconds, str(out), faces, scheme) for s in specs]
                 for f in as_completed(futures):
                     drive = f.result()
                     bar.update(drive.frames)

@@ -4,7 +4,8 @@ A driver's owlness alpha in [0, 1] splits each gaze shift between the head (alph
 (1 - alpha); the eyes rotate at most ``eye_limit`` degrees in the head, so far targets force the
 head to move. Glances follow a semi-Markov sequence: road glances alternate with off-road glances
 of realistic durations, off-road regions are drawn to keep every region well represented, and
-occasional uncodable / other periods exercise the 11 -> 6 label mapping.
+occasional uncodable / other periods exercise the 11 -> 6 label mapping. Under another coding
+scheme (:func:`glance_plan`) the glances are drawn in its regions and labels, toward its directions.
 Angles are degrees: yaw positive to the driver's right, pitch positive up.
 """
 
@@ -13,6 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from gaze_pipeline.annotations import Glances
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme, is_default
 
 #: Per vehicle: the camera's placement (yaw and pitch of the driver's road-facing head as the camera
 #: sees it; the camera sits low on the dashboard, right of the steering wheel in the Equinox, left
@@ -41,6 +43,61 @@ SUB_LABELS = {
     "left": (("left", 0.7), ("left_blindspot", 0.3)),
     "right": (("right", 0.5), ("right_blindspot", 0.2), ("passenger", 0.3)),
 }
+
+
+@dataclass(frozen=True)
+class GlancePlan:
+    """What a rendered driver's glances are drawn from, under one coding scheme.
+
+    Attributes
+    ----------
+    road : str
+        The label of a road glance (the glances between the others).
+    away : tuple of str
+        The regions of the glances between road glances, each drawn to keep them evenly seen.
+    sub_labels : dict of str to tuple of (str, float)
+        Per region with several labels: each label and its probability.
+    excluded : tuple of str
+        The labels without a region, of the occasional glance that is neither trained on nor scored.
+    directions : dict of str to dict of str to (float, float)
+        Per vehicle, each label's gaze direction (yaw, pitch), degrees.
+    """
+
+    road: str
+    away: tuple[str, ...]
+    sub_labels: dict[str, tuple[tuple[str, float], ...]]
+    excluded: tuple[str, ...]
+    directions: dict[str, dict[str, tuple[float, float]]]
+
+
+#: The paper's scheme as the renderer has always drawn it: per-vehicle directions of each label.
+PAPER_PLAN = GlancePlan(
+    "road", OFF_ROAD, SUB_LABELS, ("uncodable", "other"), {v: VEHICLES[v]["directions"] for v in VEHICLES}
+)
+
+
+def glance_plan(scheme: CodingScheme = DEFAULT_SCHEME) -> GlancePlan:
+    """The glances a rendered drive is drawn from under ``scheme``.
+
+    The paper's scheme gives :data:`PAPER_PLAN`, so its drives render as they always have. Another
+    scheme's road glances take the first label of its first on-road region; every other region is
+    looked at in turn, a region's labels equally often, each label toward its region's
+    ``direction`` (the same in both vehicles: the camera's placement still differs).
+    """
+    if is_default(scheme):
+        return PAPER_PLAN
+    labels_of = {
+        r: [label for label in scheme.labels if scheme.region_of_label.get(label) == r]
+        for r in scheme.regions
+    }
+    road_region = scheme.on_road[0]
+    away = tuple(r for r in scheme.regions if r != road_region)
+    subs = {r: tuple((label, 1 / len(ls)) for label in ls) for r, ls in labels_of.items() if len(ls) > 1}
+    excluded = tuple(label for label in scheme.labels if label not in scheme.region_of_label)
+    directions = {label: scheme.directions[r] for label, r in scheme.region_of_label.items()}
+    return GlancePlan(
+        labels_of[road_region][0], away, subs, excluded, {v: dict(directions) for v in VEHICLES}
+    )
 
 
 @dataclass(frozen=True)
@@ -80,9 +137,13 @@ class Strategy:
 
 
 def glance_sequence(
-    rng: np.random.Generator, seconds: float, clear: np.ndarray | None = None, fps: float = 30.0
+    rng: np.random.Generator,
+    seconds: float,
+    clear: np.ndarray | None = None,
+    fps: float = 30.0,
+    plan: GlancePlan = PAPER_PLAN,
 ) -> Glances:
-    """A semi-Markov glance sequence of ``seconds`` with the study's 11 labels.
+    """A semi-Markov glance sequence of ``seconds`` with the study's 11 labels (or ``plan``'s).
 
     Road glances last ~0.6 s (lognormal, 0.4-3 s), off-road glances mostly 0.5-2 s with some up to
     4 s; the next off-road region is nearly always the one seen least so far, so a 60-s drive has
@@ -98,29 +159,33 @@ def glance_sequence(
         those, so a bridge or a glare spell does not take one region's share of a short drive.
     fps : float, default 30
         Frame rate of ``clear``.
+    plan : GlancePlan, default the paper's
+        The coding scheme's regions and labels (:func:`glance_plan`).
     """
     starts, ends, labels = [], [], []
     t = 0.0
-    time_in = dict.fromkeys(OFF_ROAD, 0.0)
+    away = plan.away
+    time_in = dict.fromkeys(away, 0.0)
     on_road = True
     while t < seconds:
         if on_road:
-            label = "road"
+            label = plan.road
             duration = float(np.clip(rng.lognormal(np.log(0.6), 0.4), 0.4, 3.0))
-        elif rng.random() < 0.04:
-            label = "uncodable" if rng.random() < 0.5 else "other"
+        elif plan.excluded and rng.random() < 0.04:
+            # floor(u * n): for the paper's two labels, u < 0.5 is uncodable, as it always was.
+            label = plan.excluded[int(rng.random() * len(plan.excluded))]
             duration = float(rng.uniform(0.4, 1.0))
         else:
-            seen = np.array([time_in[r] for r in OFF_ROAD])
+            seen = np.array([time_in[r] for r in away])
             least = np.flatnonzero(seen == seen.min())
-            pick = rng.choice(least) if rng.random() < 0.95 else rng.integers(len(OFF_ROAD))
-            region = OFF_ROAD[int(pick)]
+            pick = rng.choice(least) if rng.random() < 0.95 else rng.integers(len(away))
+            region = away[int(pick)]
             duration = float(np.clip(rng.lognormal(np.log(1.5), 0.45), 0.5, 4.0))
             lit = None if clear is None else clear[int(t * fps) : int(min(t + duration, seconds) * fps)]
             time_in[region] += duration * (float(lit.mean()) if lit is not None and lit.size else 1.0)
             label = region
-            if region in SUB_LABELS:
-                names, weights = zip(*SUB_LABELS[region])
+            if region in plan.sub_labels:
+                names, weights = zip(*plan.sub_labels[region])
                 label = names[rng.choice(len(names), p=np.array(weights))]
         end = min(t + duration, seconds)
         starts.append(round(t, 3))
@@ -152,6 +217,7 @@ def simulate_motion(
     n: int,
     fps: float,
     squint: np.ndarray | None = None,
+    plan: GlancePlan = PAPER_PLAN,
 ) -> Motion:
     """Head and eye trajectories that follow the glance sequence.
 
@@ -159,8 +225,9 @@ def simulate_motion(
     set by the owlness); the eyes make up the difference within their limits. Blinks close the
     lids for 0.1-0.3 s about every 4 s, and so does ``squint`` (shape (n,), bool: frames where the
     driver squints, e.g. into glare); the lids' following of the eyes up and down is the renderer's.
+    ``plan`` holds each label's direction in the vehicle (default the paper's labels').
     """
-    directions = VEHICLES[vehicle]["directions"]
+    directions = plan.directions[vehicle]
     t = np.arange(n) / fps
     label = glances.label_at(t)
     # Per-glance targets: gaze direction and the head's share of it.
@@ -170,7 +237,7 @@ def simulate_motion(
         idx = (t >= start) & (t < end)
         if lab in directions:
             target = np.array(directions[lab], float) + rng.normal(0, strategy.direction_noise, 2)
-        else:  # uncodable / other: somewhere unremarkable
+        else:  # uncodable / other (a label without a region): somewhere unremarkable
             target = rng.uniform([-20, -25], [20, 10])
         alpha = float(np.clip(rng.normal(strategy.owlness, strategy.owlness_noise), 0, 1))
         head = alpha * target
