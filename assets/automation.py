@@ -18,7 +18,7 @@ from .evaluation import (
     owlness_asset,
 )
 from .glances import annotation_ranking, glance_summary, glance_tables, predicted_glances
-from .resources import Warehouse, drives_dir
+from .resources import SCHEME, Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
 process_driver = dg.define_asset_job(
@@ -105,7 +105,7 @@ def new_drives(context: dg.SensorEvaluationContext, warehouse: Warehouse) -> dg.
     (materialized by ``gaze-pipeline demo``, or by a run before the cursor existed) is not requested.
     """
     try:
-        valid, invalid = scan_drives(drives_dir())
+        valid, invalid = scan_drives(drives_dir(), SCHEME)
     except DriveError as err:
         return dg.SkipReason(str(err))
     for folder, reason in invalid:

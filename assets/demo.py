@@ -16,7 +16,7 @@ from gaze_pipeline.evaluation import overall
 from gaze_pipeline.warehouse.drives import MIN_ELIGIBLE, eligible_drivers, roster_annotated, scan_drives
 
 from .definitions import defs
-from .resources import Warehouse, drives_dir
+from .resources import SCHEME, Warehouse, drives_dir
 from .vision import drivers_partitions
 
 #: Keep the console to warnings: the per-event log is in the UI.
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     instance = dg.DagsterInstance.get()
     warehouse = Warehouse()  # the code location's, as its runs here see it (no base_dir in their config)
-    valid, invalid = scan_drives(drives_dir())
+    valid, invalid = scan_drives(drives_dir(), SCHEME)
     for folder, reason in invalid:
         print(f"skipped {folder}: {reason}", file=sys.stderr)
     if not valid:

@@ -56,7 +56,7 @@ class GlanceConfig(dg.Config):
 def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
     import matplotlib.pyplot as plt
 
-    fig = glance_timeline_figure(tables)
+    fig = glance_timeline_figure(tables, scheme=SCHEME)
     buffer = _io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
     plt.close(fig)

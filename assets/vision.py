@@ -176,7 +176,7 @@ def _picture(warehouse: Warehouse, driver: str, frames: list, policy: str) -> di
 def vision_tables(
     context: dg.AssetExecutionContext, config: VisionConfig, warehouse: Warehouse, previews: Previews
 ):
-    drive = open_drive(drive_folder(drives_dir(), context.partition_key))  # checks the key first
+    drive = open_drive(drive_folder(drives_dir(), context.partition_key), SCHEME)  # checks the key first
     info = probe_video(drive.video)
     glances = drive.read_glances(info.frame_count / info.fps, SCHEME) if drive.annotated else None
     content = drive.content_hash()

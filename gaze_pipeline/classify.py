@@ -260,12 +260,17 @@ def classify_video(
 
 
 def write_classification(
-    result: Classification, out_dir: str | Path, title: str, video: str | Path | None = None
+    result: Classification,
+    out_dir: str | Path,
+    title: str,
+    video: str | Path | None = None,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> dict[str, Path]:
     """``out_dir/decisions.parquet`` and ``glances.parquet`` as one set (a kill leaves both old or
-    both new), then ``out_dir/timeline.png`` (``title`` above it), and with ``video`` the glances
-    for a coder to correct, ``glances.eaf`` and ``glances.boris`` (a tier / subject per method:
-    the default temporal model's and the kept decisions'). Returns the paths."""
+    both new), then ``out_dir/timeline.png`` (``title`` above it; the regions' colours those of
+    ``scheme``), and with ``video`` the glances for a coder to correct, ``glances.eaf`` and
+    ``glances.boris`` (a tier / subject per method: the default temporal model's and the kept
+    decisions'). Returns the paths."""
     import matplotlib.pyplot as plt
 
     from gaze_pipeline.report.figures import glance_timeline_figure
@@ -283,7 +288,9 @@ def write_classification(
         txn_dir=out_dir,
         name="classification",
     )
-    fig = glance_timeline_figure({title: {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}})
+    fig = glance_timeline_figure(
+        {title: {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}}, scheme=scheme
+    )
     paths["timeline"] = write_atomic(
         out_dir / "timeline.png", lambda tmp: fig.savefig(tmp, format="png", dpi=100)
     )

@@ -120,11 +120,12 @@ def cmd_classify(args: argparse.Namespace) -> int:
     if warning := withdrawn_warning(model.path):  # kept by `gaze-pipeline forget --keep-models`
         print(warning, file=sys.stderr)
     method = None if args.method == "model" else args.method
+    scheme = coding.scheme_of(args)
     result = classify_video(
         args.video, model, method, front_end=args.vision, centre_first_s=args.centre_first_s,
-        progress=not args.quiet, scheme=coding.scheme_of(args),
+        progress=not args.quiet, scheme=scheme,
     )  # fmt: skip
-    paths = write_classification(result, args.out, Path(args.video).name, args.video)
+    paths = write_classification(result, args.out, Path(args.video).name, args.video, scheme)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
     kept = f"{d.kept.mean():.1%}" if len(d) else "none"
     print(

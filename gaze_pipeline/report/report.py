@@ -311,9 +311,12 @@ def _write_figures(inputs: ReportInputs, out: Path) -> None:
     _tradeoff_figure(inputs.tradeoff, inputs.threshold, out / "confidence_tradeoff.png")
     _group_figure(inputs.group_summary, out / "groups.png")
     if inputs.timelines:
-        _save(glance_timeline_figure(inputs.timelines), out / "glance_timeline.png")
+        _save(glance_timeline_figure(inputs.timelines, scheme=inputs.scheme), out / "glance_timeline.png")
     if inputs.outside_timelines:
-        _save(glance_timeline_figure(inputs.outside_timelines), out / "outside_timeline.png")
+        _save(
+            glance_timeline_figure(inputs.outside_timelines, scheme=inputs.scheme),
+            out / "outside_timeline.png",
+        )
 
 
 def _accuracy_section(inputs: ReportInputs) -> list[str]:

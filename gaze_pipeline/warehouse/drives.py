@@ -156,8 +156,8 @@ class Drive:
         return out
 
 
-def open_drive(folder: str | Path) -> Drive:
-    """Validate a drive folder.
+def open_drive(folder: str | Path, scheme: CodingScheme = DEFAULT_SCHEME) -> Drive:
+    """Validate a drive folder; its annotations must be coded in ``scheme`` (default the paper's).
 
     Raises
     ------
@@ -199,14 +199,17 @@ def open_drive(folder: str | Path) -> Drive:
     settings = tuple(p for p in (folder.parent / SETTINGS_FILE, folder / SETTINGS_FILE) if p.is_file())
     drive = Drive(folder.name, folder, video, found[0], settings)
     try:
-        drive.read_glances()
+        drive.read_glances(scheme=scheme)
     except GlanceError as err:
         raise DriveError(str(err)) from err
     return drive
 
 
-def scan_drives(root: str | Path) -> tuple[list[Drive], list[tuple[Path, str]]]:
-    """All drive folders under ``root``: the valid ones, and (folder, reason) for the others.
+def scan_drives(
+    root: str | Path, scheme: CodingScheme = DEFAULT_SCHEME
+) -> tuple[list[Drive], list[tuple[Path, str]]]:
+    """All drive folders under ``root``: the valid ones, and (folder, reason) for the others; the
+    annotations are read in ``scheme`` (default the paper's).
 
     Hidden folders (a drive still being copied or rendered, ``.name``) are ignored. Each folder is
     judged on its own: whatever is wrong with one (an unreadable file, text that is not UTF-8, ...)
@@ -231,7 +234,7 @@ def scan_drives(root: str | Path) -> tuple[list[Drive], list[tuple[Path, str]]]:
         if folder.name.startswith(".") or not folder.is_dir():
             continue
         try:
-            valid.append(open_drive(folder))
+            valid.append(open_drive(folder, scheme))
         except DriveError as err:
             invalid.append((folder, str(err)))
         except Exception as err:  # one folder never stops the scan of the others
