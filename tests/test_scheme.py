@@ -1,12 +1,24 @@
 """The coding scheme file: the default is the paper's, bad files get one line, and classify refuses
 a model trained on another scheme before the pass over the video."""
 
+import re
+from dataclasses import replace
+from pathlib import Path
+
 import pytest
 
 from gaze_pipeline.annotations import DEFAULT_REGION_OF_LABEL, LABELS, REGIONS
 from gaze_pipeline.cli import main
 from gaze_pipeline.glances.metrics import OFF_ROAD
-from gaze_pipeline.scheme import DEFAULT_SCHEME, SchemeError, read_scheme
+from gaze_pipeline.scheme import (
+    DEFAULT_SCHEME,
+    SCHEME_VARIABLE,
+    SchemeError,
+    active_scheme,
+    is_default,
+    read_scheme,
+    versioned,
+)
 
 from .test_bad_input import clip, model  # noqa: F401 (fixtures)
 
@@ -122,3 +134,80 @@ def read_scheme_text(folder, text):
     path = folder / "scheme.toml"
     path.write_text(text)
     return read_scheme(path)
+
+
+VTTI7 = Path(__file__).resolve().parents[1] / "gaze_pipeline" / "schemes" / "vtti7.toml"
+
+
+def test_the_project_scheme_is_gaze_scheme(tmp_path, monkeypatch):
+    monkeypatch.delenv(SCHEME_VARIABLE, raising=False)
+    assert active_scheme() is DEFAULT_SCHEME
+    monkeypatch.setenv(SCHEME_VARIABLE, str(VTTI7))
+    scheme = active_scheme()
+    assert scheme.name == "vtti-7" and len(scheme.regions) == 7 and scheme.on_road == ("forward",)
+    assert scheme.aliases["Over the Shoulder"] == "over_the_shoulder"
+    assert "over_the_shoulder" not in scheme.region_of_label  # excluded, not a region
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[region\n")
+    monkeypatch.setenv(SCHEME_VARIABLE, str(bad))
+    with pytest.raises(SchemeError, match=f"^{SCHEME_VARIABLE}: {re.escape(str(bad))}: not a readable TOML"):
+        active_scheme()
+
+
+def test_code_versions_carry_a_scheme_other_than_the_papers():
+    vtti = read_scheme(VTTI7)
+    assert versioned("3", DEFAULT_SCHEME) == "3"  # what the paper's scheme wrote stays fresh
+    assert versioned("3", vtti) == f"3+scheme-{vtti.digest()}" != versioned("3", DEFAULT_SCHEME)
+    # The same regions read through other aliases make other tables from the same files.
+    aliased = replace(DEFAULT_SCHEME, aliases=DEFAULT_SCHEME.aliases | {"Straight": "road"})
+    assert aliased.fingerprint() == DEFAULT_SCHEME.fingerprint() and versioned("3", aliased) != "3"
+    # The same content read from another path is the paper's.
+    assert is_default(replace(DEFAULT_SCHEME, name="copy", path=None))
+
+
+@pytest.mark.parametrize("name", ["all", "none"])
+def test_a_region_named_as_the_tables_own_rows_is_refused(tmp_path, name):
+    path = tmp_path / "scheme.toml"
+    path.write_text(GOOD.replace('name = "left"', f'name = "{name}"'))
+    with pytest.raises(SchemeError, match=f"region '{name}': the tables use 'all' and 'none'"):
+        read_scheme(path)
+
+
+def test_the_papers_scheme_renders_as_it_always_did():
+    from gaze_pipeline.synth.behaviour import OFF_ROAD, PAPER_PLAN, SUB_LABELS, VEHICLES, glance_plan
+
+    assert glance_plan(DEFAULT_SCHEME) is PAPER_PLAN
+    assert PAPER_PLAN.away == OFF_ROAD and PAPER_PLAN.sub_labels is SUB_LABELS
+    assert PAPER_PLAN.directions["xc60"] is VEHICLES["xc60"]["directions"]
+
+
+def test_a_seven_zone_drive_is_drawn_in_its_zones_toward_their_directions():
+    import numpy as np
+
+    from gaze_pipeline.synth.behaviour import Strategy, glance_plan, glance_sequence, simulate_motion
+
+    vtti = read_scheme(VTTI7)
+    plan = glance_plan(vtti)
+    glances = glance_sequence(np.random.default_rng(1), 300.0, plan=plan)
+    assert set(glances.label) <= set(vtti.labels) and plan.road == "forward"
+    seconds = {}
+    for start, end, label in zip(glances.start_s, glances.end_s, glances.label):
+        region = vtti.region_of_label.get(label)
+        seconds[region] = seconds.get(region, 0.0) + end - start
+    # Every zone is looked at, and for about as long as the others (the least seen comes next).
+    away = [seconds[r] for r in vtti.off_road]
+    assert min(away) > 0.6 * max(away) and seconds["forward"] > 0
+    assert {"left_window", "left_mirror", "right_window", "right_mirror"} <= set(glances.label)
+    # A lizard's eyes do the looking: its gaze in a long glance reaches its zone's direction.
+    motion = simulate_motion(
+        np.random.default_rng(2), glances, Strategy(owlness=0.0, direction_noise=0.0, head_sway_deg=0.0),
+        "equinox", 9000, 30.0, plan=plan,
+    )  # fmt: skip
+    length = np.where(
+        [label in vtti.region_of_label for label in glances.label], glances.end_s - glances.start_s, 0
+    )
+    i = int(np.argmax(length))
+    frame = int((glances.end_s[i] - 0.05) * 30)
+    target = vtti.directions[vtti.region_of_label[glances.label[i]]]
+    gaze = motion.head_yaw[frame] + motion.eye_yaw[frame], motion.head_pitch[frame] + motion.eye_pitch[frame]
+    assert length[i] > 1 and np.allclose(gaze, target, atol=1.5), (glances.label[i], gaze, target)
