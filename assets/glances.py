@@ -72,10 +72,10 @@ def _correction_files(
         video = find_video(drive_folder(drives_dir(), driver))
     except FileNotFoundError:
         video = None  # the drive folder is gone: the files link no video
-    codings = {m: glances_of_table(glances[glances.source == m]) for m in (gm.DEFAULT_METHOD, "kept")}
+    codings = {m: glances_of_table(glances[glances.source == m], SCHEME) for m in (gm.DEFAULT_METHOD, "kept")}
     folder = warehouse.folder("predicted_glances", driver)
     return write_for_correction(
-        folder / "_glances.eaf", folder / "_glances.boris", codings, video, fps, frames / fps
+        folder / "_glances.eaf", folder / "_glances.boris", codings, video, fps, frames / fps, SCHEME.labels
     )
 
 

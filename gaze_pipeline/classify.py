@@ -303,6 +303,6 @@ def write_classification(
         codings = {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}
         paths |= write_for_correction(
             out_dir / "glances.eaf", out_dir / "glances.boris",
-            {k: glances_of_table(v) for k, v in codings.items()}, video, fps, n / fps,
+            {k: glances_of_table(v, scheme) for k, v in codings.items()}, video, fps, n / fps, scheme.labels,
         )  # fmt: skip
     return paths

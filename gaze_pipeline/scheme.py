@@ -89,6 +89,12 @@ class CodingScheme:
         """A region's name for a figure's axis: its words, one to a line."""
         return region.replace("_", "\n").replace(" ", "\n")
 
+    def label_of_region(self, region: str) -> str:
+        """The label a glance to ``region`` is written with in a file for a coder to correct: the
+        region's first label (in ``labels`` order), so the corrected file reads back in the scheme.
+        Each of the paper's regions is its own first label."""
+        return next(label for label in self.labels if self.region_of_label.get(label) == region)
+
     def with_mapping(self, region_of_label: dict[str, str]) -> "CodingScheme":
         """The same scheme with another label -> region mapping (the ``features`` config's, when an
         operator changed it), so what a model records is what it learned."""

@@ -211,3 +211,36 @@ def test_a_seven_zone_drive_is_drawn_in_its_zones_toward_their_directions():
     target = vtti.directions[vtti.region_of_label[glances.label[i]]]
     gaze = motion.head_yaw[frame] + motion.eye_yaw[frame], motion.head_pitch[frame] + motion.eye_pitch[frame]
     assert length[i] > 1 and np.allclose(gaze, target, atol=1.5), (glances.label[i], gaze, target)
+
+
+def test_predicted_glances_go_out_for_correction_in_the_schemes_labels(tmp_path):
+    import numpy as np
+    import pandas as pd
+
+    from gaze_pipeline.annotation_files import (
+        ImportSettings,
+        glances_of_table,
+        read_annotations,
+        write_for_correction,
+    )
+
+    vtti = read_scheme(VTTI7)
+    table = pd.DataFrame(
+        {
+            "region": ["forward", "left_window_mirror", "passenger"],
+            "start_s": [0.0, 1.0, 2.5],
+            "end_s": [1.0, 2.5, 3.0],
+        }
+    )
+    # The paper's regions are their own labels: its files are as they always were.
+    assert glances_of_table(table.assign(region=["road", "left", "right"])).label == ("road", "left", "right")
+    glances = glances_of_table(table, vtti)
+    assert glances.label == ("forward", "left_window", "passenger")  # a zone's first label
+    paths = write_for_correction(
+        tmp_path / "g.eaf", tmp_path / "g.boris", {"posterior": glances}, None, 30.0, 3.0, vtti.labels
+    )
+    for kind, key in (("eaf", "tier"), ("boris", "subject")):
+        back = read_annotations(paths[kind], ImportSettings(**{key: "posterior"}), vtti, duration_s=3.0)
+        assert [vtti.region_of_label[label] for label in back.label] == list(table.region)
+        assert np.abs(back.end_s - table.end_s.to_numpy()).max() <= 0.001
+    assert "left_window_mirror" not in paths["eaf"].read_text()  # the vocabulary is the scheme's labels

@@ -244,13 +244,14 @@ def codings(path: str | Path) -> list[str]:
     return []
 
 
-def glances_of_table(table) -> Glances:
+def glances_of_table(table, scheme: CodingScheme = DEFAULT_SCHEME) -> Glances:
     """A glance table's rows (``region``, ``start_s``, ``end_s``, as ``predicted_glances`` and
-    ``classify`` write them) as :class:`~gaze_pipeline.annotations.Glances`, in time order."""
+    ``classify`` write them) as :class:`~gaze_pipeline.annotations.Glances`, in time order, each
+    region written as its label in ``scheme`` (:meth:`~gaze_pipeline.scheme.CodingScheme.label_of_region`;
+    the paper's regions are their own labels), so a corrected file imports in the scheme."""
     table = table.sort_values("start_s")
-    return Glances(
-        table.start_s.to_numpy(np.float64), table.end_s.to_numpy(np.float64), tuple(table.region.astype(str))
-    )
+    labels = tuple(scheme.label_of_region(r) for r in table.region.astype(str))
+    return Glances(table.start_s.to_numpy(np.float64), table.end_s.to_numpy(np.float64), labels)
 
 
 def write_for_correction(
