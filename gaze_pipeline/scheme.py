@@ -85,10 +85,6 @@ class CodingScheme:
         }
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
-    def short_name(self, region: str) -> str:
-        """A region's name for a figure's axis: its words, one to a line."""
-        return region.replace("_", "\n").replace(" ", "\n")
-
     def label_of_region(self, region: str) -> str:
         """The label a glance to ``region`` is written with in a file for a coder to correct: the
         region's first label (in ``labels`` order), so the corrected file reads back in the scheme.

@@ -33,14 +33,15 @@ class TemporalPrior:
 
     Attributes
     ----------
-    initial : ndarray of shape (6,)
-        Share of annotated frames per region (the chain's start), in ``REGIONS`` order.
-    transition : ndarray of shape (6, 6)
+    initial : ndarray of shape (k,)
+        Share of annotated frames per region (the chain's start), in the order of the coding
+        scheme's k regions.
+    transition : ndarray of shape (k, k)
         ``transition[i, j]``: probability that a frame of region ``i`` is followed by one of ``j``;
         rows sum to 1. The diagonal holds the glances' mean length: ``1 / (1 - t_ii)`` frames.
-    missing : ndarray of shape (6,)
+    missing : ndarray of shape (k,)
         Share of each region's annotated frames without features (no face or no pupils).
-    min_frames : ndarray of shape (6,), int
+    min_frames : ndarray of shape (k,), int
         The shortest glance the chain allows per region, frames (at least 1).
     fps : float
         The frame rate the counts were made at.

@@ -9,7 +9,8 @@ import pandas as pd
 from gaze_pipeline.annotations import REGIONS, Glances, region_of
 
 GLANCE_COLUMNS = ("region", "start_frame", "end_frame", "start_s", "end_s", "duration_s")
-"""Columns of a glance table: ``region`` (one of :data:`~gaze_pipeline.annotations.REGIONS`),
+"""Columns of a glance table: ``region`` (one of the coding scheme's regions, by default
+:data:`~gaze_pipeline.annotations.REGIONS`),
 ``start_frame`` and ``end_frame`` (0-based, half-open), ``start_s = start_frame / fps``,
 ``end_s = end_frame / fps`` and ``duration_s = end_s - start_s``, one row per glance in time
 order."""

@@ -62,8 +62,8 @@ def _save(fig: plt.Figure, path: Path) -> None:
 
 
 def _short(region: str) -> str:
-    """A region's name on a figure's axis: its words, one to a line."""
-    return DEFAULT_SCHEME.short_name(region)
+    """A region's name on a figure's axis: its words, one to a line (the paper's as they always were)."""
+    return region.replace("_", "\n").replace(" ", "\n")
 
 
 def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
