@@ -244,3 +244,23 @@ def test_predicted_glances_go_out_for_correction_in_the_schemes_labels(tmp_path)
         assert [vtti.region_of_label[label] for label in back.label] == list(table.region)
         assert np.abs(back.end_s - table.end_s.to_numpy()).max() <= 0.001
     assert "left_window_mirror" not in paths["eaf"].read_text()  # the vocabulary is the scheme's labels
+
+
+def test_extract_labels_frames_in_the_projects_scheme(clip, tmp_path, monkeypatch, capsys):  # noqa: F811
+    import pandas as pd
+
+    glances = tmp_path / "glances.csv"
+    glances.write_text("start_s,end_s,label\n0,0.2,forward\n0.2,0.4,left_mirror\n")
+    argv = ["extract", str(clip / "video.avi"), "--glances", str(glances), "--quiet"]
+    monkeypatch.delenv(SCHEME_VARIABLE, raising=False)
+    assert main([*argv, "--out", str(tmp_path / "paper")]) == 2  # not the paper's labels
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{glances}:2: unknown label 'forward'" in err
+    monkeypatch.setenv(SCHEME_VARIABLE, str(VTTI7))
+    assert main([*argv, "--out", str(tmp_path / "vtti")]) == 0
+    flags = pd.read_parquet(tmp_path / "vtti" / "pruning_flags.parquet")
+    assert set(flags.label.dropna()) == {"forward", "left_mirror"}
+    features = pd.read_parquet(tmp_path / "vtti" / "features.parquet")
+    assert (
+        set(features.region.dropna()) <= {"forward", "left_window_mirror"} and features.region.notna().any()
+    )

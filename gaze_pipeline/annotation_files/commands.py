@@ -79,13 +79,17 @@ def import_settings(args: argparse.Namespace, tier: str | None = None) -> Import
     return ImportSettings(**values, aliases=base.aliases, check_media=base.check_media)
 
 
-def glances_of_args(args: argparse.Namespace, duration_s: float):
-    """``--glances`` read with the options (``None`` without it), checked against the video's length."""
+def glances_of_args(args: argparse.Namespace, duration_s: float, scheme=None):
+    """``--glances`` read with the options (``None`` without it), checked against the video's length,
+    in ``scheme`` (default the paper's)."""
     from gaze_pipeline.annotation_files import read_annotations
+    from gaze_pipeline.scheme import DEFAULT_SCHEME
 
     if not args.glances:
         return None
-    return read_annotations(args.glances, import_settings(args), video=args.video, duration_s=duration_s)
+    return read_annotations(
+        args.glances, import_settings(args), scheme or DEFAULT_SCHEME, video=args.video, duration_s=duration_s
+    )
 
 
 def cmd_agree(args: argparse.Namespace) -> int:

@@ -78,7 +78,8 @@ def cmd_extract(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     info = probe_video(args.video)
     duration = info.frame_count / info.fps
-    glances = coding.glances_of_args(args, duration)  # any annotation format, or None
+    scheme = coding.scheme_of(args)
+    glances = coding.glances_of_args(args, duration, scheme)  # any annotation format, or None
     problem = coverage_problem(glances, duration, args.glances) if glances is not None else None
     if problem:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
@@ -93,6 +94,7 @@ def cmd_extract(args: argparse.Namespace) -> int:
         glances,
         vision=vision_path(args.vision, _method(args), **profile),
         progress=not args.quiet,
+        region_of_label=scheme.region_of_label,
     )
     paths = write_tables(tables, args.out, stamp)
     flags = tables.pruning_flags
@@ -199,6 +201,7 @@ def _add_extract(sub) -> None:
         "BORIS .boris project or tabular export (.tsv/.csv)",
     )
     coding.add_import_args(p)
+    coding.add_scheme_arg(p, "the labels and regions of --glances (default: $GAZE_SCHEME, else the paper's)")
     _vision_arg(p)
     _method_arg(p)
     p.add_argument(

@@ -252,9 +252,11 @@ def _table(name: str, columns: dict) -> pd.DataFrame:
     return pa.Table.from_pydict(columns, schema=arrow_schema(name)).to_pandas()
 
 
-def build_tables(cols: FrameColumns, glances: Glances | None, fps: float) -> VisionTables:
-    """The four tables of the frames stored in ``cols``; ``glances`` label them, ``fps`` is the
-    vision path's speed over them."""
+def build_tables(
+    cols: FrameColumns, glances: Glances | None, fps: float, region_of_label: dict[str, str] | None = None
+) -> VisionTables:
+    """The four tables of the frames stored in ``cols``; ``glances`` label them (their regions by
+    ``region_of_label``, default the paper's), ``fps`` is the vision path's speed over them."""
     n = cols.frames
     frame = np.arange(n, dtype=np.int64)
     key = {"frame": frame, "timestamp_s": cols.timestamp[:n]}
@@ -297,7 +299,7 @@ def build_tables(cols: FrameColumns, glances: Glances | None, fps: float) -> Vis
         },
     )
 
-    features = build_features(landmarks, pupils, pruning)
+    features = build_features(landmarks, pupils, pruning, region_of_label)
     return VisionTables(landmarks, pupils, pruning, features, fps)
 
 
@@ -338,6 +340,7 @@ def extract_video(
     vision: VisionPath | None = None,
     progress: bool = True,
     on_frame: Callable[[int, np.ndarray, FrameResult], None] | None = None,
+    region_of_label: dict[str, str] | None = None,
 ) -> VisionTables:
     """Run steps 1-4 over every frame of a video.
 
@@ -353,6 +356,8 @@ def extract_video(
         Show a progress bar with frames/s on stderr.
     on_frame : callable, optional
         Called as ``on_frame(index, image, result)`` for every frame (e.g. to keep a few for pictures).
+    region_of_label : dict of str to str, optional
+        The coding scheme's label -> region mapping for the ``region`` column; default the paper's.
 
     Returns
     -------
@@ -408,7 +413,7 @@ def extract_video(
     finally:
         cv2.setNumThreads(threads)
     fps = cols.frames / max(time.perf_counter() - start, 1e-9)
-    return build_tables(cols, glances, fps)
+    return build_tables(cols, glances, fps, region_of_label)
 
 
 def write_tables(tables: VisionTables, out_dir: str | Path, stamp: dict | None = None) -> dict[str, Path]:
