@@ -137,6 +137,8 @@ def read_scheme_text(folder, text):
 
 
 VTTI7 = Path(__file__).resolve().parents[1] / "gaze_pipeline" / "schemes" / "vtti7.toml"
+#: The digest of the paper's glances and motion below, from main's code before schemes reached the renderer.
+PAPER_DIGEST = "9dc3e12f34544abd"
 
 
 def test_the_project_scheme_is_gaze_scheme(tmp_path, monkeypatch):
@@ -264,3 +266,22 @@ def test_extract_labels_frames_in_the_projects_scheme(clip, tmp_path, monkeypatc
     assert (
         set(features.region.dropna()) <= {"forward", "left_window_mirror"} and features.region.notna().any()
     )
+
+
+def test_the_papers_glances_and_motion_are_those_of_main():
+    """The paper's glance sequence and motion, digested: the values gaze-pipeline drew before schemes
+    reached the renderer (computed with main's code at the branch point), every label included."""
+    import hashlib
+
+    import numpy as np
+
+    from gaze_pipeline.synth.behaviour import Strategy, glance_sequence, simulate_motion
+
+    g = glance_sequence(np.random.default_rng(7), 120.0)
+    m = simulate_motion(np.random.default_rng(8), g, Strategy(owlness=0.6), "equinox", 3600, 30.0)
+    digest = hashlib.sha256()
+    for a in (g.start_s, g.end_s, m.head_yaw, m.head_pitch, m.eye_yaw, m.eye_pitch, m.openness):
+        digest.update(np.round(np.asarray(a, dtype=np.float64), 9).tobytes())
+    digest.update(repr(g.label).encode())
+    assert len(g.label) == 118 and set(g.label) == set(LABELS)
+    assert digest.hexdigest()[:16] == PAPER_DIGEST
