@@ -285,3 +285,23 @@ def test_the_papers_glances_and_motion_are_those_of_main():
     digest.update(repr(g.label).encode())
     assert len(g.label) == 118 and set(g.label) == set(LABELS)
     assert digest.hexdigest()[:16] == PAPER_DIGEST
+
+
+@pytest.mark.parametrize("command", ["synth", "demo"])
+def test_a_bad_scheme_stops_synth_and_demo_before_any_work(command, tmp_path, monkeypatch, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TWO_REGIONS)
+    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path / "data"))
+    out = ["--out", str(tmp_path / "drives")] if command == "synth" else []
+    assert main([command, "--scheme", str(bad), "--drivers", "1", "--seconds", "1", *out]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{bad}: label 'Left Mirror' maps to two regions" in err
+    assert not (tmp_path / "drives").exists() and not (tmp_path / "data").exists()
+    # The same file named by GAZE_SCHEME: the line names the variable too.
+    monkeypatch.setenv(SCHEME_VARIABLE, str(bad))
+    assert main([command, "--drivers", "1", "--seconds", "1", *out]) == 2
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .startswith(f"gaze-pipeline {command}: error: {SCHEME_VARIABLE}: {bad}:")
+    )

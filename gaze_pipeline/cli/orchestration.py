@@ -27,11 +27,16 @@ def _dagster_env() -> dict[str, str]:
     holding the project's dagster.yaml."""
     import shutil
 
+    from gaze_pipeline.scheme import SCHEME_VARIABLE, active_scheme
     from gaze_pipeline.vision.previews import preview_policy
     from gaze_pipeline.warehouse.drives import data_dir
 
     preview_policy()  # a policy that does not exist: one line here, not the code location's traceback
+    scheme = active_scheme()  # and so is a GAZE_SCHEME file that does not read
     env = dict(os.environ)
+    if os.environ.get(SCHEME_VARIABLE):
+        # Absolute: the Dagster processes run from the project folder.
+        env[SCHEME_VARIABLE] = str(Path(scheme.path).resolve())
     # Resolved once, here: the Dagster processes run from the project folder, where a relative
     # GAZE_DATA_DIR would name another folder.
     env["GAZE_DATA_DIR"] = str(data_dir())
@@ -70,9 +75,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"using the drives already in {drives}")
     env["GAZE_NORMALISATION"] = args.normalisation
     env["GAZE_VISION"] = args.vision
-    if scheme.path is not None and (args.scheme or env.get(SCHEME_VARIABLE)):
-        # Absolute: the Dagster processes run from the project folder.
+    if args.scheme:  # for this run's Dagster processes, absolute as _dagster_env makes GAZE_SCHEME
         env[SCHEME_VARIABLE] = str(Path(scheme.path).resolve())
+    if env.get(SCHEME_VARIABLE):
         print(f"coding scheme {scheme.describe()} ({SCHEME_VARIABLE}={env[SCHEME_VARIABLE]})")
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
     cmd = [sys.executable, "-m", "assets.demo", "--jobs", str(args.jobs)]
