@@ -181,6 +181,10 @@ def test_the_papers_scheme_renders_as_it_always_did():
     assert glance_plan(DEFAULT_SCHEME) is PAPER_PLAN
     assert PAPER_PLAN.away == OFF_ROAD and PAPER_PLAN.sub_labels is SUB_LABELS
     assert PAPER_PLAN.directions["xc60"] is VEHICLES["xc60"]["directions"]
+    # A copy of the paper's scheme with its own directions is drawn toward them.
+    moved = replace(DEFAULT_SCHEME, directions=DEFAULT_SCHEME.directions | {"left": (-45.0, 0.0)})
+    plan = glance_plan(moved)
+    assert plan is not PAPER_PLAN and plan.directions["xc60"]["left_blindspot"] == (-45.0, 0.0)
 
 
 def test_a_seven_zone_drive_is_drawn_in_its_zones_toward_their_directions():

@@ -79,12 +79,14 @@ PAPER_PLAN = GlancePlan(
 def glance_plan(scheme: CodingScheme = DEFAULT_SCHEME) -> GlancePlan:
     """The glances a rendered drive is drawn from under ``scheme``.
 
-    The paper's scheme gives :data:`PAPER_PLAN`, so its drives render as they always have. Another
-    scheme's road glances take the first label of its first on-road region; every other region is
-    looked at in turn, a region's labels equally often, each label toward its region's
+    The paper's scheme gives :data:`PAPER_PLAN`, so its drives render as they always have (its
+    file's directions are close to the per-vehicle ones it always drew; a copy with other directions
+    is drawn as another scheme). Another scheme's road glances take the first label of its first
+    on-road region; every other region is looked at in turn, a region's labels equally often, each
+    label toward its region's
     ``direction`` (the same in both vehicles: the camera's placement still differs).
     """
-    if is_default(scheme):
+    if is_default(scheme) and scheme.directions == DEFAULT_SCHEME.directions:
         return PAPER_PLAN
     labels_of = {
         r: [label for label in scheme.labels if scheme.region_of_label.get(label) == r]
