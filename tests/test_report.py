@@ -98,3 +98,40 @@ def test_confusion_weighs_each_driver_by_a_repeat_whatever_its_repeats():
     got = ev.confusion(more, "head")
     assert got.to_numpy().ravel().tolist() == pytest.approx(expected.sum().to_numpy().tolist())
     assert got.to_numpy().sum() != pytest.approx(more[more.features == "head"][cols].to_numpy().sum())
+
+
+def test_a_seven_zone_report_shows_its_zones(tmp_path):
+    from pathlib import Path
+
+    from gaze_pipeline.learning import result_columns
+    from gaze_pipeline.scheme import read_scheme
+
+    scheme = read_scheme(Path(__file__).resolve().parents[1] / "gaze_pipeline" / "schemes" / "vtti7.toml")
+    rng = np.random.default_rng(1)
+    columns = result_columns(scheme.regions)
+    rows = []
+    for driver in DRIVERS:
+        for features in ("head", "head_eye"):
+            row = {c: float(rng.uniform(0.3, 1.0)) for c in columns}
+            row |= {"driver": driver, "repeat": 0, "features": features}
+            row |= {
+                f"confusion_{t}__{p}": int(rng.integers(0, 20))
+                for t in scheme.regions
+                for p in scheme.regions
+            }
+            rows.append(row)
+    results = pd.DataFrame(rows, columns=columns)
+    assert ev.regions_of(results) == scheme.regions
+    assert ev.confusion(results, "head").shape == (7, 7)
+    assert list(ev.overall(results).columns[-7:]) == [f"accuracy_{r}" for r in scheme.regions]
+    accuracy = ev.per_driver_accuracy(results)
+    owl = pd.DataFrame({"driver": DRIVERS, "owlness": rng.uniform(0.1, 0.6, len(DRIVERS))})
+    groups, summary = ev.owl_lizard_groups(owl, accuracy)
+    screen = ev.correlation_screen(groups[["driver", "owlness", "increase"]])
+    thresholds = (float(groups.lizard_below.iloc[0]), float(groups.owl_above.iloc[0]))
+    inputs = ReportInputs(
+        results, accuracy, groups, summary, screen, thresholds, PRESETS["quick"].as_dict(), scheme=scheme
+    )
+    text = write_report(tmp_path, inputs).read_text()
+    assert f"Coding scheme 'vtti-7' (fingerprint {scheme.fingerprint()}): regions forward, " in text
+    assert (tmp_path / "confusion.png").stat().st_size > 1000

@@ -35,6 +35,7 @@ from gaze_pipeline.learning.loso import (
     fold_key,
     loso_fold,
     repeat_draws,
+    result_columns,
     train_on_drivers,
     votes_on_drivers,
 )
@@ -95,6 +96,7 @@ __all__ = [
     "onedal_forest",
     "read_header",
     "repeat_draws",
+    "result_columns",
     "round_down_float32",
     "save_forest",
     "score_repeat",
