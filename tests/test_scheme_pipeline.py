@@ -20,8 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 VTTI7 = ROOT / "gaze_pipeline" / "schemes" / "vtti7.toml"
 DRIVERS = ["d001", "d002", "d003"]
 
-#: Materializes every asset of the graph for the drivers on a throwaway instance, at a tiny preset and
-#: with no minimum of frames per region (12-s drives), then prints the code versions it saw.
+#: Materializes every asset of the graph for the drivers on the instance in $DAGSTER_HOME, at a tiny
+#: preset and with no minimum of frames per region (12-s drives), then prints the code versions it saw.
 GRAPH = """
 import json, sys
 import dagster as dg
@@ -35,7 +35,7 @@ resources = warehouse_resources(Warehouse()) | {
     "evaluation": EvaluationSettings(preset="quick", n_estimators=8, repeats=2, confidence_threshold=2.0),
 }
 roster_config = {"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}}
-with dg.instance_for_test() as instance:
+with dg.DagsterInstance.get() as instance:
     run = dict(instance=instance, resources=resources)
     instance.add_dynamic_partitions("drivers", drivers)
     for d in drivers:
@@ -47,6 +47,18 @@ with dg.instance_for_test() as instance:
 versions = {k.to_user_string(): v for k, v in features.code_versions_by_key.items()}
 versions |= {k.to_user_string(): v for k, v in vision_tables.code_versions_by_key.items()}
 print(json.dumps({"scheme": SCHEME.name, "code_versions": versions}))
+"""
+
+#: Dagster's own stale status of what the graph wrote, as the code location of this process sees it.
+STALE = """
+import json
+import dagster as dg
+from dagster._utils.test.data_versions import get_stale_status_resolver
+from assets.definitions import defs
+
+resolver = get_stale_status_resolver(dg.DagsterInstance.get(), list(defs.resolve_asset_graph().assets_defs))
+keys = {"features": "d001", "loso_folds": "d001", "loso_results": None, "gaze_report": None}
+print(json.dumps({k: resolver.get_status(dg.AssetKey(k), p).value for k, p in keys.items()}))
 """
 
 
@@ -68,21 +80,26 @@ def test_a_seven_zone_population_runs_through_the_graph(seven_zone_drives, tmp_p
     assert json.loads((seven_zone_drives / "d001" / "drive.json").read_text())["scheme"]["name"] == "vtti-7"
 
     (tmp_path / "drives").symlink_to(seven_zone_drives)
+    (tmp_path / "home").mkdir()
     env = os.environ | {"GAZE_DATA_DIR": str(tmp_path), SCHEME_VARIABLE: str(VTTI7), "PYTHONPATH": str(ROOT)}
-    run = subprocess.run(
-        [sys.executable, "-c", GRAPH, *DRIVERS],
-        env=env,
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert run.returncode == 0, run.stderr[-3000:]
-    seen = json.loads(run.stdout.strip().splitlines()[-1])
+    env["DAGSTER_HOME"] = str(tmp_path / "home")
+
+    def python(code: str, *args: str, **more: str) -> dict:
+        run = subprocess.run(
+            [sys.executable, "-c", code, *args], env=env | more, cwd=ROOT, capture_output=True, text=True,
+            timeout=900,
+        )  # fmt: skip
+        assert run.returncode == 0, run.stderr[-3000:]
+        return json.loads(run.stdout.strip().splitlines()[-1])
+
+    seen = python(GRAPH, *DRIVERS)
     assert seen["scheme"] == "vtti-7"
     # The scheme's digest is in every code version, so the paper's tables show stale under it.
     assert seen["code_versions"]["features"] == f"1+scheme-{scheme.digest()}"
     assert all(v.endswith(f"+scheme-{scheme.digest()}") for v in seen["code_versions"].values())
+    # Dagster itself: fresh under the scheme that wrote them, stale under the paper's.
+    assert set(python(STALE).values()) == {"FRESH"}
+    assert set(python(STALE, **{SCHEME_VARIABLE: ""}).values()) == {"STALE"}
 
     warehouse = tmp_path / "warehouse"
     features = pd.read_parquet(warehouse / "features")
