@@ -246,26 +246,31 @@ def classify_video(
     )
     decisions = decision_table(
         feats.frame.to_numpy(), feats.timestamp_s.to_numpy(), np.full(len(feats), None, object),
-        model.forest.classes_, proba, model.confidence_threshold,
+        model.forest.classes_, proba, model.confidence_threshold, scheme.regions,
     ).drop(columns="true_region")  # fmt: skip
     fps = frame_rate(flags.frame, flags.timestamp_s)
-    obs = gm.observations_from_decisions(decisions, len(flags), fps)
+    obs = gm.observations_from_decisions(decisions, len(flags), fps, scheme.regions)
     glances = gm.drive_glances(
         obs, model.prior, np.full(len(flags), gm.NO_REGION), model.confidence_threshold
     )
     by = {m: g.drop(columns="source").reset_index(drop=True) for m, g in glances.groupby("source")}
     empty = pd.DataFrame(columns=list(gm.GLANCE_COLUMNS))
     mine, kept = by.get(gm.DEFAULT_METHOD, empty), by.get("kept", empty)
-    return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine))
+    return Classification(tables, decisions, mine, kept, gm.drive_metrics(mine, scheme=scheme))
 
 
 def write_classification(
-    result: Classification, out_dir: str | Path, title: str, video: str | Path | None = None
+    result: Classification,
+    out_dir: str | Path,
+    title: str,
+    video: str | Path | None = None,
+    scheme: CodingScheme = DEFAULT_SCHEME,
 ) -> dict[str, Path]:
     """``out_dir/decisions.parquet`` and ``glances.parquet`` as one set (a kill leaves both old or
-    both new), then ``out_dir/timeline.png`` (``title`` above it), and with ``video`` the glances
-    for a coder to correct, ``glances.eaf`` and ``glances.boris`` (a tier / subject per method:
-    the default temporal model's and the kept decisions'). Returns the paths."""
+    both new), then ``out_dir/timeline.png`` (``title`` above it; the regions' colours those of
+    ``scheme``), and with ``video`` the glances for a coder to correct, ``glances.eaf`` and
+    ``glances.boris`` (a tier / subject per method: the default temporal model's and the kept
+    decisions'). Returns the paths."""
     import matplotlib.pyplot as plt
 
     from gaze_pipeline.report.figures import glance_timeline_figure
@@ -283,7 +288,9 @@ def write_classification(
         txn_dir=out_dir,
         name="classification",
     )
-    fig = glance_timeline_figure({title: {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}})
+    fig = glance_timeline_figure(
+        {title: {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}}, scheme=scheme
+    )
     paths["timeline"] = write_atomic(
         out_dir / "timeline.png", lambda tmp: fig.savefig(tmp, format="png", dpi=100)
     )
@@ -296,6 +303,6 @@ def write_classification(
         codings = {gm.DEFAULT_METHOD: result.glances, "kept": result.kept_glances}
         paths |= write_for_correction(
             out_dir / "glances.eaf", out_dir / "glances.boris",
-            {k: glances_of_table(v) for k, v in codings.items()}, video, fps, n / fps,
+            {k: glances_of_table(v, scheme) for k, v in codings.items()}, video, fps, n / fps, scheme.labels,
         )  # fmt: skip
     return paths

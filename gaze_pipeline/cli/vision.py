@@ -78,7 +78,8 @@ def cmd_extract(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     info = probe_video(args.video)
     duration = info.frame_count / info.fps
-    glances = coding.glances_of_args(args, duration)  # any annotation format, or None
+    scheme = coding.scheme_of(args)
+    glances = coding.glances_of_args(args, duration, scheme)  # any annotation format, or None
     problem = coverage_problem(glances, duration, args.glances) if glances is not None else None
     if problem:
         print(f"gaze-pipeline extract: WARNING: {problem}", file=sys.stderr)
@@ -93,6 +94,7 @@ def cmd_extract(args: argparse.Namespace) -> int:
         glances,
         vision=vision_path(args.vision, _method(args), **profile),
         progress=not args.quiet,
+        region_of_label=scheme.region_of_label,
     )
     paths = write_tables(tables, args.out, stamp)
     flags = tables.pruning_flags
@@ -120,11 +122,12 @@ def cmd_classify(args: argparse.Namespace) -> int:
     if warning := withdrawn_warning(model.path):  # kept by `gaze-pipeline forget --keep-models`
         print(warning, file=sys.stderr)
     method = None if args.method == "model" else args.method
+    scheme = coding.scheme_of(args)
     result = classify_video(
         args.video, model, method, front_end=args.vision, centre_first_s=args.centre_first_s,
-        progress=not args.quiet, scheme=coding.scheme_of(args),
+        progress=not args.quiet, scheme=scheme,
     )  # fmt: skip
-    paths = write_classification(result, args.out, Path(args.video).name, args.video)
+    paths = write_classification(result, args.out, Path(args.video).name, args.video, scheme)
     flags, d, m = result.tables.pruning_flags, result.decisions, result.metrics
     kept = f"{d.kept.mean():.1%}" if len(d) else "none"
     print(
@@ -198,6 +201,7 @@ def _add_extract(sub) -> None:
         "BORIS .boris project or tabular export (.tsv/.csv)",
     )
     coding.add_import_args(p)
+    coding.add_scheme_arg(p, "the labels and regions of --glances (default: $GAZE_SCHEME, else the paper's)")
     _vision_arg(p)
     _method_arg(p)
     p.add_argument(
@@ -251,6 +255,8 @@ def _add_classify(sub) -> None:
         "system deciding during the drive must (default: the whole video; benchmarks/centring_window.py "
         "measures the cost)",
     )
-    coding.add_scheme_arg(p, "the run's; a model trained on another is refused (default: the paper's)")
+    coding.add_scheme_arg(
+        p, "the run's; a model trained on another is refused (default: $GAZE_SCHEME, else the paper's)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_classify)
