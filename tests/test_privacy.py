@@ -333,15 +333,14 @@ def test_front_door_asks_for_passwords_and_the_analysts_door_is_read_only(demo):
                 context = browser.new_context(http_credentials={"username": name, "password": password})
                 page = context.new_page()
                 page.set_default_timeout(120_000)
-                page.goto(doors[door] + "/asset-groups")
                 # A fresh instance's first visit shows Dagster's "Join the community" dialog over the
-                # graph (the read-only webserver does not): skipped with its button when it is there.
+                # page (the read-only webserver does not), when it likes: CI saw it come after the
+                # graph had drawn and take the Materialize click. Skipped whenever it shows.
                 dialog = page.get_by_role("dialog").filter(has_text="Join the Dagster community")
+                page.add_locator_handler(dialog, lambda d: d.get_by_role("button", name="Skip").click())
+                page.goto(doors[door] + "/asset-groups")
                 graph = page.locator("foreignObject.group", has_text="vision")
                 try:
-                    expect(graph.or_(dialog).first).to_be_visible(timeout=120_000)
-                    if dialog.is_visible():
-                        dialog.get_by_role("button", name="Skip").click()
                     expect(graph).to_be_visible(timeout=120_000)
                 except AssertionError:
                     page.screenshot(path=f"/tmp/front_door_{door}.png", full_page=True)
