@@ -19,11 +19,13 @@ random orders' spread.
 """
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from gaze_pipeline.features import DEFAULT_NORMALISATION, NORMALISATIONS
 from gaze_pipeline.learning import DEPLOYED_SALT, PRESETS, compared_features, normalise, train_on_drivers
 from gaze_pipeline.ranking import frame_entropy
 from gaze_pipeline.warehouse.partitions import read_partitions
@@ -74,8 +76,13 @@ def main() -> None:
     parser.add_argument("--within", type=float, default=0.01, help="accuracy margin, a share (default 0.01)")
     parser.add_argument("--preset", default="quick", choices=sorted(PRESETS))
     parser.add_argument("--seed", type=int, default=0, help="the split and the random orders")
+    parser.add_argument(
+        "--normalisation", choices=NORMALISATIONS, default=DEFAULT_NORMALISATION,
+        help=f"feature normalisation (default {DEFAULT_NORMALISATION}, the evaluation assets' default; "
+        "'paper' is the preset's own, on which these forests barely learn from more drives)",
+    )  # fmt: skip
     args = parser.parse_args()
-    preset = PRESETS[args.preset]
+    preset = replace(PRESETS[args.preset], normalisation=args.normalisation)
 
     def ranked(forest, remaining, by_driver):
         scores = {
