@@ -492,6 +492,16 @@ def test_forget_removes_every_byte_of_the_driver(demo, capfd):
     assert not instance.fetch_materializations(dg.AssetKey("gaze_model"), limit=1).records  # needs a run
 
 
+def _vision_of_two_drivers(instance) -> None:
+    """d001's and d002's vision tables and features, on ``instance``."""
+    instance.add_dynamic_partitions("drivers", ["d001", "d002"])
+    for d in ("d001", "d002"):
+        assert dg.materialize(
+            [vision_tables, features], partition_key=d, instance=instance,
+            resources=warehouse_resources(Warehouse()),
+        ).success  # fmt: skip
+
+
 def test_the_forget_driver_job_does_the_same(data):
     import pandas as pd
 
@@ -499,12 +509,7 @@ def test_the_forget_driver_job_does_the_same(data):
     from assets.forget import forget
 
     with dg.instance_for_test() as instance:
-        instance.add_dynamic_partitions("drivers", ["d001", "d002"])
-        for d in ("d001", "d002"):
-            assert dg.materialize(
-                [vision_tables, features], partition_key=d, instance=instance,
-                resources=warehouse_resources(Warehouse()),
-            ).success  # fmt: skip
+        _vision_of_two_drivers(instance)
         roster = {"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}}
         _run(instance, "update_roster", roster)
         kept = _hashes(data / "warehouse" / "pupils" / "driver=d001")
@@ -537,12 +542,7 @@ def test_a_table_that_cannot_be_rebuilt_goes(data):
     from assets.forget import forget
 
     with dg.instance_for_test() as instance:
-        instance.add_dynamic_partitions("drivers", ["d001", "d002"])
-        for d in ("d001", "d002"):
-            assert dg.materialize(
-                [vision_tables, features], partition_key=d, instance=instance,
-                resources=warehouse_resources(Warehouse()),
-            ).success  # fmt: skip
+        _vision_of_two_drivers(instance)
         _run(instance, "update_roster", {"ops": {"driver_roster": {"config": {"min_frames_per_region": 0}}}})
         # The other driver's features are damaged: the roster cannot be rebuilt, and the old one,
         # which lists d002, must not stay.

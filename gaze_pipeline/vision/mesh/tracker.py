@@ -132,9 +132,7 @@ class MeshTracker:
             regions.append(Roi(last.cx, last.cy, 2.0 * last.side))
         regions += _squares_across(rgb.shape)
         for region in regions:
-            faces = [self._fit(rgb, roi_from_detection(d.box, d.keypoints)) for d in
-                     detect_faces(rgb, self.min_detection_score, region=region)]  # fmt: skip
-            faces = [f for f in faces if f is not None and self._is_driver(f)]
+            faces = [f for f in self._detected(rgb, region) if self._is_driver(f)]
             if faces:
                 return max(faces, key=face_size)
         return None
@@ -146,10 +144,8 @@ class MeshTracker:
         if self._followed < self.recheck_every:
             return None
         self._followed = 0
-        faces = [self._fit(rgb, roi_from_detection(d.box, d.keypoints)) for d in
-                 detect_faces(rgb, self.min_detection_score)]  # fmt: skip
         size = float(np.median(self._sizes))
-        wider = [f for f in faces if f is not None and self.passenger_ratio * face_size(f) > size]
+        wider = [f for f in self._detected(rgb) if self.passenger_ratio * face_size(f) > size]
         return max(wider, key=face_size) if wider else None
 
     def __call__(self, rgb: np.ndarray) -> MeshFace | None:
@@ -176,6 +172,13 @@ class MeshTracker:
         self._sizes.append(face_size(face))
         self._misses = 0
         return face
+
+    def _detected(self, rgb: np.ndarray, region: Roi | None = None) -> list[MeshFace]:
+        """The faces the detector finds in ``region`` (the whole frame by default) that the landmark
+        model confirms."""
+        faces = [self._fit(rgb, roi_from_detection(d.box, d.keypoints)) for d in
+                 detect_faces(rgb, self.min_detection_score, region=region)]  # fmt: skip
+        return [f for f in faces if f is not None]
 
     def _fit(self, rgb: np.ndarray, roi: Roi) -> MeshFace | None:
         mesh, presence = fit_mesh(rgb, roi)
