@@ -309,3 +309,16 @@ def test_a_bad_scheme_stops_synth_and_demo_before_any_work(command, tmp_path, mo
         .err.strip()
         .startswith(f"gaze-pipeline {command}: error: {SCHEME_VARIABLE}: {bad}:")
     )
+
+
+def test_a_good_scheme_option_overrides_a_bad_gaze_scheme(tmp_path, monkeypatch):
+    # demo --scheme FILE hands FILE to the Dagster processes; the variable it replaces is not read.
+    from gaze_pipeline.cli.orchestration import _dagster_env
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TWO_REGIONS)
+    monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.setenv(SCHEME_VARIABLE, str(bad))
+    with pytest.raises(SchemeError, match=f"^{SCHEME_VARIABLE}: "):
+        _dagster_env()
+    assert _dagster_env(read_scheme(VTTI7))[SCHEME_VARIABLE] == str(VTTI7.resolve())

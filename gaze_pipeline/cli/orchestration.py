@@ -22,9 +22,10 @@ from gaze_pipeline.privacy import open_ui_warning
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _dagster_env() -> dict[str, str]:
+def _dagster_env(scheme=None) -> dict[str, str]:
     """The environment for Dagster: a persistent, absolute DAGSTER_HOME (data/dagster_home unless set)
-    holding the project's dagster.yaml."""
+    holding the project's dagster.yaml; ``scheme`` (a command's ``--scheme``) replaces
+    ``$GAZE_SCHEME`` for the Dagster processes."""
     import shutil
 
     from gaze_pipeline.scheme import SCHEME_VARIABLE, active_scheme
@@ -32,9 +33,10 @@ def _dagster_env() -> dict[str, str]:
     from gaze_pipeline.warehouse.drives import data_dir
 
     preview_policy()  # a policy that does not exist: one line here, not the code location's traceback
-    scheme = active_scheme()  # and so is a GAZE_SCHEME file that does not read
+    if scheme is None and os.environ.get(SCHEME_VARIABLE):
+        scheme = active_scheme()  # a GAZE_SCHEME file that does not read: one line here, too
     env = dict(os.environ)
-    if os.environ.get(SCHEME_VARIABLE):
+    if scheme is not None:
         # Absolute: the Dagster processes run from the project folder.
         env[SCHEME_VARIABLE] = str(Path(scheme.path).resolve())
     # Resolved once, here: the Dagster processes run from the project folder, where a relative
@@ -65,7 +67,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if folder.exists() and not folder.is_dir():
             raise UsageError(f"{folder}: {what} is a file; remove it or set GAZE_DATA_DIR to a folder")
     writable_folder(data_dir() / "warehouse", "the warehouse folder")
-    env = _dagster_env() | {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}  # checked first
+    env = _dagster_env(scheme if args.scheme else None)  # checked first
+    env |= {"GAZE_PRESET": args.preset, "GAZE_EYELIDS": args.eyelids}
     if not drives.is_dir() or not any(p.is_dir() and not p.name.startswith(".") for p in drives.iterdir()):
         print(f"rendering {args.drivers} sample drives of {args.seconds:g} s into {drives}")
         render_population(
@@ -75,8 +78,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"using the drives already in {drives}")
     env["GAZE_NORMALISATION"] = args.normalisation
     env["GAZE_VISION"] = args.vision
-    if args.scheme:  # for this run's Dagster processes, absolute as _dagster_env makes GAZE_SCHEME
-        env[SCHEME_VARIABLE] = str(Path(scheme.path).resolve())
     if env.get(SCHEME_VARIABLE):
         print(f"coding scheme {scheme.describe()} ({SCHEME_VARIABLE}={env[SCHEME_VARIABLE]})")
     print(f"materializing the asset graph on the Dagster instance in {env['DAGSTER_HOME']}")
