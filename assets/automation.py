@@ -17,7 +17,7 @@ from .evaluation import (
     owl_lizard_groups,
     owlness_asset,
 )
-from .glances import annotation_ranking, glance_summary, glance_tables, predicted_glances
+from .glances import annotation_ranking, coder_agreement, glance_summary, glance_tables, predicted_glances
 from .resources import SCHEME, Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions, features, vision_tables
 
@@ -31,8 +31,8 @@ update_roster = dg.define_asset_job("update_roster", selection=dg.AssetSelection
 EVALUATE_DRIVER = (loso_folds, gaze_decisions, predicted_glances, glance_tables)
 #: The evaluation over every driver, after the folds.
 EVALUATE = (
-    loso_results, owlness_asset, owl_lizard_groups, correlation_screen, glance_summary, gaze_report,
-    gaze_model, annotation_ranking,
+    loso_results, owlness_asset, owl_lizard_groups, correlation_screen, glance_summary, coder_agreement,
+    gaze_report, gaze_model, annotation_ranking,
 )  # fmt: skip
 
 evaluate_driver = dg.define_asset_job(
@@ -63,8 +63,8 @@ def celery_jobs() -> list:
 evaluate = dg.define_asset_job(
     "evaluate",
     selection=dg.AssetSelection.assets(*EVALUATE),
-    description="Combine the folds: results, owlness, groups, correlation screen, glance summary, report and "
-    "the model.",
+    description="Combine the folds: results, owlness, groups, correlation screen, glance summary, the "
+    "coders' agreement, report and the model.",
 )
 
 

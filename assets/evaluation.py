@@ -58,7 +58,7 @@ NIGHTLY = dg.AutomationCondition.on_cron("0 5 * * *")
 #: stale; not for a refactor.
 CODE_VERSIONS = {
     "loso_folds": "3", "loso_results": "1", "owlness": "1", "owl_lizard_groups": "1",
-    "correlation_screen": "1", "gaze_report": "7", "gaze_model": "5", "gaze_decisions": "3",
+    "correlation_screen": "1", "gaze_report": "8", "gaze_model": "5", "gaze_decisions": "3",
 }  # fmt: skip
 # Under a coding scheme other than the paper's, each carries the scheme's digest (as in vision.py).
 CODE_VERSIONS = {name: versioned(version, SCHEME) for name, version in CODE_VERSIONS.items()}
@@ -67,6 +67,7 @@ CODE_VERSIONS = {name: versioned(version, SCHEME) for name, version in CODE_VERS
 # gaze_model 3: its header keeps the pupil method and the glance prior. gaze_report 6: unannotated drives.
 # gaze_model 5 and gaze_report 7: the header and the report say which coding scheme and which front
 # end (dlib or mesh) the model and the report come from.
+# gaze_report 8: the coders' kappa beside the model's on the drives coded twice (coder_agreement).
 
 #: A forest engine other than the preset's (``None``: the preset's own).
 Engine = enum.Enum("Engine", {e: e for e in ENGINES}, type=str)
@@ -416,6 +417,7 @@ def _report_metadata(path: Path) -> dict:
         owl_lizard_groups,
         correlation_screen,
         "glance_summary",
+        "coder_agreement",
         "predicted_glances",
         "glance_metrics",
     ],  # fmt: skip
@@ -437,6 +439,7 @@ def gaze_report(evaluation: EvaluationSettings, warehouse: Warehouse) -> dg.Mate
         *_glances(warehouse, sorted(accuracy.driver)), *_outside(warehouse),
         vision=_vision_settings(warehouse, sorted(accuracy.driver)),
         scheme=_scheme(warehouse, sorted(accuracy.driver)),
+        coder_agreement=warehouse.read_table("coder_agreement"),
     )  # fmt: skip
     path = write_report(warehouse.folder("gaze_report"), inputs)
     table = inputs.overall.set_index("features")

@@ -51,6 +51,7 @@ COMBINED = [
     "owl_lizard_groups",
     "correlation_screen",
     "glance_summary",
+    "coder_agreement",
     "gaze_report",
 ]
 MODEL = "gaze_model"

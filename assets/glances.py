@@ -11,15 +11,31 @@ import pandas as pd
 from pydantic import Field
 
 from gaze_pipeline import glances as gm
+from gaze_pipeline.agreement import AGREEMENT_COLUMNS, coders_and_model
 from gaze_pipeline.annotation_files import glances_of_table, write_for_correction
+from gaze_pipeline.annotations import Glances
 from gaze_pipeline.learning import frame_rate
 from gaze_pipeline.ranking import rank_for_annotation
 from gaze_pipeline.report.figures import glance_timeline_figure
 from gaze_pipeline.scheme import versioned
-from gaze_pipeline.warehouse.drives import check_driver_id, drive_folder, find_video, roster_annotated
+from gaze_pipeline.warehouse.drives import (
+    check_driver_id,
+    drive_folder,
+    find_video,
+    open_drive,
+    roster_annotated,
+)
 
 from . import metadata
-from .evaluation import NIGHTLY, TIMELINE_SOURCES, EvaluationSettings, _eligible, gaze_decisions
+from .evaluation import (
+    NIGHTLY,
+    TIMELINE_SOURCES,
+    EvaluationSettings,
+    _eligible,
+    _scheme,
+    _video,
+    gaze_decisions,
+)
 from .resources import SCHEME, Warehouse, drives_dir
 from .vision import driver_roster_asset, drivers_partitions
 
@@ -35,6 +51,7 @@ CODE_VERSIONS = {
         "glance_tables": "4",
         "glance_summary": "3",
         "annotation_ranking": "1",
+        "coder_agreement": "1",
     }.items()
 }
 
@@ -64,7 +81,7 @@ def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
 
 
 def _correction_files(
-    warehouse: Warehouse, driver: str, glances: pd.DataFrame, frames: int, fps: float
+    warehouse: Warehouse, driver: str, glances: pd.DataFrame, frames: int, fps: float, scheme
 ) -> dict[str, Path]:
     """The drive's default and kept glances as ``_glances.eaf`` and ``_glances.boris`` beside its
     partition, linked to its video, for a coder to correct (:func:`write_for_correction`)."""
@@ -72,7 +89,7 @@ def _correction_files(
         video = find_video(drive_folder(drives_dir(), driver))
     except FileNotFoundError:
         video = None  # the drive folder is gone: the files link no video
-    codings = {m: glances_of_table(glances[glances.source == m], SCHEME) for m in (gm.DEFAULT_METHOD, "kept")}
+    codings = {m: glances_of_table(glances[glances.source == m], scheme) for m in (gm.DEFAULT_METHOD, "kept")}
     folder = warehouse.folder("predicted_glances", driver)
     return write_for_correction(
         folder / "_glances.eaf", folder / "_glances.boris", codings, video, fps, frames / fps, SCHEME.labels
@@ -102,8 +119,10 @@ def predicted_glances(
     flags, _ = warehouse.read_partition("pruning_flags", driver, columns=gm.FLAG_COLUMNS)
     decisions, _ = warehouse.read_partition("gaze_decisions", driver)
     others = [d for d in _eligible(warehouse) if d != driver]
+    # The label -> region mapping the features were built with (FeaturesConfig), as gaze_model's prior.
+    scheme = _scheme(warehouse, sorted({driver, *others}))
     prior = gm.estimate_prior(
-        warehouse.read_partitions("pruning_flags", others, columns=gm.FLAG_COLUMNS), scheme=SCHEME
+        warehouse.read_partitions("pruning_flags", others, columns=gm.FLAG_COLUMNS), scheme=scheme
     )
     flags = flags.sort_values("frame")
     if not np.array_equal(flags.frame.to_numpy(), np.arange(len(flags))):
@@ -113,7 +132,7 @@ def predicted_glances(
     fps = frame_rate(flags.frame, flags.timestamp_s)
     obs = gm.observations_from_decisions(decisions, len(flags), fps, SCHEME.regions)
     reference = gm.label_codes(
-        flags.label.to_numpy(dtype=object, na_value=None), SCHEME.region_of_label, SCHEME.regions
+        flags.label.to_numpy(dtype=object, na_value=None), scheme.region_of_label, scheme.regions
     )
     glances = gm.drive_glances(
         obs, prior, reference, evaluation.resolve().confidence_threshold, config.emission_weight
@@ -125,7 +144,7 @@ def predicted_glances(
     path = warehouse.write_file(
         "predicted_glances", "_timeline.png", lambda tmp: tmp.write_bytes(png), driver
     )
-    correction = _correction_files(warehouse, driver, glances, len(flags), fps)
+    correction = _correction_files(warehouse, driver, glances, len(flags), fps, scheme)
     picture = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     counts = glances.groupby("source").size()
     return dg.Output(
@@ -222,6 +241,57 @@ def glance_summary(warehouse: Warehouse) -> dg.Output:
     return dg.Output(
         summary,
         metadata={"dagster/row_count": len(summary), "summary": metadata.table(summary, floatfmt=".2f")},
+    )
+
+
+@dg.asset(
+    io_manager_key="warehouse_io",
+    deps=[predicted_glances, driver_roster_asset],
+    group_name="glances",
+    automation_condition=NIGHTLY,
+    description="The eligible drives coded twice (a second_coder.* file, or a second tier, observation or "
+    "subject named in the drive's own annotations.toml): the two coders' per-frame Cohen's kappa on their "
+    "codes and on the scheme's regions, and the model's (posterior glances, from a forest that never saw "
+    "the drive) against each coder: the model as a third coder. Empty when no drive is coded twice.",
+    code_version=CODE_VERSIONS["coder_agreement"],
+    kinds={"pandas", "parquet"},
+)
+def coder_agreement(context: dg.AssetExecutionContext, warehouse: Warehouse) -> dg.Output:
+    tables, eligible = [], _eligible(warehouse)
+    scheme = _scheme(warehouse, eligible)  # the label -> region mapping the features were built with
+    for driver in eligible:
+        folder = drive_folder(drives_dir(), driver)
+        if not folder.is_dir():  # gone since the roster was made: nothing to read
+            context.log.warning(f"driver {driver}: no drive folder {folder}; left out")
+            continue
+        drive = open_drive(folder, scheme)
+        if drive.second_coding is None:
+            continue
+        frames, fps = _video(warehouse, driver)
+        duration = frames / fps
+        glances, _ = warehouse.read_partition("predicted_glances", driver)
+        model = glances[glances.source == gm.DEFAULT_METHOD].sort_values("start_s")
+        model = Glances(
+            model.start_s.to_numpy(float), model.end_s.to_numpy(float), tuple(model.region.astype(str))
+        )
+        first, second = drive.read_glances(duration, scheme), drive.read_second_coding(duration, scheme)
+        table = coders_and_model(first, second, model, fps, duration, scheme.region_of_label)
+        tables.append(table.assign(second_coding=drive.second_coding.name).assign(driver=driver))
+    columns = ["driver", "second_coding", *AGREEMENT_COLUMNS]
+    table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
+    table = table.astype({"kappa": float, "percent": float, "frames": int, "transition_agreement": float})
+    return dg.Output(
+        table,
+        metadata={
+            "dagster/row_count": len(table),
+            "drives_coded_twice": len(tables),
+            "agreement": metadata.table(table, floatfmt=".3f")
+            if tables
+            else dg.MetadataValue.md(
+                "No eligible drive is coded twice: put a second coder's file in a drive folder as "
+                "second_coder.csv / .eaf / .boris / .tsv, or name a second tier in its annotations.toml."
+            ),
+        },
     )
 
 

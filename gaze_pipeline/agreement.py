@@ -213,3 +213,56 @@ def shifted_coding(glances: Glances, shift_s: float) -> Glances:
         start, end = np.maximum(start, glances.start_s[0]), np.minimum(end, glances.end_s[-1])
     keep = end > start + 1e-9
     return Glances(start[keep], end[keep], tuple(c for c, k in zip(glances.label, keep) if k))
+
+
+#: The columns of :func:`coders_and_model`.
+AGREEMENT_COLUMNS = ["a", "b", "compared", "kappa", "percent", "frames", "transition_agreement"]
+
+
+def coders_and_model(
+    first: Glances,
+    second: Glances,
+    model: Glances,
+    fps: float,
+    duration_s: float,
+    region_of_label: dict[str, str],
+    tolerance_s: float = TRANSITION_TOLERANCE_S,
+    max_gap_s: float = 0.5,
+) -> pd.DataFrame:
+    """The two coders of a drive coded twice against each other, and the model against each: the
+    model as a third coder, beside the humans' own agreement.
+
+    Parameters
+    ----------
+    first, second : Glances
+        The two coders' codings, in the scheme's labels (``first`` is the one trained on elsewhere and
+        scored against).
+    model : Glances
+        The model's glances of the drive, in regions, from a forest that never saw the drive.
+    fps, duration_s : float
+        The video's frame rate and length.
+    region_of_label : dict of str to str
+        The scheme's label -> region; excluded labels count as uncoded.
+    tolerance_s, max_gap_s : float
+        See :func:`compare_codings`.
+
+    Returns
+    -------
+    DataFrame
+        One row per comparison, :data:`AGREEMENT_COLUMNS`: ``a`` and ``b`` (``coder 1``, ``coder 2``,
+        ``model``), ``compared`` (``codes``: the coders' labels; ``regions``), the per-frame
+        ``kappa``, ``percent`` agreement, the ``frames`` compared and the ``transition_agreement``.
+        The coders are compared on codes and on regions, the model (which codes regions) on regions.
+    """
+    regions = [_mapped(first, region_of_label), _mapped(second, region_of_label)]
+    pairs = [
+        ("coder 1", "coder 2", "codes", first, second),
+        ("coder 1", "coder 2", "regions", *regions),
+        ("model", "coder 1", "regions", model, regions[0]),
+        ("model", "coder 2", "regions", model, regions[1]),
+    ]
+    rows = []
+    for a, b, compared, ga, gb in pairs:
+        r = compare_codings(ga, gb, fps, duration_s, None, tolerance_s, max_gap_s)
+        rows.append([a, b, compared, r.kappa, r.percent, r.frames, r.transition_agreement])
+    return pd.DataFrame(rows, columns=AGREEMENT_COLUMNS)

@@ -1,12 +1,15 @@
 """Inter-coder agreement: per-frame kappa as scikit-learn computes it, transitions within the
 tolerance, and ``gaze-pipeline agree`` on two files or two tiers of one .eaf."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from sklearn.metrics import cohen_kappa_score
 
 from gaze_pipeline.agreement import (
     UNCODED,
+    coders_and_model,
     cohen_kappa,
     compare_codings,
     frame_codes,
@@ -62,6 +65,30 @@ def test_identical_codings_agree_fully_and_kappa_falls_with_the_shift():
     assert compare_codings(a, relabelled, FPS, mapping=DEFAULT_REGION_OF_LABEL).kappa == 1.0
 
 
+def test_coders_and_model_compares_the_model_on_regions_beside_the_coders():
+    first = _coding(5, 30.0)
+    second = shifted_coding(first, 0.1)
+    # The model codes regions: coder 1's glances in regions (none in an excluded label), 0.3 s late.
+    kept = [i for i, c in enumerate(first.label) if c in DEFAULT_REGION_OF_LABEL]
+    in_regions = tuple(DEFAULT_REGION_OF_LABEL[first.label[i]] for i in kept)
+    model = shifted_coding(Glances(first.start_s[kept], first.end_s[kept], in_regions), 0.3)
+    duration = float(first.end_s[-1])
+    table = coders_and_model(first, second, model, FPS, duration, DEFAULT_REGION_OF_LABEL)
+    assert list(zip(table.a, table.b, table.compared)) == [
+        ("coder 1", "coder 2", "codes"), ("coder 1", "coder 2", "regions"),
+        ("model", "coder 1", "regions"), ("model", "coder 2", "regions"),
+    ]  # fmt: skip
+    kappa = table.kappa.to_numpy()
+    n = int(np.ceil(duration * FPS))
+    codes = [frame_codes(g, n, FPS) for g in (first, second)]
+    assert kappa[0] == pytest.approx(cohen_kappa_score(*paired_frames(*codes)), abs=1e-12)
+    regions = [np.array([DEFAULT_REGION_OF_LABEL.get(c) for c in f], dtype=object) for f in codes]
+    model_frames = frame_codes(model, n, FPS)
+    assert kappa[2] == pytest.approx(cohen_kappa_score(*paired_frames(model_frames, regions[0])), abs=1e-12)
+    # The model is 0.3 s late on coder 1, 0.2 s on coder 2, whose own lag is 0.1 s.
+    assert kappa[2] < kappa[3] < kappa[1], kappa
+
+
 def test_cli_agree_two_tiers_of_one_eaf(tmp_path, capsys):
     path = tmp_path / "coders.eaf"
     coder_1 = [(0, 1000, "road"), (1000, 1500, "left"), (1500, 3000, "road")]
@@ -88,6 +115,22 @@ def test_cli_agree_across_formats(tmp_path, capsys):
     out = capsys.readouterr().out
     expected = compare_codings(a, shifted_coding(a, 0.1), FPS, mapping=DEFAULT_REGION_OF_LABEL)
     assert f"kappa {expected.kappa:.4f}\n" in out and "(regions of scheme 'owl-and-lizard';" in out
+
+
+def test_cli_agree_regions_are_the_projects_scheme(tmp_path, capsys, monkeypatch):
+    # The paper puts the passenger in its right region; the 7-zone scheme gives it a zone of its own.
+    path = tmp_path / "coders.eaf"
+    coder_1 = [(0, 1000, "Forward"), (1000, 2000, "Right Mirror"), (2000, 3000, "Forward")]
+    coder_2 = [(0, 1000, "Forward"), (1000, 2000, "Passenger"), (2000, 3000, "Forward")]
+    path.write_text(eaf_text({"Coder 1": coder_1, "Coder 2": coder_2}))
+    argv = ["agree", str(path), "--tier-a", "Coder 1", "--tier-b", "Coder 2", "--fps", "10", "--regions"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "(regions of scheme 'owl-and-lizard';" in out and "kappa 1.0000\n" in out
+    monkeypatch.setenv("GAZE_SCHEME", str(Path(__file__).parents[1] / "gaze_pipeline/schemes/vtti7.toml"))
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "(regions of scheme 'vtti-7';" in out and "percent agreement 66.7%" in out, out
 
 
 @pytest.mark.parametrize(

@@ -317,6 +317,46 @@ def test_a_drive_annotated_in_elan_reads_like_its_glances_csv(video, tmp_path):
         open_drive(eaf_drive)
 
 
+def test_a_drive_coded_twice_keeps_its_second_coding_apart(video, tmp_path):
+    drives = tmp_path / "drives"
+    folder = drives / "d001"
+    folder.mkdir(parents=True)
+    (folder / "video.avi").write_bytes(video.read_bytes())
+    coder_1 = [(0, 200, "Forward"), (200, 400, "left")]
+    coder_2 = [(0, 250, "Forward"), (250, 400, "left_blindspot")]
+    (folder / "glances.eaf").write_text(eaf_text({"Coder 1": coder_1, "Coder 2": coder_2}, media="video.avi"))
+    (drives / "annotations.toml").write_text('tier = "Coder 1"\n')
+    once = open_drive(folder)
+    assert once.second_coding is None and once.read_second_coding() is None
+    # A second tier of the drive's own file, named in the drive's own settings.
+    (folder / "annotations.toml").write_text('second_tier = "Coder 2"\n')
+    twice = open_drive(folder)
+    assert twice.second_coding == folder / "glances.eaf"
+    assert twice.read_glances(0.4).label == ("road", "left")  # still coder 1's: the one trained on
+    second = twice.read_second_coding(0.4)
+    assert second.label == ("road", "left_blindspot") and second.end_s[0] == pytest.approx(0.25)
+    # A second coder's own file, of any format; it is one of the drive's files (its content hash).
+    (folder / "annotations.toml").unlink()
+    (folder / "second_coder.csv").write_text("start_s,end_s,label\n0.0,0.3,road\n0.3,0.4,left\n")
+    twice = open_drive(folder)
+    assert twice.second_coding == folder / "second_coder.csv" and folder / "second_coder.csv" in twice.files
+    assert twice.read_second_coding(0.4).label == ("road", "left")
+    # Each fault names the file and says what to do; a drive with a bad second coding is refused whole.
+    (folder / "second_coder.csv").write_text("start_s,end_s,label\n0.0,0.3,road\n0.3,0.4,phone\n")
+    with pytest.raises(DriveError, match="second_coder.csv"):
+        open_drive(folder)
+    (folder / "second_coder.eaf").write_text(eaf_text({"Coder 2": coder_2}))
+    with pytest.raises(DriveError, match="2 second coders' files"):
+        open_drive(folder)
+    (folder / "second_coder.eaf").unlink()
+    (folder / "second_coder.csv").write_text("start_s,end_s,label\n0.0,0.4,road\n")
+    (folder / "glances.eaf").unlink()
+    with pytest.raises(
+        DriveError, match="second_coder.csv but no glances.csv or .*a second coding needs the first"
+    ):
+        open_drive(folder)
+
+
 def test_glances_csv_reads_as_before(tmp_path):
     path = tmp_path / "glances.csv"
     path.write_text("start_s,end_s,label\n0.0,0.5,road\n0.5,0.75,left\n")

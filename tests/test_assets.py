@@ -44,6 +44,7 @@ def test_definitions_load():
         "landmarks", "pupils", "pruning_flags", "features", "driver_roster", "loso_folds", "loso_results",
         "owlness", "owl_lizard_groups", "correlation_screen", "gaze_report", "gaze_model", "gaze_decisions",
         "predicted_glances", "glance_scores", "glance_metrics", "glance_summary", "annotation_ranking",
+        "coder_agreement",
     }  # fmt: skip
     specs = defs.resolve_all_asset_specs()
     assert all(spec.code_version and spec.kinds for spec in specs), [

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import dagster as dg
 import duckdb
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -21,10 +22,12 @@ from assets.glances import glance_tables, predicted_glances
 from assets.resources import Warehouse, warehouse_resources
 from assets.vision import driver_roster_asset, features, vision_tables
 from gaze_pipeline import glances as gm
-from gaze_pipeline.annotations import REGIONS
+from gaze_pipeline.agreement import shifted_coding
+from gaze_pipeline.annotations import REGIONS, read_glances, write_glances
 from gaze_pipeline.cli import main
 from gaze_pipeline.learning import FEATURE_SETS
 from gaze_pipeline.learning.forest_store import load_forest, read_header
+from gaze_pipeline.scheme import DEFAULT_SCHEME
 from gaze_pipeline.vision.extract import DEFAULT_FRONT_END, vision_settings
 from gaze_pipeline.warehouse.drives import why_not_eligible
 
@@ -45,6 +48,9 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
     shutil.copytree(population, tmp_path / "drives")
     (tmp_path / "drives" / "d004").rename(tmp_path / "drives" / UNANNOTATED)
     (tmp_path / "drives" / UNANNOTATED / "glances.csv").unlink()
+    # d002 was coded twice: a second coder who marks every transition 0.1 s late.
+    first = read_glances(tmp_path / "drives" / "d002" / "glances.csv")
+    write_glances(tmp_path / "drives" / "d002" / "second_coder.csv", shifted_coding(first, 0.1))
     monkeypatch.setenv("GAZE_DATA_DIR", str(tmp_path))
     resources = warehouse_resources(Warehouse()) | {
         "evaluation": EvaluationSettings(preset="quick", n_estimators=8, repeats=2, confidence_threshold=2.0),
@@ -120,6 +126,17 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
     assert f"Steps 1-3 ran on the {DEFAULT_FRONT_END} front end" in report
     summary = pd.read_parquet(warehouse / "glance_summary.parquet")
     assert list(summary.method) == list(gm.METHODS) and (summary.drivers == 3).all()
+    # The model beside the coders on the drive coded twice; its kappa against coder 1 is the glance
+    # scores' (two ways to the same frames), and the coders' is below 1 (one of them is late).
+    agreement = pd.read_parquet(warehouse / "coder_agreement.parquet")
+    assert set(agreement.driver) == {"d002"} and len(agreement) == 4
+    scores = pd.read_parquet(warehouse / "glance_scores" / "driver=d002" / "data.parquet")
+    scored = scores[(scores.method == gm.DEFAULT_METHOD) & (scores.region == "all")].kappa.iloc[0]
+    kappa = agreement.set_index(["a", "b", "compared"]).kappa
+    assert kappa["model", "coder 1", "regions"] == pytest.approx(scored, abs=1e-9)
+    assert 0.5 < kappa["coder 1", "coder 2", "codes"] < 1
+    assert "### The model beside the coders (drives coded twice)" in report
+    assert re.search(r"\|\s*d002\s*\|\s*0\.\d{3}\s*\|", report)
     glances = pd.read_parquet(warehouse / "predicted_glances")  # hive read: the picture beside is skipped
     frames = {
         d: len(pd.read_parquet(warehouse / "pruning_flags" / f"driver={d}")) for d in DRIVERS + [UNANNOTATED]
@@ -210,6 +227,37 @@ def test_evaluation_end_to_end(population, tmp_path, monkeypatch, bench):
     recorded = pd.read_parquet(ids.owlness_path(record))
     pd.testing.assert_frame_equal(recorded, owl)  # as the EVALUATE job wrote it, above
     assert ids.paper_table(folds, recorded) == pytest.approx(ids.warehouse_table(warehouse), nan_ok=True)
+
+    # A label -> region mapping of the operator's (FeaturesConfig): the glance model reads the
+    # annotation with the one the features were built with, as gaze_model's prior does.
+    flags = pd.read_parquet(warehouse / "pruning_flags" / "driver=d001" / "data.parquet")
+    # A label of d001's that shares its region with another, now excluded.
+    dropped = next(
+        c for c in ("left_blindspot", "right_blindspot", "passenger", "right") if (flags.label == c).any()
+    )
+    mapping = {k: v for k, v in DEFAULT_SCHEME.region_of_label.items() if k != dropped}
+    overridden = {"ops": {"features": {"config": {"region_of_label": mapping}}}}
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", DRIVERS)
+        for d in DRIVERS:
+            assert dg.materialize(
+                [vision_tables, features],
+                selection=[features],
+                partition_key=d,
+                instance=instance,
+                resources=resources,
+                run_config=overridden,
+            ).success
+        assert dg.materialize(
+            [predicted_glances], partition_key="d001", instance=instance, resources=resources
+        ).success
+    excluded = flags.frame[flags.label == dropped].to_numpy()
+    annotated = pd.read_parquet(warehouse / "predicted_glances" / "driver=d001" / "data.parquet")
+    annotated = annotated[annotated.source == "annotated"]
+    covered = np.zeros(len(flags), bool)
+    for s, e in zip(annotated.start_frame, annotated.end_frame):
+        covered[int(s) : int(e)] = True
+    assert not covered[excluded].any() and covered.any()
 
     # A fold written before accuracy_all existed: loso_results names it and says what to do.
     fold.drop(columns=["accuracy_all"]).to_parquet(

@@ -134,4 +134,7 @@ def test_a_seven_zone_report_shows_its_zones(tmp_path):
     )
     text = write_report(tmp_path, inputs).read_text()
     assert f"Coding scheme 'vtti-7' (fingerprint {scheme.fingerprint()}): regions forward, " in text
+    # The paper's figures are on its 6 regions: no column of them beside 7 zones, a sentence instead.
+    assert "| head pose | head + eye pose |\n" in text and "| paper |" not in text
+    assert "are on its 6 regions; this scheme's regions are another task" in text
     assert (tmp_path / "confusion.png").stat().st_size > 1000

@@ -50,6 +50,10 @@ class ImportSettings:
         none.
     check_media : bool, default True
         Refuse a file linked to a video of another name than the drive's.
+    second_tier, second_observation, second_subject : str, optional
+        Where a second coder's coding of the drive is: in the drive's own file (its settings set one
+        of these), or in its ``second_coder.*`` file (where they override ``tier``, ``observation``,
+        ``subject``). See :meth:`second`.
     """
 
     tier: str | None = None
@@ -58,11 +62,33 @@ class ImportSettings:
     behaviours: tuple[str, ...] | None = None
     aliases: dict[str, str] = field(default_factory=dict)
     check_media: bool = True
+    second_tier: str | None = None
+    second_observation: str | None = None
+    second_subject: str | None = None
+
+    @property
+    def names_second(self) -> bool:
+        """Whether these settings say where a second coding is (a ``second_*`` key is set)."""
+        return any(v is not None for v in (self.second_tier, self.second_observation, self.second_subject))
+
+    def second(self) -> "ImportSettings":
+        """The settings that read the second coder's coding: ``second_tier``, ``second_observation``
+        and ``second_subject`` in place of ``tier``, ``observation`` and ``subject`` where set."""
+        values = {
+            k: getattr(self, f"second_{k}") if getattr(self, f"second_{k}") is not None else getattr(self, k)
+            for k in ("tier", "observation", "subject")
+        }
+        return ImportSettings(
+            **values, behaviours=self.behaviours, aliases=self.aliases, check_media=self.check_media
+        )
 
 
 #: The name of the settings file in a drives folder (and, to override it, in one drive's folder).
 SETTINGS_FILE = "annotations.toml"
-_KEYS = {"tier": str, "observation": str, "subject": str, "behaviours": list, "aliases": dict}
+_KEYS = {
+    "tier": str, "observation": str, "subject": str, "behaviours": list, "aliases": dict,
+    "second_tier": str, "second_observation": str, "second_subject": str,
+}  # fmt: skip
 
 
 def load_settings(*paths: str | Path) -> ImportSettings:

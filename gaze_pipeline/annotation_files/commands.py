@@ -12,8 +12,9 @@ from gaze_pipeline.errors import GlanceError
 AGREE_DESCRIPTION = """\
 Compare two codings of one drive: two annotation files (glances.csv, ELAN .eaf, BORIS .boris or a
 BORIS tabular export, in any mix), or two tiers of one .eaf (give one file and --tier-a, --tier-b).
-Codes are compared as written (no coding scheme needed); --regions maps the study's labels to the
-paper's 6 regions first, --scheme FILE another scheme's labels to its regions. Frames are sampled
+Codes are compared as written (no coding scheme needed); --regions maps them to the regions of the
+project's coding scheme first ($GAZE_SCHEME, else the paper's 6 regions), --scheme FILE to another
+scheme's regions. Frames are sampled
 at the video's rate (--video) or at --fps; a frame only one coding covers counts as '(uncoded)' in
 the other, a frame neither covers is left out.
 
@@ -53,14 +54,12 @@ def add_scheme_arg(parser: argparse.ArgumentParser, what: str) -> None:
     )
 
 
-def scheme_of(args: argparse.Namespace, project: bool = True):
+def scheme_of(args: argparse.Namespace):
     """The ``--scheme`` file's :class:`~gaze_pipeline.scheme.CodingScheme`, else the project's
-    (``$GAZE_SCHEME``, else the paper's; with ``project`` False, the paper's)."""
-    from gaze_pipeline.scheme import DEFAULT_SCHEME, active_scheme, read_scheme
+    (``$GAZE_SCHEME``, else the paper's)."""
+    from gaze_pipeline.scheme import active_scheme, read_scheme
 
-    if args.scheme:
-        return read_scheme(args.scheme)
-    return active_scheme() if project else DEFAULT_SCHEME
+    return read_scheme(args.scheme) if args.scheme else active_scheme()
 
 
 def import_settings(args: argparse.Namespace, tier: str | None = None) -> ImportSettings:
@@ -110,7 +109,7 @@ def cmd_agree(args: argparse.Namespace) -> int:
 
         info = probe_video(args.video)
         fps, duration = info.fps, info.frame_count / info.fps
-    scheme = scheme_of(args, project=False) if args.scheme or args.regions else None
+    scheme = scheme_of(args) if args.scheme or args.regions else None
     codings = []
     for path, tier in ((args.a, args.tier_a), (b_path, args.tier_b)):
         glances = read_annotations(path, import_settings(args, tier), scheme, args.video, duration)
@@ -153,7 +152,8 @@ def add_agree(sub, positive_float) -> None:
     p.add_argument(
         "--regions",
         action="store_true",
-        help="check the codes against the study's labels and compare the paper's 6 regions",
+        help="check the codes against the project's coding scheme ($GAZE_SCHEME, else the paper's) and "
+        "compare its regions",
     )
     add_scheme_arg(
         p, "check the codes against its labels and aliases, compare its regions (implies --regions)"

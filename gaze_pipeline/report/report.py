@@ -268,6 +268,9 @@ class ReportInputs:
         which front end ran.
     scheme : CodingScheme, default the paper's
         The coding scheme the tables were labelled and scored with; the report names it.
+    coder_agreement : DataFrame, optional
+        :func:`~gaze_pipeline.agreement.coders_and_model` rows of the drives coded twice, with
+        ``driver``; with rows, the glance section shows the coders' kappa beside the model's.
     """
 
     results: pd.DataFrame
@@ -283,6 +286,7 @@ class ReportInputs:
     outside_timelines: dict | None = None
     vision: dict | None = None
     scheme: CodingScheme = DEFAULT_SCHEME
+    coder_agreement: pd.DataFrame | None = None
 
     @cached_property
     def overall(self) -> pd.DataFrame:
@@ -319,6 +323,40 @@ def _write_figures(inputs: ReportInputs, out: Path) -> None:
         )
 
 
+#: The paper's figures (its Table 2 and text) beside each row of the accuracy table, on its 6 regions.
+PAPER_FIGURES = ("89.2% / 94.6%", "", "7.1%", "2.3 Hz", "1.3 Hz")
+
+
+def _accuracy_table(t: pd.DataFrame, paper_regions: bool) -> list[str]:
+    """The head / head + eye table, with the paper's column when the regions are the paper's: under
+    another scheme its figures measure another task (more zones, other boundaries)."""
+
+    def percent(column: str) -> tuple[str, str]:
+        return _percent(t.loc["head", column]), _percent(t.loc["head_eye", column])
+
+    def rate(column: str) -> tuple[str, str]:
+        return tuple(BLANK if pd.isna(v) else f"{v:.2f} Hz" for v in t.loc[["head", "head_eye"], column])
+
+    rows = [
+        ("accuracy (kept decisions)", *percent("accuracy")),
+        ("accuracy (every decision, none dropped)", *percent("accuracy_all")),
+        ("share of decisions kept", *percent("kept_share")),
+        ("confident decisions / s, frames passing detection", *rate("decision_rate_detected_hz")),
+        ("confident decisions / s, all frames", *rate("decision_rate_all_hz")),
+    ]
+    if paper_regions:
+        lines = ["| | head pose | head + eye pose | paper |", "| --- | --- | --- | --- |"]
+        lines += [f"| {' | '.join(row)} | {paper} |" for row, paper in zip(rows, PAPER_FIGURES)]
+        return lines
+    lines = ["| | head pose | head + eye pose |", "| --- | --- | --- |"]
+    lines += [f"| {' | '.join(row)} |" for row in rows]
+    return lines + [
+        "",
+        "The paper's figures (89.2% / 94.6% kept accuracy, 7.1% kept) are on its 6 regions; this "
+        "scheme's regions are another task, so they are not set beside these.",
+    ]
+
+
 def _accuracy_section(inputs: ReportInputs) -> list[str]:
     preset, t = inputs.preset, inputs.overall.set_index("features")
     head_pose = (
@@ -346,9 +384,6 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
             f", pupil method {method})." if method else ")."
         )
 
-    def rate(fs: str, column: str) -> str:
-        return BLANK if pd.isna(t.loc[fs, column]) else f"{t.loc[fs, column]:.2f} Hz"
-
     repeats = f"{preset['repeats']} repeats"
     if preset.get("stop_se") is not None:
         n = inputs.results.groupby(["driver", "features"]).repeat.nunique()
@@ -370,19 +405,7 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         "Accuracies are means over drivers and repeats of the accuracy of the kept decisions on the "
         "class-balanced test set; the confusion matrices pool every kept decision.",
         "",
-        "| | head pose | head + eye pose | paper |",
-        "| --- | --- | --- | --- |",
-        f"| accuracy (kept decisions) | {_percent(t.loc['head', 'accuracy'])} "
-        f"| {_percent(t.loc['head_eye', 'accuracy'])} | 89.2% / 94.6% |",
-        f"| accuracy (every decision, none dropped) | {_percent(t.loc['head', 'accuracy_all'])} "
-        f"| {_percent(t.loc['head_eye', 'accuracy_all'])} | |",
-        f"| share of decisions kept | {_percent(t.loc['head', 'kept_share'])} "
-        f"| {_percent(t.loc['head_eye', 'kept_share'])} | 7.1% |",
-        "| confident decisions / s, frames passing detection "
-        f"| {rate('head', 'decision_rate_detected_hz')} | {rate('head_eye', 'decision_rate_detected_hz')} "
-        "| 2.3 Hz |",
-        f"| confident decisions / s, all frames | {rate('head', 'decision_rate_all_hz')} "
-        f"| {rate('head_eye', 'decision_rate_all_hz')} | 1.3 Hz |",
+        *_accuracy_table(t, is_default(inputs.scheme)),
         "",
         "![confusion matrices](confusion.png)",
         "",
@@ -471,6 +494,36 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         markdown_table(shown, ".2f"),
         "",
         *(["![glance timelines](glance_timeline.png)", ""] if inputs.timelines else []),
+        *_coders_lines(inputs.coder_agreement),
+    ]
+
+
+def _coders_lines(agreement: pd.DataFrame | None) -> list[str]:
+    """The drives coded twice: the coders' kappa beside the model's against each coder."""
+    if agreement is None or agreement.empty:
+        return []
+    kappa = agreement.assign(pair=agreement.a + " / " + agreement.b + ", " + agreement.compared)
+    wide = kappa.pivot_table(index="driver", columns="pair", values="kappa", sort=False)
+    columns = {
+        "coder 1 / coder 2, codes": "coders, codes",
+        "coder 1 / coder 2, regions": "coders, regions",
+        "model / coder 1, regions": "model / coder 1",
+        "model / coder 2, regions": "model / coder 2",
+    }
+    wide = wide.reindex(columns=list(columns)).rename(columns=columns)
+    table = pd.concat([wide, wide.median().to_frame("median").T]).rename_axis("driver").reset_index()
+    n = len(wide)
+    return [
+        "### The model beside the coders (drives coded twice)",
+        "",
+        f"{n} eligible drive{'s' if n != 1 else ''} coded twice. Per-frame Cohen's kappa: the two coders "
+        "on their own codes and on the scheme's regions, and the model (posterior glances, from a forest "
+        "that never saw the drive) against each coder on regions. Where the model's kappa reaches the "
+        "coders' on regions, it codes these drives as well as a second coder does; coder 1 is the "
+        "coding trained on and scored against.",
+        "",
+        markdown_table(table, ".3f"),
+        "",
     ]
 
 

@@ -23,6 +23,11 @@ from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme
 #: file, a BORIS project, a BORIS tabular export (:mod:`gaze_pipeline.annotation_files`).
 ANNOTATION_FILES = ("glances.csv", "glances.eaf", "glances.boris", "glances.tsv")
 
+#: A second coder's coding of the drive, for inter-coder agreement (never trained on): a file of
+#: any of the same formats. A second coding inside the drive's own file is named in its own
+#: ``annotations.toml`` instead (``second_tier``, ``second_observation``, ``second_subject``).
+SECOND_CODER_FILES = tuple(name.replace("glances", "second_coder") for name in ANNOTATION_FILES)
+
 #: Suffixes of a drive's video file, ``video.<suffix>``.
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
 
@@ -106,6 +111,11 @@ class Drive:
 
     A drive without annotations is *unannotated* (``glances`` is ``None``): it gets gaze from the
     model trained on the annotated drives, and is not used for training or evaluation.
+
+    A drive *coded twice* also has ``second_coding``: the file of a second coder's coding (a
+    ``second_coder.*`` file, or the drive's own annotation file when its ``annotations.toml`` names a
+    second tier, observation or subject in it). It only measures agreement: the first coding is the
+    one trained on and scored against.
     """
 
     driver_id: str
@@ -113,6 +123,7 @@ class Drive:
     video: Path
     glances: Path | None
     settings_files: tuple[Path, ...] = ()
+    second_coding: Path | None = None
 
     @property
     def annotated(self) -> bool:
@@ -121,7 +132,10 @@ class Drive:
     @property
     def files(self) -> list[Path]:
         """The files that make the drive: the video, then its annotations and their settings."""
-        return [self.video] + ([self.glances, *self.settings_files] if self.glances is not None else [])
+        if self.glances is None:
+            return [self.video]
+        second = [self.second_coding] if self.second_coding not in (None, self.glances) else []
+        return [self.video, self.glances, *second, *self.settings_files]
 
     @property
     def settings(self) -> ImportSettings:
@@ -134,6 +148,17 @@ class Drive:
         if self.glances is None:
             raise GlanceError(f"{self.folder}: unannotated (no {' or '.join(ANNOTATION_FILES)})")
         return read_annotations(self.glances, self.settings, scheme, video=self.video, duration_s=duration_s)
+
+    def read_second_coding(
+        self, duration_s: float | None = None, scheme: CodingScheme | None = DEFAULT_SCHEME
+    ) -> Glances | None:
+        """The second coder's glances (``None`` on a drive coded once), read as :meth:`read_glances`
+        with :meth:`ImportSettings.second` (``scheme`` ``None``: the codes as written)."""
+        if self.second_coding is None:
+            return None
+        return read_annotations(
+            self.second_coding, self.settings.second(), scheme, video=self.video, duration_s=duration_s
+        )
 
     def content_hash(self) -> str:
         """SHA-256 of the video and the glance annotations: changes when either changes, and when
@@ -187,22 +212,44 @@ def open_drive(folder: str | Path, scheme: CodingScheme = DEFAULT_SCHEME) -> Dri
         raise DriveError(f"{video}: cannot read it ({err.strerror or err}); fix its permissions") from err
     if empty:
         raise DriveError(f"{video}: the video file is empty (0 bytes); copy the drive again")
+
     # A dangling link is an error, below.
-    found = [folder / n for n in ANNOTATION_FILES if (folder / n).exists() or (folder / n).is_symlink()]
+    def present(names):  # a dangling link is an error, below
+        return [folder / n for n in names if (folder / n).exists() or (folder / n).is_symlink()]
+
+    found, seconds = present(ANNOTATION_FILES), present(SECOND_CODER_FILES)
+    for files, what in ((found, "annotation files"), (seconds, "second coders' files")):
+        if len(files) > 1:
+            raise DriveError(
+                f"{folder}: {len(files)} {what} ({', '.join(p.name for p in files)}); a drive holds one: "
+                "move the others away"
+            )
+    own = folder / SETTINGS_FILE
+    names_second = own.is_file() and _own_settings(own).names_second
     if not found:
+        if seconds or names_second:
+            what = seconds[0].name if seconds else f"{own.name}'s second_* keys"
+            raise DriveError(
+                f"{folder}: {what} but no {' or '.join(ANNOTATION_FILES)}: a second coding needs the first "
+                "(the one trained on); add it, or remove the second"
+            )
         return Drive(folder.name, folder, video, None)
-    if len(found) > 1:
-        raise DriveError(
-            f"{folder}: {len(found)} annotation files ({', '.join(p.name for p in found)}); a drive holds "
-            "one: move the others away"
-        )
-    settings = tuple(p for p in (folder.parent / SETTINGS_FILE, folder / SETTINGS_FILE) if p.is_file())
-    drive = Drive(folder.name, folder, video, found[0], settings)
+    settings = tuple(p for p in (folder.parent / SETTINGS_FILE, own) if p.is_file())
+    second = seconds[0] if seconds else (found[0] if names_second else None)
+    drive = Drive(folder.name, folder, video, found[0], settings, second)
     try:
         drive.read_glances(scheme=scheme)
+        drive.read_second_coding(scheme=scheme)
     except GlanceError as err:
         raise DriveError(str(err)) from err
     return drive
+
+
+def _own_settings(path: Path) -> ImportSettings:
+    try:
+        return load_settings(path)
+    except GlanceError as err:
+        raise DriveError(str(err)) from err
 
 
 def scan_drives(
