@@ -147,3 +147,19 @@ def test_cli_agree_refuses_with_one_line(argv, message, tmp_path, capsys):
     assert main(["agree", str(path), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and message in err, err
+
+
+def test_a_reader_that_goes_away_ends_agree_quietly(tmp_path):
+    # gaze-pipeline agree ... | head: no traceback, no "check that the path exists" about stdout.
+    import subprocess
+    import sys
+
+    path = tmp_path / "coders.eaf"
+    path.write_text(eaf_text({"Coder 1": [(0, 1000, "road")], "Coder 2": [(0, 900, "road")]}))
+    argv = [sys.executable, "-m", "gaze_pipeline.cli", "agree", str(path), "--tier-a", "Coder 1"]
+    proc = subprocess.Popen(
+        [*argv, "--tier-b", "Coder 2", "--fps", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    proc.stdout.close()  # before it writes: every write finds no reader
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141 and err == "", err

@@ -49,6 +49,11 @@ def main(argv: list[str] | None = None) -> int:
     except (GazePipelineError, ValueError) as err:
         print(f"gaze-pipeline {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader of stdout went away (| head): what it wanted it has; Python's own exit would
+        # complain again on flushing, so stdout goes to /dev/null first.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except OSError as err:
         where = f"{err.filename}: " if err.filename else ""
         print(
