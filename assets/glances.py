@@ -14,10 +14,11 @@ from gaze_pipeline import glances as gm
 from gaze_pipeline.agreement import AGREEMENT_COLUMNS, coders_and_model
 from gaze_pipeline.annotation_files import glances_of_table, write_for_correction
 from gaze_pipeline.annotations import Glances
+from gaze_pipeline.errors import DriveError
 from gaze_pipeline.learning import frame_rate
 from gaze_pipeline.ranking import rank_for_annotation
 from gaze_pipeline.report.figures import glance_timeline_figure
-from gaze_pipeline.scheme import versioned
+from gaze_pipeline.scheme import CodingScheme, versioned
 from gaze_pipeline.warehouse.drives import (
     check_driver_id,
     drive_folder,
@@ -43,13 +44,15 @@ from .vision import driver_roster_asset, drivers_partitions
 # glance_tables 3: NaN, not 0, for what an unannotated drive cannot be compared with.
 # predicted_glances 3: writes the glances for correction (_glances.eaf, _glances.boris) beside them.
 # glance_tables 4, glance_summary 3: the per-frame kappa against the annotation (the model as a coder).
+# predicted_glances 4: the annotation read with the features' label -> region mapping (FeaturesConfig).
+# glance_tables 5, glance_summary 4: that kappa over the frames the annotation gives a region only.
 # Under a coding scheme other than the paper's, each carries the scheme's digest (see vision.py).
 CODE_VERSIONS = {
     name: versioned(version, SCHEME)
     for name, version in {
-        "predicted_glances": "3",
-        "glance_tables": "4",
-        "glance_summary": "3",
+        "predicted_glances": "4",
+        "glance_tables": "5",
+        "glance_summary": "4",
         "annotation_ranking": "1",
         "coder_agreement": "1",
     }.items()
@@ -81,7 +84,7 @@ def _timeline_png(tables: dict[str, dict[str, pd.DataFrame]]) -> bytes:
 
 
 def _correction_files(
-    warehouse: Warehouse, driver: str, glances: pd.DataFrame, frames: int, fps: float, scheme
+    warehouse: Warehouse, driver: str, glances: pd.DataFrame, frames: int, fps: float, scheme: CodingScheme
 ) -> dict[str, Path]:
     """The drive's default and kept glances as ``_glances.eaf`` and ``_glances.boris`` beside its
     partition, linked to its video, for a coder to correct (:func:`write_for_correction`)."""
@@ -252,46 +255,64 @@ def glance_summary(warehouse: Warehouse) -> dg.Output:
     description="The eligible drives coded twice (a second_coder.* file, or a second tier, observation or "
     "subject named in the drive's own annotations.toml): the two coders' per-frame Cohen's kappa on their "
     "codes and on the scheme's regions, and the model's (posterior glances, from a forest that never saw "
-    "the drive) against each coder: the model as a third coder. Empty when no drive is coded twice.",
+    "the drive) against each coder over the frames that coder gave a region: the model as a third coder. "
+    "Empty when no drive is coded twice; a drive whose second coding does not read is left out and named "
+    "in the metadata (refused).",
     code_version=CODE_VERSIONS["coder_agreement"],
     kinds={"pandas", "parquet"},
 )
 def coder_agreement(context: dg.AssetExecutionContext, warehouse: Warehouse) -> dg.Output:
-    tables, eligible = [], _eligible(warehouse)
+    tables, refused, eligible = [], {}, _eligible(warehouse)
     scheme = _scheme(warehouse, eligible)  # the label -> region mapping the features were built with
     for driver in eligible:
         folder = drive_folder(drives_dir(), driver)
         if not folder.is_dir():  # gone since the roster was made: nothing to read
             context.log.warning(f"driver {driver}: no drive folder {folder}; left out")
             continue
-        drive = open_drive(folder, scheme)
-        if drive.second_coding is None:
-            continue
         frames, fps = _video(warehouse, driver)
         duration = frames / fps
+        # A fault in a second coding (or a drive gone bad since the roster) leaves that drive out,
+        # named in the metadata, and the others in.
+        try:
+            drive = open_drive(folder, scheme)
+            second = drive.read_second_coding(duration, scheme)
+            if second is None:
+                continue
+            first = drive.read_glances(duration, scheme)
+        except DriveError as err:
+            refused[driver] = str(err)
+            context.log.warning(f"driver {driver}: left out of coder_agreement: {err}")
+            continue
         glances, _ = warehouse.read_partition("predicted_glances", driver)
         model = glances[glances.source == gm.DEFAULT_METHOD].sort_values("start_s")
         model = Glances(
             model.start_s.to_numpy(float), model.end_s.to_numpy(float), tuple(model.region.astype(str))
         )
-        first, second = drive.read_glances(duration, scheme), drive.read_second_coding(duration, scheme)
         table = coders_and_model(first, second, model, fps, duration, scheme.region_of_label)
-        tables.append(table.assign(second_coding=drive.second_coding.name).assign(driver=driver))
+        tables.append(table.assign(second_coding=drive.second_coding().name, driver=driver))
     columns = ["driver", "second_coding", *AGREEMENT_COLUMNS]
     table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
-    table = table.astype({"kappa": float, "percent": float, "frames": int, "transition_agreement": float})
+    table = table.astype(
+        dict.fromkeys(["driver", "second_coding", "a", "b", "compared"], str)
+        | {"kappa": float, "percent": float, "frames": int, "transition_agreement": float}
+    )
+    shown = (
+        metadata.table(table, floatfmt=".3f")
+        if tables
+        else dg.MetadataValue.md(
+            "No eligible drive is coded twice: put a second coder's file in a drive folder as "
+            "second_coder.csv / .eaf / .boris / .tsv, or name a second tier in its own annotations.toml."
+        )
+    )
+    problems = (
+        {"refused": dg.MetadataValue.md("\n".join(f"- {d}: {e}" for d, e in refused.items()))}
+        if refused
+        else {}
+    )
     return dg.Output(
         table,
-        metadata={
-            "dagster/row_count": len(table),
-            "drives_coded_twice": len(tables),
-            "agreement": metadata.table(table, floatfmt=".3f")
-            if tables
-            else dg.MetadataValue.md(
-                "No eligible drive is coded twice: put a second coder's file in a drive folder as "
-                "second_coder.csv / .eaf / .boris / .tsv, or name a second tier in its annotations.toml."
-            ),
-        },
+        metadata={"dagster/row_count": len(table), "drives_coded_twice": len(tables), "agreement": shown}
+        | problems,
     )
 
 

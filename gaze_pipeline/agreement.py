@@ -35,10 +35,14 @@ def frame_codes(glances: Glances, n_frames: int, fps: float) -> np.ndarray:
     return glances.label_at(np.arange(n_frames) / fps)
 
 
-def paired_frames(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The frames at least one coding covers, with :data:`UNCODED` where only the other does."""
+def paired_frames(a: np.ndarray, b: np.ndarray, frames: str = "either") -> tuple[np.ndarray, np.ndarray]:
+    """The frames at least one coding covers (``frames="either"``) or that ``b`` covers (``"b"``: a
+    model, which codes every frame, scored on the frames the human coded), with :data:`UNCODED`
+    where only the other does."""
+    if frames not in ("either", "b"):
+        raise ValueError(f"frames must be 'either' or 'b', got {frames!r}")
     a, b = np.asarray(a, dtype=object), np.asarray(b, dtype=object)
-    keep = (a != None) | (b != None)  # noqa: E711 (element-wise)
+    keep = (b != None) if frames == "b" else (a != None) | (b != None)  # noqa: E711 (element-wise)
     a, b = a[keep].copy(), b[keep].copy()
     a[a == None] = UNCODED  # noqa: E711
     b[b == None] = UNCODED  # noqa: E711
@@ -164,6 +168,7 @@ def compare_codings(
     mapping: dict[str, str] | None = None,
     tolerance_s: float = TRANSITION_TOLERANCE_S,
     max_gap_s: float = 0.5,
+    frames: str = "either",
 ) -> Agreement:
     """Compare two codings of one drive.
 
@@ -180,6 +185,9 @@ def compare_codings(
         Transitions this close agree.
     max_gap_s : float
         Glances at most this far apart make a transition.
+    frames : {"either", "b"}
+        The frames compared: those either coding covers, or those ``b`` covers (see
+        :func:`paired_frames`).
     """
     if fps <= 0:
         raise ValueError(f"fps must be positive, got {fps}")
@@ -187,7 +195,7 @@ def compare_codings(
     if duration_s is None:
         duration_s = max([0.0, *a.end_s, *b.end_s])
     n = int(np.ceil(duration_s * fps - 1e-9))
-    fa, fb = paired_frames(frame_codes(a, n, fps), frame_codes(b, n, fps))
+    fa, fb = paired_frames(frame_codes(a, n, fps), frame_codes(b, n, fps), frames)
     confusion = pd.crosstab(pd.Series(fa, name="A"), pd.Series(fb, name="B"))
     ta, tb = transitions(a, max_gap_s), transitions(b, max_gap_s)
     return Agreement(
@@ -252,7 +260,9 @@ def coders_and_model(
         One row per comparison, :data:`AGREEMENT_COLUMNS`: ``a`` and ``b`` (``coder 1``, ``coder 2``,
         ``model``), ``compared`` (``codes``: the coders' labels; ``regions``), the per-frame
         ``kappa``, ``percent`` agreement, the ``frames`` compared and the ``transition_agreement``.
-        The coders are compared on codes and on regions, the model (which codes regions) on regions.
+        The coders are compared on codes and on regions over the frames either covers; the model
+        (which codes regions, on every frame) on regions over the frames the coder gave a region, as
+        a forest's accuracy counts only annotated frames.
     """
     regions = [_mapped(first, region_of_label), _mapped(second, region_of_label)]
     pairs = [
@@ -263,6 +273,7 @@ def coders_and_model(
     ]
     rows = []
     for a, b, compared, ga, gb in pairs:
-        r = compare_codings(ga, gb, fps, duration_s, None, tolerance_s, max_gap_s)
+        frames = "b" if a == "model" else "either"
+        r = compare_codings(ga, gb, fps, duration_s, None, tolerance_s, max_gap_s, frames)
         rows.append([a, b, compared, r.kappa, r.percent, r.frames, r.transition_agreement])
     return pd.DataFrame(rows, columns=AGREEMENT_COLUMNS)

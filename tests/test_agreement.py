@@ -84,7 +84,10 @@ def test_coders_and_model_compares_the_model_on_regions_beside_the_coders():
     assert kappa[0] == pytest.approx(cohen_kappa_score(*paired_frames(*codes)), abs=1e-12)
     regions = [np.array([DEFAULT_REGION_OF_LABEL.get(c) for c in f], dtype=object) for f in codes]
     model_frames = frame_codes(model, n, FPS)
-    assert kappa[2] == pytest.approx(cohen_kappa_score(*paired_frames(model_frames, regions[0])), abs=1e-12)
+    # The model on the frames coder 1 gave a region: not charged for those it coded excluded.
+    scored = paired_frames(model_frames, regions[0], frames="b")
+    assert len(scored[0]) == table.frames[2] < table.frames[1]
+    assert kappa[2] == pytest.approx(cohen_kappa_score(*scored), abs=1e-12)
     # The model is 0.3 s late on coder 1, 0.2 s on coder 2, whose own lag is 0.1 s.
     assert kappa[2] < kappa[3] < kappa[1], kappa
 

@@ -327,34 +327,51 @@ def test_a_drive_coded_twice_keeps_its_second_coding_apart(video, tmp_path):
     (folder / "glances.eaf").write_text(eaf_text({"Coder 1": coder_1, "Coder 2": coder_2}, media="video.avi"))
     (drives / "annotations.toml").write_text('tier = "Coder 1"\n')
     once = open_drive(folder)
-    assert once.second_coding is None and once.read_second_coding() is None
+    assert once.second_coding() is None and once.read_second_coding() is None
     # A second tier of the drive's own file, named in the drive's own settings.
     (folder / "annotations.toml").write_text('second_tier = "Coder 2"\n')
     twice = open_drive(folder)
-    assert twice.second_coding == folder / "glances.eaf"
+    assert twice.second_coding() == folder / "glances.eaf"
     assert twice.read_glances(0.4).label == ("road", "left")  # still coder 1's: the one trained on
     second = twice.read_second_coding(0.4)
     assert second.label == ("road", "left_blindspot") and second.end_s[0] == pytest.approx(0.25)
-    # A second coder's own file, of any format; it is one of the drive's files (its content hash).
+    # The same key in the drives folder's settings only says how second_coder.* files are read.
     (folder / "annotations.toml").unlink()
+    (drives / "annotations.toml").write_text('tier = "Coder 1"\nsecond_tier = "Coder 2"\n')
+    assert open_drive(folder).second_coding() is None
+    (folder / "second_coder.eaf").write_text(eaf_text({"Coder 2": coder_2, "Other": []}))
+    assert open_drive(folder).read_second_coding(0.4).label == ("road", "left_blindspot")
+    (folder / "second_coder.eaf").unlink()
+    (drives / "annotations.toml").write_text('tier = "Coder 1"\n')
+    # A second coder's own file, of any format. It is not one of the drive's files (its content hash):
+    # adding or correcting it reruns nothing.
+    hashed = open_drive(folder).content_hash()
     (folder / "second_coder.csv").write_text("start_s,end_s,label\n0.0,0.3,road\n0.3,0.4,left\n")
     twice = open_drive(folder)
-    assert twice.second_coding == folder / "second_coder.csv" and folder / "second_coder.csv" in twice.files
+    assert twice.second_coding() == folder / "second_coder.csv" and twice.content_hash() == hashed
     assert twice.read_second_coding(0.4).label == ("road", "left")
-    # Each fault names the file and says what to do; a drive with a bad second coding is refused whole.
+    # Each fault names the file and says what to do, and leaves the first coding in use.
     (folder / "second_coder.csv").write_text("start_s,end_s,label\n0.0,0.3,road\n0.3,0.4,phone\n")
+    assert open_drive(folder).read_glances(0.4).label == ("road", "left")
     with pytest.raises(DriveError, match="second_coder.csv"):
-        open_drive(folder)
+        open_drive(folder).read_second_coding(0.4)
     (folder / "second_coder.eaf").write_text(eaf_text({"Coder 2": coder_2}))
     with pytest.raises(DriveError, match="2 second coders' files"):
-        open_drive(folder)
-    (folder / "second_coder.eaf").unlink()
-    (folder / "second_coder.csv").write_text("start_s,end_s,label\n0.0,0.4,road\n")
+        open_drive(folder).second_coding()
+    for name in ("second_coder.eaf", "second_coder.csv"):
+        (folder / name).unlink()
+    (folder / "annotations.toml").write_text('second_tier = "Coder 1"\n')
+    with pytest.raises(DriveError, match="the second coding is the first"):
+        open_drive(folder).second_coding()
+    # A glances.csv holds one coding: second_* keys beside it name nothing.
     (folder / "glances.eaf").unlink()
+    (folder / "glances.csv").write_text("start_s,end_s,label\n0.0,0.4,road\n")
+    (drives / "annotations.toml").unlink()
+    (folder / "annotations.toml").write_text('second_tier = "Coder 2"\n')
     with pytest.raises(
-        DriveError, match="second_coder.csv but no glances.csv or .*a second coding needs the first"
+        DriveError, match="glances.csv holds one coding: put the second coder's in second_coder.csv"
     ):
-        open_drive(folder)
+        open_drive(folder).second_coding()
 
 
 def test_glances_csv_reads_as_before(tmp_path):

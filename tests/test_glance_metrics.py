@@ -294,8 +294,12 @@ def test_drive_glances_and_their_tables_cover_every_method():
             out[s:e] = region
         return out
 
-    fa, fb = paired_frames(frames(g[g.source == "hold"]), frames(g[g.source == "annotated"]))
-    assert "(uncoded)" in set(fb) and hold.kappa == pytest.approx(cohen_kappa_score(fa, fb))
+    # Scored on the 20 annotated frames: hold's 5 frames past the annotation are not held against it.
+    fa, fb = paired_frames(frames(g[g.source == "hold"]), frames(g[g.source == "annotated"]), frames="b")
+    assert len(fb) == 20 and "(uncoded)" not in set(fb)
+    assert hold.kappa == pytest.approx(cohen_kappa_score(fa, fb))
+    either = paired_frames(frames(g[g.source == "hold"]), frames(g[g.source == "annotated"]))
+    assert len(either[0]) == 25 and cohen_kappa_score(*either) < hold.kappa
     assert scores[scores.region != "all"].kappa.isna().all()
     share = metrics[(metrics.method == "viterbi") & (metrics.metric == "eyes_off_road_share")].iloc[0]
     assert share.annotated == pytest.approx(0.5)

@@ -1,5 +1,7 @@
 """The gaze report's text: undefined numbers as a dash, never ``nan``; every figure written."""
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -138,3 +140,19 @@ def test_a_seven_zone_report_shows_its_zones(tmp_path):
     assert "| head pose | head + eye pose |\n" in text and "| paper |" not in text
     assert "are on its 6 regions; this scheme's regions are another task" in text
     assert (tmp_path / "confusion.png").stat().st_size > 1000
+
+
+def test_the_coders_table_keeps_a_drive_whose_kappa_is_undefined():
+    from gaze_pipeline.agreement import AGREEMENT_COLUMNS
+    from gaze_pipeline.report.report import _coders_lines
+
+    pairs = [("coder 1", "coder 2", "codes"), ("coder 1", "coder 2", "regions"),
+             ("model", "coder 1", "regions"), ("model", "coder 2", "regions")]  # fmt: skip
+    rows = [[d, "second_coder.csv", *pair, k, 90.0, 300, 1.0] for d, k in (("d001", 0.8), ("d002", np.nan))
+            for pair in pairs]  # fmt: skip
+    table = pd.DataFrame(rows, columns=["driver", "second_coding", *AGREEMENT_COLUMNS])
+    text = "\n".join(_coders_lines(table))
+    assert "2 eligible drives coded twice" in text
+    assert re.search(rf"\|\s*d002\s*\|\s*{BLANK}\s*\|", text), text
+    assert re.search(r"\|\s*median\s*\|\s*0\.800\s*\|", text), text
+    assert _coders_lines(table.iloc[:0]) == []

@@ -102,8 +102,8 @@ COMPARED_SCORES = ["recall", "precision"] + [c for c in SCORE_COLUMNS if c.endsw
 def frame_kappa(predicted: pd.DataFrame, true: pd.DataFrame) -> float:
     """Per-frame Cohen's kappa of one method's glances against the annotated ones (glance tables
     with ``start_frame``, ``end_frame``, exclusive, and ``region``): the model as a coder, by
-    :mod:`gaze_pipeline.agreement`'s rules (frames either covers; a frame one leaves out is uncoded
-    there)."""
+    :mod:`gaze_pipeline.agreement`'s rules, over the frames the annotation gives a region (as the
+    forest's accuracy; a frame the model leaves out is uncoded there)."""
     n = int(max([*predicted.end_frame, *true.end_frame], default=0))
     codes = []
     for table in (predicted, true):
@@ -111,7 +111,7 @@ def frame_kappa(predicted: pd.DataFrame, true: pd.DataFrame) -> float:
         for region, s, e in zip(table.region, table.start_frame, table.end_frame):
             frames[int(s) : int(e)] = region
         codes.append(frames)
-    return cohen_kappa(*paired_frames(*codes))
+    return cohen_kappa(*paired_frames(*codes, frames="b"))
 
 
 def drive_glance_tables(

@@ -488,8 +488,8 @@ def _glance_section(inputs: ReportInputs) -> list[str]:
         "`posterior` the same model's likeliest region frame by frame. `share_within` is the share of "
         "drives whose eyes-off-road share is within 5 points of the annotation's. `kappa_median` is the "
         "model as a coder: the median over drives of the per-frame Cohen's kappa between the method's "
-        "regions and the annotation's, every drive's decisions from a forest that never saw it "
-        "(leave-one-driver-out).",
+        "regions and the annotation's, over the frames the annotation gives a region, every drive's "
+        "decisions from a forest that never saw it (leave-one-driver-out).",
         "",
         markdown_table(shown, ".2f"),
         "",
@@ -503,7 +503,8 @@ def _coders_lines(agreement: pd.DataFrame | None) -> list[str]:
     if agreement is None or agreement.empty:
         return []
     kappa = agreement.assign(pair=agreement.a + " / " + agreement.b + ", " + agreement.compared)
-    wide = kappa.pivot_table(index="driver", columns="pair", values="kappa", sort=False)
+    # pivot, not pivot_table: a drive whose kappa is undefined (NaN) keeps its row.
+    wide = kappa.pivot(index="driver", columns="pair", values="kappa")
     columns = {
         "coder 1 / coder 2, codes": "coders, codes",
         "coder 1 / coder 2, regions": "coders, regions",
@@ -512,15 +513,15 @@ def _coders_lines(agreement: pd.DataFrame | None) -> list[str]:
     }
     wide = wide.reindex(columns=list(columns)).rename(columns=columns)
     table = pd.concat([wide, wide.median().to_frame("median").T]).rename_axis("driver").reset_index()
-    n = len(wide)
+    n = agreement.driver.nunique()
     return [
         "### The model beside the coders (drives coded twice)",
         "",
         f"{n} eligible drive{'s' if n != 1 else ''} coded twice. Per-frame Cohen's kappa: the two coders "
-        "on their own codes and on the scheme's regions, and the model (posterior glances, from a forest "
-        "that never saw the drive) against each coder on regions. Where the model's kappa reaches the "
-        "coders' on regions, it codes these drives as well as a second coder does; coder 1 is the "
-        "coding trained on and scored against.",
+        "on their own codes and on the scheme's regions, over the frames either coded; the model "
+        "(posterior glances, from a forest that never saw the drive) against each coder on regions, over "
+        "the frames that coder gave a region (the model codes every frame). Coder 1 is the coding trained "
+        "on and scored against; a dash is a kappa no frame defines.",
         "",
         markdown_table(table, ".3f"),
         "",

@@ -112,10 +112,9 @@ class Drive:
     A drive without annotations is *unannotated* (``glances`` is ``None``): it gets gaze from the
     model trained on the annotated drives, and is not used for training or evaluation.
 
-    A drive *coded twice* also has ``second_coding``: the file of a second coder's coding (a
-    ``second_coder.*`` file, or the drive's own annotation file when its ``annotations.toml`` names a
-    second tier, observation or subject in it). It only measures agreement: the first coding is the
-    one trained on and scored against.
+    A drive may also be *coded twice* (:meth:`second_coding`): a second coder's coding only measures
+    agreement, and is not one of the drive's :attr:`files`, so adding or correcting it reruns nothing
+    and a fault in it leaves the drive's first coding, the one trained on and scored against, in use.
     """
 
     driver_id: str
@@ -123,7 +122,6 @@ class Drive:
     video: Path
     glances: Path | None
     settings_files: tuple[Path, ...] = ()
-    second_coding: Path | None = None
 
     @property
     def annotated(self) -> bool:
@@ -132,10 +130,7 @@ class Drive:
     @property
     def files(self) -> list[Path]:
         """The files that make the drive: the video, then its annotations and their settings."""
-        if self.glances is None:
-            return [self.video]
-        second = [self.second_coding] if self.second_coding not in (None, self.glances) else []
-        return [self.video, self.glances, *second, *self.settings_files]
+        return [self.video] + ([self.glances, *self.settings_files] if self.glances is not None else [])
 
     @property
     def settings(self) -> ImportSettings:
@@ -149,16 +144,70 @@ class Drive:
             raise GlanceError(f"{self.folder}: unannotated (no {' or '.join(ANNOTATION_FILES)})")
         return read_annotations(self.glances, self.settings, scheme, video=self.video, duration_s=duration_s)
 
+    def second_coding(self) -> Path | None:
+        """The file of a second coder's coding of an annotated drive, ``None`` if it was coded once:
+        its ``second_coder.*`` file (one of :data:`SECOND_CODER_FILES`), else its own annotation file
+        when the drive's own ``annotations.toml`` names a second tier, observation or subject in it
+        (the drives folder's ``annotations.toml`` says how every ``second_coder.*`` file is read, so
+        its ``second_*`` keys do not make every drive coded twice).
+
+        Raises
+        ------
+        DriveError
+            On two second coders' files, or ``second_*`` keys that name no second coding (the first
+            file is a ``glances.csv``, which holds one, or the key names the first's own tier).
+        """
+        if self.glances is None:
+            return None
+        found = [self.folder / n for n in SECOND_CODER_FILES if (self.folder / n).exists()]
+        if len(found) > 1:
+            raise DriveError(
+                f"{self.folder}: {len(found)} second coders' files ({', '.join(p.name for p in found)}); a "
+                "drive holds one: move the others away"
+            )
+        if found:
+            return found[0]
+        own = self.folder / SETTINGS_FILE
+        mine = load_settings(own) if own.is_file() else ImportSettings()
+        if not mine.names_second:
+            return None
+        if self.glances.suffix.lower() == ".csv":
+            raise DriveError(
+                f"{own}: second_* keys, but {self.glances.name} holds one coding: put the second coder's in "
+                f"{SECOND_CODER_FILES[0]} (or another of {', '.join(SECOND_CODER_FILES[1:])})"
+            )
+        first, second = self.settings, self.settings.second()
+        if (first.tier, first.observation, first.subject) == (
+            second.tier,
+            second.observation,
+            second.subject,
+        ):
+            raise DriveError(
+                f"{own}: the second coding is the first (tier {first.tier!r}, observation "
+                f"{first.observation!r}, subject {first.subject!r}): name the second coder's"
+            )
+        return self.glances
+
     def read_second_coding(
         self, duration_s: float | None = None, scheme: CodingScheme | None = DEFAULT_SCHEME
     ) -> Glances | None:
         """The second coder's glances (``None`` on a drive coded once), read as :meth:`read_glances`
-        with :meth:`ImportSettings.second` (``scheme`` ``None``: the codes as written)."""
-        if self.second_coding is None:
+        with :meth:`ImportSettings.second` (``scheme`` ``None``: the codes as written).
+
+        Raises
+        ------
+        DriveError
+            As :meth:`second_coding`, or on a file that does not read (the line names it).
+        """
+        path = self.second_coding()
+        if path is None:
             return None
-        return read_annotations(
-            self.second_coding, self.settings.second(), scheme, video=self.video, duration_s=duration_s
-        )
+        try:
+            return read_annotations(
+                path, self.settings.second(), scheme, video=self.video, duration_s=duration_s
+            )
+        except GlanceError as err:
+            raise DriveError(str(err)) from err
 
     def content_hash(self) -> str:
         """SHA-256 of the video and the glance annotations: changes when either changes, and when
@@ -214,42 +263,21 @@ def open_drive(folder: str | Path, scheme: CodingScheme = DEFAULT_SCHEME) -> Dri
         raise DriveError(f"{video}: the video file is empty (0 bytes); copy the drive again")
 
     # A dangling link is an error, below.
-    def present(names):  # a dangling link is an error, below
-        return [folder / n for n in names if (folder / n).exists() or (folder / n).is_symlink()]
-
-    found, seconds = present(ANNOTATION_FILES), present(SECOND_CODER_FILES)
-    for files, what in ((found, "annotation files"), (seconds, "second coders' files")):
-        if len(files) > 1:
-            raise DriveError(
-                f"{folder}: {len(files)} {what} ({', '.join(p.name for p in files)}); a drive holds one: "
-                "move the others away"
-            )
-    own = folder / SETTINGS_FILE
-    names_second = own.is_file() and _own_settings(own).names_second
+    found = [folder / n for n in ANNOTATION_FILES if (folder / n).exists() or (folder / n).is_symlink()]
     if not found:
-        if seconds or names_second:
-            what = seconds[0].name if seconds else f"{own.name}'s second_* keys"
-            raise DriveError(
-                f"{folder}: {what} but no {' or '.join(ANNOTATION_FILES)}: a second coding needs the first "
-                "(the one trained on); add it, or remove the second"
-            )
         return Drive(folder.name, folder, video, None)
-    settings = tuple(p for p in (folder.parent / SETTINGS_FILE, own) if p.is_file())
-    second = seconds[0] if seconds else (found[0] if names_second else None)
-    drive = Drive(folder.name, folder, video, found[0], settings, second)
+    if len(found) > 1:
+        raise DriveError(
+            f"{folder}: {len(found)} annotation files ({', '.join(p.name for p in found)}); a drive holds "
+            "one: move the others away"
+        )
+    settings = tuple(p for p in (folder.parent / SETTINGS_FILE, folder / SETTINGS_FILE) if p.is_file())
+    drive = Drive(folder.name, folder, video, found[0], settings)
     try:
         drive.read_glances(scheme=scheme)
-        drive.read_second_coding(scheme=scheme)
     except GlanceError as err:
         raise DriveError(str(err)) from err
     return drive
-
-
-def _own_settings(path: Path) -> ImportSettings:
-    try:
-        return load_settings(path)
-    except GlanceError as err:
-        raise DriveError(str(err)) from err
 
 
 def scan_drives(
