@@ -28,8 +28,10 @@ from gaze_pipeline.learning import (
     combine_folds,
     decisions_for_driver,
     empty_results,
+    first_repeats,
     fold_key,
     frame_rate,
+    grows_into,
     loso_fold,
     standard_errors,
     train_on_drivers,
@@ -182,10 +184,28 @@ def repeats_key(feature_rows: pd.DataFrame, eligible: list[str], preset: Preset)
 
 def _grown_folds(warehouse: Warehouse, eligible: list[str], driver: str, key: dict) -> pd.DataFrame | None:
     """The other eligible drivers' ``loso_folds`` written under ``key`` (the same preset, drivers,
-    features and code); ``None`` if there are none."""
-    key = json.loads(json.dumps(key))  # as a stamp reads back
-    grown = [d for d in eligible if d != driver and warehouse.stamp("loso_folds", d) == key]
+    features and code) or one that differs only in its maximum of repeats (``grows_into``: table_stop's
+    first pass); ``None`` if there are none."""
+    grown = [d for d in eligible if d != driver and grows_into(warehouse.stamp("loso_folds", d), key)]
     return warehouse.read_partitions("loso_folds", grown) if grown else None
+
+
+def _done(warehouse: Warehouse, driver: str, key: dict, repeats: int) -> pd.DataFrame | None:
+    """The repeats of ``driver``'s fold grown before, to go on from: saved by a run stopped part-way
+    under ``key``, or grown under a key that differs only in the maximum of repeats (saved, or the
+    fold itself: table_stop's first pass, or a run with fewer repeats), the most of them, cut at
+    ``repeats``. A fold grown under ``key`` itself is grown again (a rerun asked for)."""
+    key = json.loads(json.dumps(key))  # as a stamp reads back
+    found = []
+    saved = warehouse.saved_repeats_stamped(driver)
+    if saved is not None and grows_into(saved[1], key):
+        found.append(saved[0])
+    stamp = warehouse.stamp("loso_folds", driver)
+    if stamp != key and grows_into(stamp, key):
+        found.append(warehouse.read_partition("loso_folds", driver)[0].assign(driver=driver))
+    if not found:
+        return None
+    return first_repeats(max(found, key=len), repeats)
 
 
 @dg.asset(
@@ -216,7 +236,7 @@ def loso_folds(
     # A fold of the paper's size runs for hours: each repeat is saved, and a run stopped part-way
     # (killed, a node lost) goes on from its last repeat on the same preset, drivers and features.
     key = repeats_key(feature_rows, eligible, preset)
-    done = warehouse.saved_repeats(driver, key)
+    done = _done(warehouse, driver, key, preset.repeats)
     # table_stop's rule takes the spread between drivers from the folds already grown under this key.
     others = _grown_folds(warehouse, eligible, driver, key) if preset.stop_spread is not None else None
 
@@ -230,7 +250,9 @@ def loso_folds(
         on_repeat=save, others=others, regions=SCHEME.regions,
     )  # fmt: skip
     results.attrs["fold_key"] = key
-    warehouse.drop_saved_repeats(driver)
+    saved = warehouse.saved_repeats_stamped(driver)
+    if saved is not None and len(saved[0]) <= len(results):  # a longer run's stay, for its own run
+        warehouse.drop_saved_repeats(driver)
     means = results.groupby("features").accuracy.mean()
     return dg.Output(
         results,

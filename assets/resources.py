@@ -134,10 +134,14 @@ class Warehouse(dg.ConfigurableResource):
     def saved_repeats(self, driver: str, key: dict) -> pd.DataFrame | None:
         """The loso_folds rows a stopped run of ``driver``'s fold saved, if it saved them under
         ``key`` (the same preset, drivers and features); else ``None``."""
+        saved = self.saved_repeats_stamped(driver)
+        return saved[0] if saved is not None and saved[1] == json.loads(json.dumps(key)) else None
+
+    def saved_repeats_stamped(self, driver: str) -> tuple[pd.DataFrame, dict | None] | None:
+        """The loso_folds rows a stopped run of ``driver``'s fold saved and the key they were saved
+        under, whatever it is; ``None`` if none are saved."""
         path = self.repeats_path(driver)
-        if not path.is_file() or read_stamp(path) != json.loads(json.dumps(key)):
-            return None
-        return pd.read_parquet(path)
+        return (pd.read_parquet(path), read_stamp(path)) if path.is_file() else None
 
     def save_repeats(self, driver: str, rows: pd.DataFrame, key: dict) -> Path:
         """A fold's rows so far, beside its partition (``_repeats.parquet``: hive readers skip it)."""

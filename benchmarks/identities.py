@@ -19,6 +19,10 @@ increases, the per-driver spread, and the forests grown and their hours.
     # machine, the repeats since the record's last look, every POLL_S seconds)
     python benchmarks/identities.py --drivers 29 --faces F --preset paper_stop --engine onedal_hist \
         --normalisations driver_median --jobs 1 --forest-jobs 2 --keep K --record R --hours 2
+    # table_stop in two passes (every fold's first 5 repeats, then each fold on from them with every
+    # other driver's spread known; the first pass recorded in R/first-pass)
+    python benchmarks/identities.py --drivers 24 --seed 1 --faces F --preset table_stop --two-pass \
+        --engine onedal_hist --normalisations driver_median --jobs 1 --forest-jobs 2 --keep K --record R
     # the same population through each front end (issue 45): render once, then the vision pass and
     # the evaluation per front end (--vision mesh works in K/data-mesh, on K/data's drives)
     python benchmarks/identities.py --keep K --normalisations driver_median --vision dlib
@@ -44,6 +48,7 @@ import pandas as pd
 
 from gaze_pipeline import evaluation as ev
 from gaze_pipeline.features import EYE_FEATURES, HEAD_FEATURES, NORMALISATIONS
+from gaze_pipeline.learning import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FACES = ROOT.parent / "shared" / "realdata" / "pexels_pupils_dev"
@@ -379,6 +384,12 @@ def main() -> int:
         help="start no fold after this many hours of this run; the table waits for every fold, the "
         "folds grown so far are printed, and the same command goes on",
     )  # fmt: skip
+    parser.add_argument(
+        "--two-pass", action="store_true",
+        help="table_stop's two passes: every fold's first min_repeats repeats (recorded in "
+        "RECORD/first-pass), then each fold on from them with every other driver's spread known, instead "
+        "of the first folds running on the half-point floor",
+    )  # fmt: skip
     args = parser.parse_args()
     if not args.faces.is_dir():
         print(f"{args.faces}: not a folder of face photos (pass --faces)", file=sys.stderr)
@@ -450,13 +461,27 @@ def main() -> int:
             continue
         record.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
+        first_hours, hours_left = 0.0, args.hours
         try:
-            meta, rows = evaluate(warehouse, eligible, settings, args.jobs, record, args.hours)
+            if args.two_pass:
+                first = settings | {"repeats": PRESETS[args.preset].min_repeats}
+                (record / "first-pass").mkdir(exist_ok=True)
+                meta, _ = evaluate(warehouse, eligible, first, args.jobs, record / "first-pass", hours_left)
+                first_hours = sum(meta["seconds"].values()) / 3600
+                print(f"{normalisation}, first pass ({first['repeats']} repeats a set): "
+                      f"{len(meta['seconds'])} of {len(eligible)} folds, {first_hours:.2f} h")  # fmt: skip
+                if len(meta["seconds"]) < len(eligible):
+                    print("the first pass goes on: run the same command again")
+                    continue
+                if hours_left is not None:
+                    hours_left -= (time.perf_counter() - start) / 3600
+            meta, rows = evaluate(warehouse, eligible, settings, args.jobs, record, hours_left)
         except ValueError as err:
             print(err, file=sys.stderr)
             return 2
         seconds = meta["seconds"]
-        hours = sum(seconds.values()) / 3600
+        # A second pass's fold goes on from its first pass: its hours are both passes'.
+        hours = sum(seconds.values()) / 3600 + first_hours
         print(f"{normalisation}: {len(seconds)} of {len(eligible)} folds grown through Dagster, "
               f"{time.perf_counter() - start:.0f} s this run; they took {hours:.2f} h in all")  # fmt: skip
         print(f"\nfolds grown, {normalisation}\n\n{fold_table(rows, meta).to_markdown(floatfmt='.3f')}\n")

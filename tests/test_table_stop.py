@@ -204,3 +204,21 @@ def test_the_makespan_of_a_slice_of_the_record(bench):
     runs = pd.DataFrame({"steps": [2, 8, 24], "seconds": [3.0, 6.0, 14.0]})
     slope, _ = np.polyfit([2, 8, 24], [3.0, 6.0, 14.0], 1)
     assert so.overhead_per_task(runs)[0] == pytest.approx(2 * slope)
+
+
+def test_a_fold_grown_with_fewer_repeats_grows_into_one_with_more():
+    from gaze_pipeline.learning import first_repeats, grows_into
+
+    key = {"preset": {"repeats": 100, "min_repeats": 5, "seed": 0}, "features": "ab", "code_version": "3"}
+    first_pass = {**key, "preset": {**key["preset"], "repeats": 5}}
+    assert grows_into(first_pass, key) and grows_into(key, first_pass) and grows_into(key, key)
+    for other in (
+        {**key, "preset": {**key["preset"], "seed": 1}},  # other draws
+        {**key, "preset": {**key["preset"], "min_repeats": 2}},  # another rule
+        {**key, "features": "ac"},
+        {**key, "code_version": "4"},
+        None,
+    ):
+        assert not grows_into(other, key), other
+    rows = pd.DataFrame({"repeat": [0, 0, 1, 1, 2], "features": ["head", "head_eye"] * 2 + ["head"]})
+    assert first_repeats(rows, 2).repeat.tolist() == [0, 0, 1, 1]

@@ -67,4 +67,33 @@ def test_table_stop_through_dagster(tmp_path, face_model, monkeypatch):
     repeats = results.groupby(["driver", "features"]).repeat.nunique()
     assert sorted(results.driver.unique()) == DRIVERS and repeats.between(2, 6).all()
     assert set(pd.read_parquet(warehouse / "owl_lizard_groups.parquet").driver) == set(DRIVERS)
+
+    # Two passes: every fold's first min_repeats repeats, then each fold on from its own with the
+    # other drivers' first repeats as the spread; the forests are the one-pass run's, repeat for repeat.
+    one_pass = store.read_partitions("loso_folds", DRIVERS)
+    shutil.rmtree(warehouse / "loso_folds")
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", DRIVERS)
+
+        def fold(d, **over):
+            result = dg.materialize(
+                [loso_folds], partition_key=d, instance=instance, resources=resources(**over)
+            )
+            assert result.success
+            (event,) = result.asset_materializations_for_node("loso_folds")
+            return {k: event.metadata[k].value for k in ("other_folds_seen", "forests_resumed")}
+
+        assert [fold(d, repeats=2)["other_folds_seen"] for d in DRIVERS] == [0, 1, 2]
+        first_pass = store.read_partitions("loso_folds", DRIVERS)
+        assert first_pass.groupby(["driver", "features"]).repeat.nunique().eq(2).all()
+        # The second pass: each fold goes on from its 4 forests, seeing both others from the start.
+        assert [fold(d) for d in DRIVERS] == [{"other_folds_seen": 2, "forests_resumed": 4}] * 3
+    two_pass = store.read_partitions("loso_folds", DRIVERS)
+    key = ["driver", "features", "repeat"]
+    both = one_pass.merge(two_pass, on=key, suffixes=("_one", "_two"))
+    assert len(both) >= len(first_pass) and (both.accuracy_one == both.accuracy_two).all()
+    assert (both.kept_share_one == both.kept_share_two).all()
+    mine = first_pass.merge(two_pass, on=key, suffixes=("_first", "_two"))
+    assert len(mine) == len(first_pass) and (mine.accuracy_first == mine.accuracy_two).all()
+    assert not list((warehouse / "loso_folds").rglob("_repeats.parquet"))
     shutil.rmtree(warehouse)

@@ -289,6 +289,29 @@ def fold_key(features: pd.DataFrame, eligible: list[str], preset: Preset) -> dic
     }
 
 
+def grows_into(grown: dict | None, key: dict) -> bool:
+    """Whether a fold grown under the key ``grown`` (a stamp) holds the first repeats of one grown
+    under ``key``, or ``key``'s the first of ``grown``'s: the two differ at most in the preset's
+    ``repeats``, its maximum. A repeat's draws depend on the seed, the driver and the repeat's
+    number alone (:func:`repeat_draws`), so repeat ``r`` is the same forest under both.
+
+    This is what lets ``table_stop`` run in two passes: every fold's first ``min_repeats`` first
+    (the preset with ``repeats = min_repeats``), then each fold on from them with the spread of all
+    the others known (``docs/results/2026-12-24-stopping-rule.md``).
+    """
+    if grown is None:
+        return False
+    grown, key = json.loads(json.dumps(grown)), json.loads(json.dumps(key))  # as a stamp reads back
+    grown_preset, preset = dict(grown.get("preset") or {}), dict(key.get("preset") or {})
+    grown_preset.pop("repeats", None), preset.pop("repeats", None)
+    return {**grown, "preset": grown_preset} == {**key, "preset": preset}
+
+
+def first_repeats(rows: pd.DataFrame, repeats: int) -> pd.DataFrame:
+    """A fold's rows of its repeats ``0 .. repeats-1`` (a longer run's, as a shorter run's)."""
+    return rows[rows.repeat < repeats].reset_index(drop=True)
+
+
 def loso_fold(
     features: pd.DataFrame,
     held_out: str,
