@@ -461,13 +461,14 @@ def main() -> int:
             continue
         record.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
-        first_hours, hours_left = 0.0, args.hours
+        first_seconds, hours_left = {}, args.hours
         try:
             if args.two_pass:
                 first = settings | {"repeats": PRESETS[args.preset].min_repeats}
                 (record / "first-pass").mkdir(exist_ok=True)
                 meta, _ = evaluate(warehouse, eligible, first, args.jobs, record / "first-pass", hours_left)
-                first_hours = sum(meta["seconds"].values()) / 3600
+                first_seconds = meta["seconds"]
+                first_hours = sum(first_seconds.values()) / 3600
                 print(f"{normalisation}, first pass ({first['repeats']} repeats a set): "
                       f"{len(meta['seconds'])} of {len(eligible)} folds, {first_hours:.2f} h")  # fmt: skip
                 if len(meta["seconds"]) < len(eligible):
@@ -480,8 +481,9 @@ def main() -> int:
             print(err, file=sys.stderr)
             return 2
         seconds = meta["seconds"]
-        # A second pass's fold goes on from its first pass: its hours are both passes'.
-        hours = sum(seconds.values()) / 3600 + first_hours
+        # A second pass's fold goes on from its first pass: its seconds are both passes'.
+        hours = (sum(seconds.values()) + sum(first_seconds.values())) / 3600
+        meta = meta | {"seconds": {d: t + first_seconds.get(d, 0.0) for d, t in seconds.items()}}
         print(f"{normalisation}: {len(seconds)} of {len(eligible)} folds grown through Dagster, "
               f"{time.perf_counter() - start:.0f} s this run; they took {hours:.2f} h in all")  # fmt: skip
         print(f"\nfolds grown, {normalisation}\n\n{fold_table(rows, meta).to_markdown(floatfmt='.3f')}\n")
