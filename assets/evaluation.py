@@ -190,22 +190,39 @@ def _grown_folds(warehouse: Warehouse, eligible: list[str], driver: str, key: di
     return warehouse.read_partitions("loso_folds", grown) if grown else None
 
 
-def _done(warehouse: Warehouse, driver: str, key: dict, repeats: int) -> pd.DataFrame | None:
-    """The repeats of ``driver``'s fold grown before, to go on from: saved by a run stopped part-way
-    under ``key``, or grown under a key that differs only in the maximum of repeats (saved, or the
-    fold itself: table_stop's first pass, or a run with fewer repeats), the most of them, cut at
-    ``repeats``. A fold grown under ``key`` itself is grown again (a rerun asked for)."""
-    key = json.loads(json.dumps(key))  # as a stamp reads back
-    found = []
-    saved = warehouse.saved_repeats_stamped(driver)
-    if saved is not None and grows_into(saved[1], key):
-        found.append(saved[0])
-    stamp = warehouse.stamp("loso_folds", driver)
-    if stamp != key and grows_into(stamp, key):
-        found.append(warehouse.read_partition("loso_folds", driver)[0].assign(driver=driver))
+def _union(*folds: pd.DataFrame | None) -> pd.DataFrame | None:
+    """One driver's fold rows from several runs, each (feature set, repeat) once: the draws of a
+    repeat are the same in every run whose key ``grows_into`` another's."""
+    found = [f for f in folds if f is not None and not f.empty]
     if not found:
         return None
-    return first_repeats(max(found, key=len), repeats)
+    rows = pd.concat(found, ignore_index=True).drop_duplicates(["features", "repeat"], keep="last")
+    return rows.sort_values(["repeat", "features"], kind="stable").reset_index(drop=True)
+
+
+def _covers(results: pd.DataFrame, rows: pd.DataFrame) -> bool:
+    """Whether ``results`` holds every (feature set, repeat) of ``rows``."""
+    have = set(zip(results.features, results.repeat))
+    return all(k in have for k in zip(rows.features, rows.repeat))
+
+
+def _earlier_repeats(warehouse: Warehouse, driver: str, key: dict) -> pd.DataFrame | None:
+    """Every repeat of ``driver``'s fold grown before under ``key`` or a key that differs only in the
+    maximum of repeats (``grows_into``): saved by a run stopped part-way, or the fold itself (table_stop's
+    first pass; a run with more or fewer repeats). A fold grown under ``key`` itself is grown again
+    (a rerun asked for). Whatever the partition holds beyond the saved repeats is saved with them
+    first, so a run with fewer repeats, which rewrites the partition, loses none of them."""
+    key = json.loads(json.dumps(key))  # as a stamp reads back
+    saved = warehouse.saved_repeats_stamped(driver)
+    saved_rows = saved[0] if saved is not None and grows_into(saved[1], key) else None
+    stamp = warehouse.stamp("loso_folds", driver)
+    fold = None
+    if stamp != key and grows_into(stamp, key):
+        fold = warehouse.read_partition("loso_folds", driver)[0].assign(driver=driver)
+    rows = _union(fold, saved_rows)
+    if rows is not None and (saved_rows is None or not _covers(saved_rows, rows)):
+        warehouse.save_repeats(driver, rows, key)
+    return rows
 
 
 @dg.asset(
@@ -234,14 +251,17 @@ def loso_folds(
     frames_total, fps = _video(warehouse, driver)
     feature_rows = warehouse.read_partitions("features", eligible)
     # A fold of the paper's size runs for hours: each repeat is saved, and a run stopped part-way
-    # (killed, a node lost) goes on from its last repeat on the same preset, drivers and features.
+    # (killed, a node lost) goes on from its last repeat on the same preset, drivers and features,
+    # or with another maximum of repeats (table_stop's two passes).
     key = repeats_key(feature_rows, eligible, preset)
-    done = _done(warehouse, driver, key, preset.repeats)
-    # table_stop's rule takes the spread between drivers from the folds already grown under this key.
+    earlier = _earlier_repeats(warehouse, driver, key)
+    done = None if earlier is None else first_repeats(earlier, preset.repeats)
+    # table_stop's rule takes the spread between drivers from the folds already grown under this key
+    # (or one with another maximum of repeats).
     others = _grown_folds(warehouse, eligible, driver, key) if preset.stop_spread is not None else None
 
     def save(rows: pd.DataFrame) -> None:
-        warehouse.save_repeats(driver, rows, key)
+        warehouse.save_repeats(driver, _union(earlier, rows), key)  # with a longer run's later repeats
         errors = ", ".join(f"{fs} {100 * se:.2f}" for fs, se in standard_errors(rows).items())
         context.log.info(f"{driver}: {len(rows)} forests grown; standard errors (points): {errors}")
 
@@ -251,7 +271,8 @@ def loso_folds(
     )  # fmt: skip
     results.attrs["fold_key"] = key
     saved = warehouse.saved_repeats_stamped(driver)
-    if saved is not None and len(saved[0]) <= len(results):  # a longer run's stay, for its own run
+    # Repeats this fold does not hold (a longer run's) stay, for that run.
+    if saved is not None and (not grows_into(saved[1], key) or _covers(results, saved[0])):
         warehouse.drop_saved_repeats(driver)
     means = results.groupby("features").accuracy.mean()
     return dg.Output(

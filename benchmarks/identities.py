@@ -394,6 +394,12 @@ def main() -> int:
     if not args.faces.is_dir():
         print(f"{args.faces}: not a folder of face photos (pass --faces)", file=sys.stderr)
         return 2
+    if args.two_pass and PRESETS[args.preset].stop_spread is None:
+        print(
+            f"--two-pass: preset {args.preset} has no table_stop rule; use --preset table_stop",
+            file=sys.stderr,
+        )
+        return 2
     normalisations = args.normalisations.split(",")
     if unknown := set(normalisations) - set(NORMALISATIONS):
         print(f"--normalisations: unknown {sorted(unknown)}; choose from {NORMALISATIONS}", file=sys.stderr)
@@ -480,6 +486,9 @@ def main() -> int:
         except ValueError as err:
             print(err, file=sys.stderr)
             return 2
+        if rows.empty:  # the first pass took the hours: no fold of the second grown yet
+            print(f"{normalisation}: no fold of the second pass grown yet: run the same command again")
+            continue
         seconds = meta["seconds"]
         # A second pass's fold goes on from its first pass: its seconds are both passes'.
         hours = (sum(seconds.values()) + sum(first_seconds.values())) / 3600

@@ -96,4 +96,18 @@ def test_table_stop_through_dagster(tmp_path, face_model, monkeypatch):
     mine = first_pass.merge(two_pass, on=key, suffixes=("_first", "_two"))
     assert len(mine) == len(first_pass) and (mine.accuracy_first == mine.accuracy_two).all()
     assert not list((warehouse / "loso_folds").rglob("_repeats.parquet"))
+    # A first pass again over a finished fold: the partition holds 2 repeats a set, and the others
+    # stay saved, so the second pass grows nothing again.
+    longer = two_pass[two_pass.driver == "d001"]
+    with dg.instance_for_test() as instance:
+        instance.add_dynamic_partitions("drivers", DRIVERS)
+        assert fold("d001", repeats=2)["forests_resumed"] == 4
+        assert len(store.read_partitions("loso_folds", ["d001"])) == 4
+        assert len(pd.read_parquet(store.repeats_path("d001"))) == len(longer)
+        assert fold("d001")["forests_resumed"] == len(longer)
+    again = store.read_partitions("loso_folds", ["d001"])
+    pd.testing.assert_frame_equal(
+        again.reset_index(drop=True), longer.reset_index(drop=True), check_dtype=False
+    )
+    assert not store.repeats_path("d001").exists()
     shutil.rmtree(warehouse)

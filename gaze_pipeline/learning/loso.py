@@ -274,7 +274,8 @@ def repeat_draws(
 def fold_key(features: pd.DataFrame, eligible: list[str], preset: Preset) -> dict:
     """What one fold's results depend on besides the held-out driver, as JSON: the preset, a digest
     of the eligible drivers and a hash of every value of ``features``. Repeats saved by a stopped
-    run (``loso_fold``'s ``on_repeat``) are taken up again (``done``) only under the same key.
+    run (``loso_fold``'s ``on_repeat``) are taken up again (``done``) only under the same key, or
+    one that differs from it in the maximum of repeats alone (:func:`grows_into`).
 
     The drivers are a digest, not a list: the key is every fold's stamp (and the combined
     results'), and a participant who withdraws must not stay named in the other drivers' folds,
@@ -357,9 +358,10 @@ def loso_fold(
         takes them), e.g. to save them: a fold of the paper's size can run for hours, and a run
         stopped part-way then goes on from its last repeat instead of from the start.
     others : DataFrame, optional
-        The results of other drivers' folds already grown with this preset (as this function
-        returns them, with ``driver``): ``table_stop``'s rule (``preset.stop_spread``) takes the
-        spread between drivers from them and this fold. Ignored by the other rules.
+        The results of other drivers' folds already grown with this preset, or one with another
+        maximum of repeats (as this function returns them, with ``driver``): ``table_stop``'s rule
+        (``preset.stop_spread``) takes the spread between drivers from them and this fold. Ignored
+        by the other rules.
     regions : tuple of str, default the paper's 6
         The coding scheme's regions, in order (the per-region accuracies and confusion counts).
 
