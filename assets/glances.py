@@ -269,15 +269,16 @@ def coder_agreement(context: dg.AssetExecutionContext, warehouse: Warehouse) -> 
         if not folder.is_dir():  # gone since the roster was made: nothing to read
             context.log.warning(f"driver {driver}: no drive folder {folder}; left out")
             continue
-        frames, fps = _video(warehouse, driver)
-        duration = frames / fps
         # A fault in a second coding (or a drive gone bad since the roster) leaves that drive out,
         # named in the metadata, and the others in.
         try:
             drive = open_drive(folder, scheme)
-            second = drive.read_second_coding(duration, scheme)
-            if second is None:
+            path = drive.second_coding()
+            if path is None:  # coded once: nothing more to read
                 continue
+            frames, fps = _video(warehouse, driver)
+            duration = frames / fps
+            second = drive.read_second_coding(duration, scheme)
             first = drive.read_glances(duration, scheme)
         except DriveError as err:
             refused[driver] = str(err)
@@ -289,7 +290,7 @@ def coder_agreement(context: dg.AssetExecutionContext, warehouse: Warehouse) -> 
             model.start_s.to_numpy(float), model.end_s.to_numpy(float), tuple(model.region.astype(str))
         )
         table = coders_and_model(first, second, model, fps, duration, scheme.region_of_label)
-        tables.append(table.assign(second_coding=drive.second_coding().name, driver=driver))
+        tables.append(table.assign(second_coding=path.name, driver=driver))
     columns = ["driver", "second_coding", *AGREEMENT_COLUMNS]
     table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
     table = table.astype(
