@@ -149,7 +149,7 @@ def record_paths(folder: Path, settings: dict) -> tuple[Path, Path, Path]:
 
 def owlness_path(folder: Path) -> Path:
     """The population's owlness (the ``owlness`` asset), recorded once every fold is grown, so that
-    the record alone gives the paper's table (``docs/results/paper-size/tables.py``)."""
+    the record alone gives the paper's table (``docs/results/tables.py``)."""
     return folder / "identities_owlness.parquet"
 
 

@@ -1,16 +1,22 @@
-"""Rewrite the tables of ``docs/results/2026-12-21-paper-size.md`` from the record in this folder.
+"""Rewrite the tables of a results document from a record of ``benchmarks/identities.py --record``.
 
-Everything from its "## The paper's table" heading (once every fold is grown) or "## Folds grown so
-far" to the end, and the first sentence under "## How far it is", come from
-``identities_folds_driver_median.{json,parquet}``, ``identities_repeats_driver_median.parquet`` and,
-once every fold is grown, ``identities_owlness.parquet`` (all written by ``benchmarks/identities.py
---record``), with the figure ``owlness_increase.png`` beside them; the rest of the document is prose
-and is left as it is. Run from the project root after a session's folds, then read the diff:
+Everything from the document's "## The paper's table" heading (once every fold is grown) or "## Folds
+grown so far" to its end, and the first sentence under "## How far it is", come from the record
+folder's ``identities_folds_driver_median.{json,parquet}``, ``identities_repeats_driver_median.parquet``
+and, once every fold is grown, ``identities_owlness.parquet``, with the figure
+``owlness_increase.png`` written beside them. A record grown in two passes (``--two-pass``) keeps its
+first pass in ``first-pass/``: until that pass has every fold, the folds shown are the first pass's,
+and a fold's seconds are both passes'. The rest of the document is prose and is left as it is. Run
+from the project root after a session's folds, then read the diff:
 
-    python docs/results/paper-size/tables.py
+    python docs/results/tables.py                      # the paper-size record and its document
+    python docs/results/tables.py --record docs/results/table-stop-seed1 \
+        --doc docs/results/2026-12-25-table-stop-seed1.md
 """
 
+import argparse
 import json
+import os
 import re
 import sys
 import textwrap
@@ -24,21 +30,14 @@ from gaze_pipeline.learning.presets import PRESETS
 from gaze_pipeline.report import owlness_figure
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[2] / "benchmarks"))
+sys.path.insert(0, str(HERE.parents[1] / "benchmarks"))
 from identities import fold_table, owlness_path, paper_table  # noqa: E402  (as the run prints them)
 
-DOC = HERE.parent / "2026-12-21-paper-size.md"
-FIGURE = HERE / "owlness_increase.png"
+RECORD = HERE / "paper-size"
+DOC = HERE / "2026-12-21-paper-size.md"
 #: The headings the generated part of the document starts at: the first one present.
 GENERATED = ("## The paper's table", "## Folds grown so far")
 SETS = (("head", "head"), ("head_eye", "head + eye"))
-#: Folds grown before the record kept the machine's load (b8501e8), as the runs' logs told.
-MACHINE = {
-    "d002": "shared: two `demo` workers left running by mistake, then the CI simulation",
-    "d003": "alone",
-    "d004": "alone (a 1-minute test run beside it)",
-    "d005": "alone (the fast test tier, 1 minute, beside it)",
-}
 
 
 def fill(text: str) -> str:
@@ -52,9 +51,11 @@ def wrap_prose(lines: list[str]) -> str:
     return "\n".join(line if line.startswith("|") else fill(line) for line in lines)
 
 
-def machine(driver: str, load: float) -> str:
-    if driver in MACHINE:
-        return MACHINE[driver]
+def machine(driver: str, load: float, notes: dict[str, str]) -> str:
+    """Whether the fold had the machine to itself: the record's ``machine`` note on the fold (for
+    folds grown before the record kept the load), else from the 15-minute load when it ended."""
+    if driver in notes:
+        return notes[driver]
     if pd.isna(load):
         return "load not recorded"
     # 2 is both cores on the forest; more means something else ran beside the fold.
@@ -87,9 +88,9 @@ def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[st
     return cells
 
 
-def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> str:
+def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float, figure: Path, doc: Path) -> str:
     """The paper's table over every fold, the owl / lizard groups, each driver's owlness and
-    increase, and the figure of the two (written to :data:`FIGURE`)."""
+    increase, and the figure of the two (written to ``figure``, linked from ``doc``)."""
     # The figures as the run prints them; the groups again only for what the dict leaves out (each
     # driver's row, the groups' bounds, sizes and spread, the drivers the kept r leaves out).
     f = paper_table(rows, owl)
@@ -99,7 +100,7 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
         c: f[f"r(owlness, increase), {label}"]
         for c, label in (("increase", "kept"), ("increase_all", "every decision"))
     }
-    owlness_figure(per_driver, r, bounds, threshold, FIGURE)
+    owlness_figure(per_driver, r, bounds, threshold, figure)
 
     def row(label: str, key: str, show, paper: str = "", target: str = "") -> str:
         return (
@@ -186,7 +187,7 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
         )
     lines += [
         "",
-        f"![owlness against the accuracy increase from eye pose](paper-size/{FIGURE.name})",
+        f"![owlness against the accuracy increase from eye pose]({os.path.relpath(figure, doc.parent)})",
         "",
         "Each driver, by owlness (owlness: the paper's M over the driver's usable frames; accuracy: the "
         "mean over repeats):",
@@ -203,7 +204,14 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float) -> st
     return wrap_prose(lines) + "\n\n"
 
 
-def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], cap: int) -> str:
+def grown_section(
+    meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], passes: str, command: str
+) -> str:
+    """The folds grown so far (``meta["seconds"]``, ``rows``) and their figures, the folds part-way
+    (``repeats``, their drivers ``partway``); ``passes``: a paragraph on a two-pass record's passes."""
+    settings = meta["settings"]
+    preset = PRESETS[settings["preset"]]
+    cap = settings.get("repeats", preset.repeats)  # a first pass's limit is its own
     table = fold_table(rows, meta)
     folds = list(table.index)
     per_set = rows.groupby(["driver", "features"]).agg(
@@ -231,20 +239,30 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
         for d, fs, n in longer
         if (d, fs) in none_kept
     ]
+    below = "far under 0.5 points" if preset.stop_spread is None else "under the rule's bound"
+    opening = (
+        f"Every fold ran this pass's {cap} repeats per feature set."
+        if minimum == cap
+        else f"Every fold but {len({d for d, _, _ in longer})} stopped at the stopping rule's minimum of "
+        f"{minimum} repeats per feature set (standard errors {below}); {listed(said)}."
+        if longer
+        else f"Every fold stopped at the stopping rule's minimum of {minimum} repeats per feature set "
+        f"(standard errors {below})."
+    )
     lines = [
         "## Folds grown so far",
         "",
-        f"Every fold but {len({d for d, _, _ in longer})} stopped at the stopping rule's minimum of "
-        f"{minimum} repeats per feature set (standard errors far under 0.5 points); {listed(said)}."
+        opening
         + (f" {listed(partway)} {'is' if len(partway) == 1 else 'are'} part-way (below)." if partway else ""),
         "",
+        *([passes, ""] if passes else []),
         "| fold | head: repeats / kept accuracy / kept share / every decision | head + eye | seconds "
         "| s per forest | machine |",
         "|:--|:--|:--|--:|--:|:--|",
     ]
     alone = []
     for d, per in table.iterrows():
-        where = machine(d, per["load, 15 min"])
+        where = machine(d, per["load, 15 min"], meta.get("machine", {}))
         if where.startswith("alone"):
             alone.append(d)
         cells = set_cells(per)
@@ -300,26 +318,33 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     # Folds whose head set ran to or near the cap (lizards, or drivers with few
     # kept head decisions) take hours; the estimate for the others leaves them out.
     long = sorted({d for d, fs, n in longer if n >= cap // 2})
-    quick = [d for d in alone if d not in long]
-    mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick)
+    basis, where = (alone, "the folds grown alone") if alone else (folds, "every fold, the machine shared")
+    quick = [d for d in basis if d not in long]
+    mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick) if quick else float("nan")
     cpu = sorted(set(meta.get("cpu", {}).values())) or ["unknown"]
-    fastest, slowest = table["s per forest"][alone].min(), table["s per forest"][alone].max()
+    fastest, slowest = table["s per forest"][basis].min(), table["s per forest"][basis].max()
     took = ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in long)
-    lines += [
-        f"This CPU ({', '.join(cpu)}, 2 cores, AVX-512) grows a 2000-tree forest in {fastest:.0f}-"
-        f"{slowest:.0f} s with both cores (folds grown alone), against 67 s on an earlier session's "
-        "machine. "
-        + (
-            f"{left} {'fold is' if left == 1 else 'folds are'} left: one whose sets stop within a few dozen "
-            f"repeats takes about {mean_quick:.0f} s (the mean of the folds grown alone, {listed(long)} "
-            f"left out); one with a set that runs to {cap // 2} repeats or more took {took}."
-            if left
-            else f"A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average "
-            f"(the folds grown alone, {listed(long)} left out); one with a set that ran to {cap // 2} "
-            f"repeats or more took {took}."
+    left_out = f", {listed(long)} left out" if long else ""
+    if not quick:
+        pace = ""
+    elif left:
+        pace = (
+            f" {left} {'fold is' if left == 1 else 'folds are'} left: one whose sets stop within a few "
+            f"dozen repeats takes about {mean_quick:.0f} s (the mean of {where}{left_out})"
+            + (f"; one with a set that runs to {cap // 2} repeats or more took {took}." if long else ".")
         )
-        + " Written from the record by `python docs/results/paper-size/tables.py`; the run above prints "
-        "the per-fold table too (`fold_table` in `benchmarks/identities.py`).",
+    else:
+        pace = f" A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average " + (
+            f"({where}{left_out}); one with a set that ran to {cap // 2} repeats or more took {took}."
+            if long
+            else f"({where})."
+        )
+    lines += [
+        f"This CPU ({', '.join(cpu)}, 2 cores) grows a {preset.n_estimators}-tree forest in {fastest:.0f}-"
+        f"{slowest:.0f} s with both cores ({where})."
+        + pace
+        + f" Written from the record by `{command}`; the run above prints the per-fold table too "
+        "(`fold_table` in `benchmarks/identities.py`).",
     ]
     if partway:
         lines += [
@@ -339,28 +364,77 @@ def grown_section(meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway
     return wrap_prose(lines) + "\n"
 
 
-def main() -> None:
-    meta = json.loads((HERE / "identities_folds_driver_median.json").read_text())
-    rows = pd.read_parquet(HERE / "identities_folds_driver_median.parquet")
-    repeats_path = HERE / "identities_repeats_driver_median.parquet"
+def read_record(folder: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+    """A record's json, its folds' rows and the repeats of folds part-way (none if absent)."""
+    meta = json.loads((folder / "identities_folds_driver_median.json").read_text())
+    rows = pd.read_parquet(folder / "identities_folds_driver_median.parquet")
+    repeats_path = folder / "identities_repeats_driver_median.parquet"
     repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else rows.iloc[:0]
-    preset = PRESETS[meta["settings"]["preset"]]
-    doc = DOC.read_text()
+    return meta, rows, repeats
+
+
+def hours(meta: dict) -> float:
+    """Hours of forests in a record: its folds grown and its folds part-way."""
+    return (sum(meta["seconds"].values()) + sum(meta.get("repeat_seconds", {}).values())) / 3600
+
+
+def part_way(repeats: pd.DataFrame) -> list[str]:
+    return sorted(repeats.driver.astype(str).unique())
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description="Rewrite a results document's generated tables from a record of "
+        "benchmarks/identities.py --record (run from the project root; then read the diff)."
+    )
+    parser.add_argument("--record", type=Path, default=RECORD, help="record folder (default: paper-size)")
+    parser.add_argument("--doc", type=Path, default=DOC, help="the document (default: the paper-size one)")
+    args = parser.parse_args(argv)
+    record, doc_path = args.record.resolve(), args.doc.resolve()
+    command = "python docs/results/tables.py" + (
+        "" if (record, doc_path) == (RECORD, DOC) else f" --record {args.record} --doc {args.doc}"
+    )
+    meta, rows, repeats = read_record(record)
+    total = len(meta["population"])  # the population: eligible drivers
+    grown, partway, passes = len(meta["seconds"]), part_way(repeats), ""
+    status = None
+    if (record / "first-pass").is_dir():
+        first = read_record(record / "first-pass")
+        first_grown, first_partway = len(first[0]["seconds"]), part_way(first[2])
+
+        def pass_(name: str, m: dict, n: int, ahead: list[str]) -> str:
+            part = f", {listed(ahead)} part-way" if ahead else ""
+            return f"the {name} has {n} of {total} folds{part} ({hours(m):.2f} h)"
+
+        passes = (
+            f"Two passes: {pass_('first', first[0], first_grown, first_partway)}; "
+            f"{pass_('second', meta, grown, partway)}; {hours(first[0]) + hours(meta):.2f} h of forests "
+            "in all so far."
+        )
+        # A second pass's fold goes on from its first pass: its seconds are both passes'.
+        first_seconds = first[0]["seconds"]
+        meta["seconds"] = {d: t + first_seconds.get(d, 0.0) for d, t in meta["seconds"].items()}
+        if first_grown < total:
+            status = f"Not finished: the first pass has {first_grown} of {total} folds."
+            meta, rows, repeats, grown, partway = (*first, first_grown, first_partway)
+        elif grown < total:
+            status = f"Not finished: the second pass has {grown} of {total} folds."
+    if status is None and grown < total:
+        verb = "is" if len(partway) == 1 else "are"
+        status = f"Not finished: {grown} of {total} folds are grown" + (
+            f", and {listed(partway)} {verb} part-way." if partway else "."
+        )
+    elif status is None:
+        status = f"Finished: all {total} folds are grown."
+    doc = doc_path.read_text()
     head = doc[: min(doc.index(h) for h in GENERATED if h in doc)]
-    partway = sorted(repeats.driver.astype(str).unique())
-    grown, total = len(meta["seconds"]), len(meta["population"])  # the population: eligible drivers
     # The run records the population's owlness once every fold is grown (then the table, too).
-    owl = owlness_path(HERE)
+    owl = owlness_path(record)
+    threshold = PRESETS[meta["settings"]["preset"]].confidence_threshold
     paper = (
-        paper_section(rows, pd.read_parquet(owl), preset.confidence_threshold)
+        paper_section(rows, pd.read_parquet(owl), threshold, record / "owlness_increase.png", doc_path)
         if grown == total and owl.is_file()
         else ""
-    )
-    status = (
-        f"Not finished: {grown} of {total} folds are grown"
-        + (f", and {listed(partway)} {'is' if len(partway) == 1 else 'are'} part-way." if partway else ".")
-        if grown < total
-        else f"Finished: all {total} folds are grown."
     )
     # The first sentence under the heading ("Not finished: ..." or "Finished: ...") is the status,
     # and the paragraph is wrapped again, as the status's length changes.
@@ -371,7 +445,7 @@ def main() -> None:
         count=1,
         flags=re.S,
     )
-    DOC.write_text(head + paper + grown_section(meta, rows, repeats, partway, preset.repeats))
+    doc_path.write_text(head + paper + grown_section(meta, rows, repeats, partway, passes, command))
 
 
 if __name__ == "__main__":
