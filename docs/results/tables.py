@@ -204,21 +204,19 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float, figur
     return wrap_prose(lines) + "\n\n"
 
 
-def grown_section(
-    meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], passes: str, command: str
-) -> str:
-    """The folds grown so far (``meta["seconds"]``, ``rows``) and their figures, the folds part-way
-    (``repeats``, their drivers ``partway``); ``passes``: a paragraph on a two-pass record's passes."""
-    settings = meta["settings"]
-    preset = PRESETS[settings["preset"]]
-    cap = settings.get("repeats", preset.repeats)  # a first pass's limit is its own
-    table = fold_table(rows, meta)
-    folds = list(table.index)
-    per_set = rows.groupby(["driver", "features"]).agg(
-        repeats=("repeat", "nunique"), kept=("accuracy", "count")
-    )
+def repeats_said(per_set: pd.DataFrame, cap: int, preset) -> tuple[str, list[tuple[str, str, int]]]:
+    """The sentence on where the folds' feature sets stopped (``per_set``: repeats and kept
+    decisions per driver and set; ``cap``: the pass's limit), and the sets that went past the
+    minimum (driver, set, repeats)."""
     minimum = int(per_set.repeats.min())
     longer = [(d, fs, int(n)) for (d, fs), n in per_set.repeats.items() if n > minimum]
+    if minimum == cap:
+        return f"Every fold ran this pass's {cap} repeats per feature set.", longer
+    below = "far under 0.5 points" if preset.stop_spread is None else "under the rule's bound"
+    stopped = f"stopped at the stopping rule's minimum of {minimum} repeats per feature set "
+    stopped += f"(standard errors {below})"
+    if not longer:
+        return f"Every fold {stopped}.", longer
     # With no kept decision in any repeat, kept accuracy has no standard error: only the cap stops.
     none_kept = set(per_set.index[per_set.kept == 0])
     capped = {(d, fs) for d, fs, n in longer if n >= cap and (d, fs) not in none_kept}
@@ -239,16 +237,50 @@ def grown_section(
         for d, fs, n in longer
         if (d, fs) in none_kept
     ]
-    below = "far under 0.5 points" if preset.stop_spread is None else "under the rule's bound"
-    opening = (
-        f"Every fold ran this pass's {cap} repeats per feature set."
-        if minimum == cap
-        else f"Every fold but {len({d for d, _, _ in longer})} stopped at the stopping rule's minimum of "
-        f"{minimum} repeats per feature set (standard errors {below}); {listed(said)}."
-        if longer
-        else f"Every fold stopped at the stopping rule's minimum of {minimum} repeats per feature set "
-        f"(standard errors {below})."
+    return f"Every fold but {len({d for d, _, _ in longer})} {stopped}; {listed(said)}.", longer
+
+
+def pace_said(seconds: dict, basis: list[str], where: str, longer: list, cap: int, left: int) -> str:
+    """What a fold takes: the mean seconds of the ``basis`` folds whose sets stop within a few dozen
+    repeats, and each fold with a set that ran to half the cap or more; with ``left`` folds to grow,
+    as an estimate."""
+    # Folds whose head set ran to or near the cap (lizards, or drivers with few
+    # kept head decisions) take hours; the estimate for the others leaves them out.
+    long = sorted({d for d, fs, n in longer if n >= cap // 2})
+    quick = [d for d in basis if d not in long]
+    if not quick:
+        return ""
+    mean_quick = sum(seconds[d] for d in quick) / len(quick)
+    took = ", ".join(f"{seconds[d] / 3600:.1f} h ({d})" for d in long)
+    left_out = f", {listed(long)} left out" if long else ""
+    if left:
+        return (
+            f" {left} {'fold is' if left == 1 else 'folds are'} left: one whose sets stop within a few "
+            f"dozen repeats takes about {mean_quick:.0f} s (the mean of {where}{left_out})"
+            + (f"; one with a set that runs to {cap // 2} repeats or more took {took}." if long else ".")
+        )
+    return f" A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average " + (
+        f"({where}{left_out}); one with a set that ran to {cap // 2} repeats or more took {took}."
+        if long
+        else f"({where})."
     )
+
+
+def grown_section(
+    meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], passes: str, command: str
+) -> str:
+    """The folds grown so far (``meta["seconds"]``, ``rows``) and their figures, the folds part-way
+    (``repeats``, their drivers ``partway``); ``passes``: a paragraph on a two-pass record's passes."""
+    settings = meta["settings"]
+    preset = PRESETS[settings["preset"]]
+    cap = settings.get("repeats", preset.repeats)  # a first pass's limit is its own
+    table = fold_table(rows, meta)
+    folds = list(table.index)
+    per_set = rows.groupby(["driver", "features"]).agg(
+        repeats=("repeat", "nunique"), kept=("accuracy", "count")
+    )
+    opening, longer = repeats_said(per_set, cap, preset)
+    none_kept = set(per_set.index[per_set.kept == 0])
     lines = [
         "## Folds grown so far",
         "",
@@ -315,34 +347,13 @@ def grown_section(
         ),
         "",
     ]
-    # Folds whose head set ran to or near the cap (lizards, or drivers with few
-    # kept head decisions) take hours; the estimate for the others leaves them out.
-    long = sorted({d for d, fs, n in longer if n >= cap // 2})
-    basis, where = (alone, "the folds grown alone") if alone else (folds, "every fold, the machine shared")
-    quick = [d for d in basis if d not in long]
-    mean_quick = sum(meta["seconds"][d] for d in quick) / len(quick) if quick else float("nan")
     cpu = sorted(set(meta.get("cpu", {}).values())) or ["unknown"]
+    basis, where = (alone, "the folds grown alone") if alone else (folds, "every fold, the machine shared")
     fastest, slowest = table["s per forest"][basis].min(), table["s per forest"][basis].max()
-    took = ", ".join(f"{meta['seconds'][d] / 3600:.1f} h ({d})" for d in long)
-    left_out = f", {listed(long)} left out" if long else ""
-    if not quick:
-        pace = ""
-    elif left:
-        pace = (
-            f" {left} {'fold is' if left == 1 else 'folds are'} left: one whose sets stop within a few "
-            f"dozen repeats takes about {mean_quick:.0f} s (the mean of {where}{left_out})"
-            + (f"; one with a set that runs to {cap // 2} repeats or more took {took}." if long else ".")
-        )
-    else:
-        pace = f" A fold whose sets stop within a few dozen repeats took {mean_quick:.0f} s on average " + (
-            f"({where}{left_out}); one with a set that ran to {cap // 2} repeats or more took {took}."
-            if long
-            else f"({where})."
-        )
     lines += [
         f"This CPU ({', '.join(cpu)}, 2 cores) grows a {preset.n_estimators}-tree forest in {fastest:.0f}-"
         f"{slowest:.0f} s with both cores ({where})."
-        + pace
+        + pace_said(meta["seconds"], basis, where, longer, cap, left)
         + f" Written from the record by `{command}`; the run above prints the per-fold table too "
         "(`fold_table` in `benchmarks/identities.py`).",
     ]
