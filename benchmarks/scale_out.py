@@ -31,7 +31,6 @@ gives each schedule's forests and the largest difference of a headline figure fr
 
 import argparse
 import heapq
-import math
 import os
 import shutil
 import signal
@@ -51,11 +50,10 @@ from stopping_replay import FIGURES, SETS, Record, figures, replay  # noqa: E402
 
 from gaze_pipeline.learning import (  # noqa: E402
     PRESETS,
-    between_driver_spread,
     driver_means,
-    fold_standard_errors,
+    fold_bounds,
+    projected_repeats,
     stopped_sets,
-    table_bounds,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -191,17 +189,10 @@ def overhead_per_task(runs: pd.DataFrame, workers: int = 2) -> tuple[float, floa
 
 
 def needed(rows: list[dict], fs: str, bounds: dict, repeats: int) -> int:
-    """Repeats a set still lacks by its standard errors: n (se / bound)^2 - n for its worst score
-    (a standard error falls as 1 / sqrt n), at least 1, at most ``repeats - n``."""
-    errors = fold_standard_errors(rows)
+    """Repeats a set still lacks by its standard errors (:func:`projected_repeats`, a score not yet
+    defined counting one more), at least 1, at most ``repeats - n``."""
     n = sum(r["features"] == fs for r in rows)
-    want = n
-    for (f, score), se in errors.items():
-        if f == fs and np.isfinite(se) and (f, score) in bounds and bounds[(f, score)] > 0:
-            want = max(want, math.ceil(n * (se / bounds[(f, score)]) ** 2))
-        elif f == fs and not np.isfinite(se):
-            want = max(want, n + 1)
-    return int(min(max(want - n, 1), repeats - n))
+    return min(max(projected_repeats(rows, fs, bounds, repeats, unknown=n + 1) - n, 1), repeats - n)
 
 
 def schedule(record: Record, preset, workers: int, overhead: float, how: str):
@@ -246,11 +237,7 @@ def schedule(record: Record, preset, workers: int, overhead: float, how: str):
         ]
         if how == "repeat":
             return [[(fs, count[fs])] for fs in going]
-        means = driver_means(rows) if others is None else pd.concat([others, driver_means(rows)])
-        spread = between_driver_spread(means)
-        if means.notna().sum().min() < preset.min_folds:
-            spread = dict.fromkeys(spread, 0.0)
-        bounds = table_bounds(spread, preset.stop_spread, preset.stop_se)
+        bounds = fold_bounds(rows, others, preset.stop_spread, preset.min_folds, preset.stop_se)
         tasks = []
         for fs in going:
             k = min(needed(rows, fs, bounds, preset.repeats), len(recorded[(d, fs)]) - count[fs])

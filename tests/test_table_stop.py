@@ -17,8 +17,10 @@ from gaze_pipeline.learning import (
     Preset,
     between_driver_spread,
     driver_means,
+    fold_bounds,
     fold_standard_errors,
     loso_fold,
+    projected_repeats,
     settled,
     table_bounds,
     table_settled,
@@ -83,6 +85,22 @@ def test_a_set_repeats_while_its_randomness_is_large_against_the_spread():
     assert table_settled(steady, None, **args) == settled(steady, 0.005, 5) == {"head", "head_eye"}
     # A driver that keeps no head decision in any repeat does not hold its head set back.
     assert "head" in table_settled(_rows("a", [np.nan] * 5), wide, **args)
+
+
+def test_a_sets_repeats_are_projected_from_its_standard_errors():
+    noisy = [0.65, 0.75, 0.68, 0.72, 0.7]
+    rows = _rows("a", noisy)
+    wide = _others([0.3, 0.5, 0.7, 0.9, 0.99])
+    bounds = fold_bounds(rows, wide, stop_spread=0.2, min_folds=5, stop_se=0.005)
+    se = fold_standard_errors(rows)[("head", "accuracy")]
+    narrow = {**bounds, ("head", "accuracy"): se / 2.9}  # 2.9^2 = 8.41 times the repeats
+    assert projected_repeats(rows, "head", narrow, 100) == 43  # ceil(5 x 8.41)
+    assert projected_repeats(rows, "head", narrow, 30) == 30  # at most the cap
+    assert projected_repeats(rows, "head", bounds, 100) == 5  # settled already: never below n
+    # A kept accuracy that one repeat defines has no standard error: the cap, or what the caller says.
+    once = _rows("a", [np.nan] * 4 + [0.5])
+    assert projected_repeats(once, "head", bounds, 100) == 100
+    assert projected_repeats(once, "head", bounds, 100, unknown=6) == 6
 
 
 @pytest.mark.parametrize(

@@ -3,6 +3,7 @@ error of its mean accuracy is below a bound) and ``table_stop``'s (a feature set
 forests' randomness is small against the spread between drivers of every figure of the paper's
 table it enters); see :data:`~gaze_pipeline.learning.presets.PRESETS` for the reasoning."""
 
+import math
 from collections import Counter
 
 import numpy as np
@@ -118,6 +119,55 @@ def table_bounds(
     return out
 
 
+def fold_bounds(
+    rows, other_means: pd.DataFrame | None, stop_spread: float, min_folds: int, stop_se: float
+) -> dict[tuple[str, str], float]:
+    """:func:`table_bounds` for one fold: the spread between drivers over the folds already grown
+    (``other_means``, :func:`driver_means`) and this fold's means so far (``rows``); until
+    ``min_folds`` drivers define every spread, it is not known, and every bound is ``stop_se``."""
+    mine = driver_means(rows)
+    means = mine if other_means is None or other_means.empty else pd.concat([other_means, mine])
+    spread = between_driver_spread(means)
+    if means.notna().sum().min() < min_folds:
+        spread = dict.fromkeys(spread, 0.0)  # not known yet: the floor alone
+    return table_bounds(spread, stop_spread, stop_se)
+
+
+def projected_repeats(rows, fs: str, bounds: dict, repeats: int, unknown: int | None = None) -> int:
+    """The repeats feature set ``fs`` of one fold is projected to stop at: the largest
+    ``ceil(n (se / bound)^2)`` over its scores, n its repeats so far (a standard error falls as
+    1 / sqrt n), at least n and at most ``repeats``.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The fold's rows so far (``features`` and :data:`TABLE_SCORES`).
+    fs : str
+        The feature set.
+    bounds : dict
+        :func:`table_bounds` (or :func:`fold_bounds`) of the fold.
+    repeats : int
+        The most repeats a set grows (the preset's cap).
+    unknown : int, optional
+        The repeats counted for a score with no standard error yet (fewer than two repeats define
+        it); default ``repeats``: no rule can stop it sooner, so only the cap does.
+
+    Returns
+    -------
+    int
+    """
+    n = sum(r["features"] == fs for r in rows)
+    want = n
+    for (f, score), se in fold_standard_errors(rows).items():
+        if f != fs:
+            continue
+        if not np.isfinite(se):
+            want = max(want, repeats if unknown is None else unknown)
+        elif bounds.get((f, score), 0) > 0:
+            want = max(want, math.ceil(n * (se / bounds[(f, score)]) ** 2))
+    return int(min(want, repeats))
+
+
 def table_settled(
     rows,
     other_means: pd.DataFrame | None,
@@ -156,12 +206,7 @@ def table_settled(
     if not rows:
         return set()
     repeats = Counter(r["features"] for r in rows)
-    mine = driver_means(rows)
-    means = mine if other_means is None or other_means.empty else pd.concat([other_means, mine])
-    spread = between_driver_spread(means)
-    if means.notna().sum().min() < min_folds:
-        spread = dict.fromkeys(spread, 0.0)  # not known yet: the floor alone
-    bounds = table_bounds(spread, stop_spread, stop_se)
+    bounds = fold_bounds(rows, other_means, stop_spread, min_folds, stop_se)
     errors = fold_standard_errors(rows)
     return {
         name
