@@ -86,3 +86,38 @@ def test_a_two_pass_record_shows_its_pass_and_both_passes_seconds(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith(f"| {drivers[0]} |"))
     assert f"| 1800 | {1800 / forests:.0f} |" in row  # both passes' seconds, over all its forests
     assert f"{len(second)} forests, 1.00 h of folds." in text
+
+
+def test_the_second_pass_is_projected_from_the_first(tmp_path):
+    from gaze_pipeline.learning import PRESETS, driver_means, fold_bounds, projected_repeats
+
+    full = json.loads((RECORD / f"{FOLDS}.json").read_text())
+    rows = pd.read_parquet(RECORD / f"{FOLDS}.parquet")
+    # Folds paper_stop grew far past where table_stop would stop them: ended ones count as grown.
+    *drivers, unseen = ["d012", "d013", "d017", "d018", "d019", "d022", "d023"]
+    settings = full["settings"] | {"preset": "table_stop"}
+    meta = {"population": {d: full["population"][d] for d in [*drivers, unseen]}}
+    first = rows[rows.driver.isin(drivers) & (rows.repeat < 5)]
+    record, doc = tmp_path / "record", tmp_path / "doc.md"
+    write_record(
+        record / "first-pass",
+        meta | {"settings": settings | {"repeats": 5}, "seconds": {d: 600.0 for d in drivers}},
+        first,
+    )
+    second = rows[rows.driver.isin(drivers[:5])]
+    write_record(record, meta | {"settings": settings, "seconds": {d: 900.0 for d in drivers[:5]}}, second)
+    doc.write_text("# t\n\n## How far it is\n\nNot finished: nothing.\n\n## Folds grown so far\n")
+    tables().main(["--record", str(record), "--doc", str(doc)])
+    # The five the second pass ended as grown, the sixth from its first pass's standard errors.
+    preset = PRESETS["table_stop"]
+    last = first[first.driver == drivers[5]].to_dict("records")
+    bounds = fold_bounds(
+        last, driver_means(first).drop(index=drivers[5]), preset.stop_spread, preset.min_folds, preset.stop_se
+    )
+    forests = len(second) + sum(
+        projected_repeats(last, fs, bounds, preset.repeats) for fs in ("head", "head_eye")
+    )
+    text = words(doc.read_text())
+    assert f"these 6 folds end at about {forests} forests" in text
+    assert f"at that rate all 7 at about {forests * 7 / 6:.0f}, " in text
+    assert "at 60 s a forest (the first pass's median)" in text

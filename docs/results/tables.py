@@ -25,7 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline.learning import standard_errors
+from gaze_pipeline.learning import driver_means, fold_bounds, projected_repeats, standard_errors
 from gaze_pipeline.learning.presets import PRESETS
 from gaze_pipeline.report import owlness_figure
 
@@ -393,6 +393,82 @@ def part_way(repeats: pd.DataFrame) -> list[str]:
     return sorted(repeats.driver.astype(str).unique())
 
 
+def two_passes(record: Path, second: tuple, total: int) -> tuple[str | None, str, tuple]:
+    """A record grown in two passes (``second``: its own :func:`read_record`, the first pass in
+    ``first-pass/``): the status while a pass is going (None once both are done), the paragraph on
+    the passes, and the record to show: the first pass's until it has every fold, then the
+    second's, each fold's seconds over both passes (a second pass's fold goes on from its first)."""
+    first = read_record(record / "first-pass")
+    (meta, rows, repeats), (first_meta, first_rows, _) = second, first
+    first_grown, grown = len(first_meta["seconds"]), len(meta["seconds"])
+
+    def pass_(name: str, m: dict, n: int, ahead: list[str]) -> str:
+        part = f", {listed(ahead)} part-way" if ahead else ""
+        return f"the {name} has {n} of {total} folds{part} ({hours(m):.2f} h)"
+
+    per_forest = float((pd.Series(first_meta["seconds"]) / first_rows.groupby("driver").size()).median())
+    passes = (
+        f"Two passes: {pass_('first', first_meta, first_grown, part_way(first[2]))}; "
+        f"{pass_('second', meta, grown, part_way(repeats))}; "
+        f"{hours(first_meta) + hours(meta):.2f} h of forests in all so far."
+        + (
+            projected_said(first_rows, rows, repeats, total, meta["settings"], per_forest)
+            if grown < total
+            else ""
+        )
+    )
+    meta["seconds"] = {d: t + first_meta["seconds"].get(d, 0.0) for d, t in meta["seconds"].items()}
+    if first_grown < total:
+        return f"Not finished: the first pass has {first_grown} of {total} folds.", passes, first
+    if grown < total:
+        return f"Not finished: the second pass has {grown} of {total} folds.", passes, (meta, rows, repeats)
+    return None, passes, (meta, rows, repeats)
+
+
+def projected_said(
+    first_rows: pd.DataFrame,
+    rows: pd.DataFrame,
+    repeats: pd.DataFrame,
+    total: int,
+    settings: dict,
+    per_forest: float,
+) -> str:
+    """The second pass's forests projected from the first pass: each fold the second pass has not
+    ended from its repeats so far (``repeats``, else its first pass's), its sets' standard errors
+    falling as 1 / sqrt n to the rule's bounds from the first pass's spread; the folds it ended
+    (``rows``) as grown; the folds not yet in the first pass at the mean of those in it."""
+    preset = PRESETS[settings["preset"]]
+    folds = sorted(first_rows.driver.astype(str).unique())
+    if preset.stop_spread is None or len(folds) < preset.min_folds:
+        return ""
+    means = driver_means(first_rows)
+    ended = rows.driver.astype(str).value_counts()
+    forests, long = 0, []
+    for d in folds:
+        if d in ended:
+            forests += int(ended[d])
+            continue
+        mine = repeats[repeats.driver.astype(str) == d]
+        if mine.empty:
+            mine = first_rows[first_rows.driver.astype(str) == d]
+        fold = mine.to_dict("records")
+        bounds = fold_bounds(fold, means.drop(index=d), preset.stop_spread, preset.min_folds, preset.stop_se)
+        for fs, name in SETS:
+            n = projected_repeats(fold, fs, bounds, preset.repeats)
+            forests += n
+            if n >= 4 * preset.min_repeats:
+                long.append(f"{d}'s {name} set {n}")
+    every = forests * total / len(folds)
+    return (
+        f" Projected from the first pass (each set's standard errors falling as 1 / sqrt n to the rule's "
+        f"bound from the spread of the first pass's folds, `learning.projected_repeats`), these "
+        f"{len(folds)} folds end at about {forests} forests"
+        + (f" ({listed(long)})" if long else "")
+        + f"; at that rate all {total} at about {every:.0f}, {every * per_forest / 3600:.1f} h at "
+        f"{per_forest:.0f} s a forest (the first pass's median)."
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description="Rewrite a results document's generated tables from a record of "
@@ -407,29 +483,10 @@ def main(argv: list[str] | None = None) -> None:
     )
     meta, rows, repeats = read_record(record)
     total = len(meta["population"])  # the population: eligible drivers
-    grown, partway, passes = len(meta["seconds"]), part_way(repeats), ""
-    status = None
+    status, passes = None, ""
     if (record / "first-pass").is_dir():
-        first = read_record(record / "first-pass")
-        first_grown, first_partway = len(first[0]["seconds"]), part_way(first[2])
-
-        def pass_(name: str, m: dict, n: int, ahead: list[str]) -> str:
-            part = f", {listed(ahead)} part-way" if ahead else ""
-            return f"the {name} has {n} of {total} folds{part} ({hours(m):.2f} h)"
-
-        passes = (
-            f"Two passes: {pass_('first', first[0], first_grown, first_partway)}; "
-            f"{pass_('second', meta, grown, partway)}; {hours(first[0]) + hours(meta):.2f} h of forests "
-            "in all so far."
-        )
-        # A second pass's fold goes on from its first pass: its seconds are both passes'.
-        first_seconds = first[0]["seconds"]
-        meta["seconds"] = {d: t + first_seconds.get(d, 0.0) for d, t in meta["seconds"].items()}
-        if first_grown < total:
-            status = f"Not finished: the first pass has {first_grown} of {total} folds."
-            meta, rows, repeats, grown, partway = (*first, first_grown, first_partway)
-        elif grown < total:
-            status = f"Not finished: the second pass has {grown} of {total} folds."
+        status, passes, (meta, rows, repeats) = two_passes(record, (meta, rows, repeats), total)
+    grown, partway = len(meta["seconds"]), part_way(repeats)
     if status is None and grown < total:
         verb = "is" if len(partway) == 1 else "are"
         status = f"Not finished: {grown} of {total} folds are grown" + (
