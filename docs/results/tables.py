@@ -267,10 +267,20 @@ def pace_said(seconds: dict, basis: list[str], where: str, longer: list, cap: in
 
 
 def grown_section(
-    meta: dict, rows: pd.DataFrame, repeats: pd.DataFrame, partway: list[str], passes: str, command: str
+    meta: dict,
+    rows: pd.DataFrame,
+    repeats: pd.DataFrame,
+    partway: list[str],
+    passes: str,
+    command: str,
+    both: bool = False,
 ) -> str:
     """The folds grown so far (``meta["seconds"]``, ``rows``) and their figures, the folds part-way
-    (``repeats``, their drivers ``partway``); ``passes``: a paragraph on a two-pass record's passes."""
+    (``repeats``, their drivers ``partway``); ``passes``: a paragraph on a two-pass record's passes;
+    ``both``: the folds are a second pass's, their seconds over both passes."""
+    if rows.empty:
+        lines = ["## Folds grown so far", "", "No fold is grown yet.", *(["", passes] if passes else [])]
+        return wrap_prose(lines) + "\n"
     settings = meta["settings"]
     preset = PRESETS[settings["preset"]]
     cap = settings.get("repeats", preset.repeats)  # a first pass's limit is its own
@@ -353,7 +363,7 @@ def grown_section(
     lines += [
         f"This CPU ({', '.join(cpu)}, 2 cores) grows a {preset.n_estimators}-tree forest in {fastest:.0f}-"
         f"{slowest:.0f} s with both cores ({where})."
-        + pace_said(meta["seconds"], basis, where, longer, cap, left)
+        + pace_said(meta["seconds"], basis, where + (", over both passes" if both else ""), longer, cap, left)
         + f" Written from the record by `{command}`; the run above prints the per-fold table too "
         "(`fold_table` in `benchmarks/identities.py`).",
     ]
@@ -375,13 +385,22 @@ def grown_section(
     return wrap_prose(lines) + "\n"
 
 
-def read_record(folder: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
-    """A record's json, its folds' rows and the repeats of folds part-way (none if absent)."""
-    meta = json.loads((folder / "identities_folds_driver_median.json").read_text())
-    rows = pd.read_parquet(folder / "identities_folds_driver_median.parquet")
-    repeats_path = folder / "identities_repeats_driver_median.parquet"
-    repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else rows.iloc[:0]
-    return meta, rows, repeats
+def read_record(folder: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame] | None:
+    """A record's json, its folds' rows and the repeats of folds part-way, kept as
+    ``identities.load_record`` keeps them (a run writes the rows before the json, so rows of a fold
+    the json does not list yet are left out); None without a json."""
+    meta_path = folder / "identities_folds_driver_median.json"
+    if not meta_path.is_file():
+        return None
+    meta = json.loads(meta_path.read_text())
+    meta.setdefault("repeat_seconds", {})
+    none = pd.DataFrame(columns=["driver", "repeat", "features"])
+    rows_path, repeats_path = (folder / f"identities_{k}_driver_median.parquet" for k in ("folds", "repeats"))
+    rows = pd.read_parquet(rows_path) if rows_path.is_file() else none
+    repeats = pd.read_parquet(repeats_path) if repeats_path.is_file() else none
+    grown = rows.driver.astype(str).isin(meta["seconds"])
+    ended = repeats.driver.astype(str).isin(meta["seconds"])
+    return meta, rows[grown].reset_index(drop=True), repeats[~ended].reset_index(drop=True)
 
 
 def hours(meta: dict) -> float:
@@ -393,54 +412,61 @@ def part_way(repeats: pd.DataFrame) -> list[str]:
     return sorted(repeats.driver.astype(str).unique())
 
 
-def two_passes(record: Path, second: tuple, total: int) -> tuple[str | None, str, tuple]:
-    """A record grown in two passes (``second``: its own :func:`read_record`, the first pass in
-    ``first-pass/``): the status while a pass is going (None once both are done), the paragraph on
-    the passes, and the record to show: the first pass's until it has every fold, then the
-    second's, each fold's seconds over both passes (a second pass's fold goes on from its first)."""
-    first = read_record(record / "first-pass")
-    (meta, rows, repeats), (first_meta, first_rows, _) = second, first
+def two_passes(first: tuple, second: tuple, total: int) -> tuple[str | None, str, tuple, bool]:
+    """A record grown in two passes (``first``, ``second``: each pass's :func:`read_record`): the
+    status while a pass is going (None once both are done), the paragraph on the passes, the record
+    to show (the first pass's until it has every fold and the second has ended one, then the
+    second's, each fold's seconds over both passes: a second pass's fold goes on from its first),
+    and whether that is the second."""
+    (meta, rows, repeats), (first_meta, first_rows, first_repeats) = second, first
     first_grown, grown = len(first_meta["seconds"]), len(meta["seconds"])
 
     def pass_(name: str, m: dict, n: int, ahead: list[str]) -> str:
         part = f", {listed(ahead)} part-way" if ahead else ""
         return f"the {name} has {n} of {total} folds{part} ({hours(m):.2f} h)"
 
-    per_forest = float((pd.Series(first_meta["seconds"]) / first_rows.groupby("driver").size()).median())
     passes = (
-        f"Two passes: {pass_('first', first_meta, first_grown, part_way(first[2]))}; "
+        f"Two passes: {pass_('first', first_meta, first_grown, part_way(first_repeats))}; "
         f"{pass_('second', meta, grown, part_way(repeats))}; "
         f"{hours(first_meta) + hours(meta):.2f} h of forests in all so far."
         + (
-            projected_said(first_rows, rows, repeats, total, meta["settings"], per_forest)
+            projected_said(first_meta, first_rows, rows, repeats, total, meta["settings"])
             if grown < total
             else ""
         )
     )
     meta["seconds"] = {d: t + first_meta["seconds"].get(d, 0.0) for d, t in meta["seconds"].items()}
     if first_grown < total:
-        return f"Not finished: the first pass has {first_grown} of {total} folds.", passes, first
+        return f"Not finished: the first pass has {first_grown} of {total} folds.", passes, first, False
+    if grown == 0:
+        return f"Not finished: the second pass has 0 of {total} folds.", passes, first, False
     if grown < total:
-        return f"Not finished: the second pass has {grown} of {total} folds.", passes, (meta, rows, repeats)
-    return None, passes, (meta, rows, repeats)
+        return f"Not finished: the second pass has {grown} of {total} folds.", passes, second, True
+    return None, passes, second, True
 
 
 def projected_said(
+    first_meta: dict,
     first_rows: pd.DataFrame,
     rows: pd.DataFrame,
     repeats: pd.DataFrame,
     total: int,
     settings: dict,
-    per_forest: float,
 ) -> str:
     """The second pass's forests projected from the first pass: each fold the second pass has not
     ended from its repeats so far (``repeats``, else its first pass's), its sets' standard errors
     falling as 1 / sqrt n to the rule's bounds from the first pass's spread; the folds it ended
-    (``rows``) as grown; the folds not yet in the first pass at the mean of those in it."""
+    (``rows``) as grown; the folds not yet in the first pass at the mean of those in it. Hours at
+    the median seconds per forest of the first pass's folds grown alone (else of all of them)."""
     preset = PRESETS[settings["preset"]]
     folds = sorted(first_rows.driver.astype(str).unique())
     if preset.stop_spread is None or len(folds) < preset.min_folds:
         return ""
+    per = pd.Series(first_meta["seconds"]) / first_rows.groupby("driver").size()
+    loads, notes = first_meta.get("load_15min", {}), first_meta.get("machine", {})
+    alone = [d for d in per.index if machine(d, loads.get(d, float("nan")), notes).startswith("alone")]
+    per_forest = float(per[alone or list(per.index)].median())
+    which = "the median of the first pass's folds grown alone" if alone else "the first pass's median"
     means = driver_means(first_rows)
     ended = rows.driver.astype(str).value_counts()
     forests, long = 0, []
@@ -465,7 +491,7 @@ def projected_said(
         f"{len(folds)} folds end at about {forests} forests"
         + (f" ({listed(long)})" if long else "")
         + f"; at that rate all {total} at about {every:.0f}, {every * per_forest / 3600:.1f} h at "
-        f"{per_forest:.0f} s a forest (the first pass's median)."
+        f"{per_forest:.0f} s a forest ({which})."
     )
 
 
@@ -481,11 +507,21 @@ def main(argv: list[str] | None = None) -> None:
     command = "python docs/results/tables.py" + (
         "" if (record, doc_path) == (RECORD, DOC) else f" --record {args.record} --doc {args.doc}"
     )
-    meta, rows, repeats = read_record(record)
+    second, first = read_record(record), read_record(record / "first-pass")
+    if second is None and first is None:
+        sys.exit(
+            f"{record}: no identities_folds_driver_median.json; benchmarks/identities.py --record writes it"
+        )
+    if first is not None and second is None:  # the second pass has saved nothing yet
+        m, none = first[0], first[1].iloc[:0]
+        settings = {k: v for k, v in m["settings"].items() if k != "repeats"}
+        second = ({"settings": settings, "population": m["population"], "seconds": {}, "repeat_seconds": {}},
+                  none, none)  # fmt: skip
+    meta, rows, repeats = second
     total = len(meta["population"])  # the population: eligible drivers
-    status, passes = None, ""
-    if (record / "first-pass").is_dir():
-        status, passes, (meta, rows, repeats) = two_passes(record, (meta, rows, repeats), total)
+    status, passes, both = None, "", False
+    if first is not None:
+        status, passes, (meta, rows, repeats), both = two_passes(first, second, total)
     grown, partway = len(meta["seconds"]), part_way(repeats)
     if status is None and grown < total:
         verb = "is" if len(partway) == 1 else "are"
@@ -513,7 +549,7 @@ def main(argv: list[str] | None = None) -> None:
         count=1,
         flags=re.S,
     )
-    doc_path.write_text(head + paper + grown_section(meta, rows, repeats, partway, passes, command))
+    doc_path.write_text(head + paper + grown_section(meta, rows, repeats, partway, passes, command, both))
 
 
 if __name__ == "__main__":
