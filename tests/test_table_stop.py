@@ -23,6 +23,7 @@ from gaze_pipeline.learning import (
     projected_repeats,
     settled,
     table_bounds,
+    table_precision,
     table_settled,
 )
 
@@ -101,6 +102,24 @@ def test_a_sets_repeats_are_projected_from_its_standard_errors():
     once = _rows("a", [np.nan] * 4 + [0.5])
     assert projected_repeats(once, "head", bounds, 100) == 100
     assert projected_repeats(once, "head", bounds, 100, unknown=6) == 6
+
+
+def test_the_tables_precision_sets_the_forests_against_the_drivers():
+    a = _rows("a", [0.6, 0.8], head_eye=[0.9, 0.9])
+    b = _rows("b", [0.9, 0.9], head_eye=[0.95, 1.0])
+    c = _rows("c", [np.nan, np.nan], head_eye=[1.0, 1.0])  # kept no head decision
+    p = table_precision(pd.DataFrame(a + b + c))
+    head = p.loc[("head", "accuracy")]
+    assert head.drivers == 2 and head.value == pytest.approx(0.8)  # c is in no kept head figure
+    assert head.drivers_se == pytest.approx(np.std([0.7, 0.9], ddof=1) / np.sqrt(2))
+    assert head.forests_se == pytest.approx(np.std([0.6, 0.8], ddof=1) / np.sqrt(2) / 2)  # b's is 0
+    assert head.ratio == pytest.approx(head.forests_se / head.drivers_se)
+    assert p.loc[("head_eye", "accuracy")].drivers == 3
+    # The increase (0.2 and 0.075): a driver's forests add both sets' errors in quadrature, a's head
+    # set's 0.1 and b's head + eye set's 0.025.
+    inc = p.loc[("increase", "accuracy")]
+    assert inc.drivers == 2 and inc.value == pytest.approx(0.1375)
+    assert inc.forests_se == pytest.approx(np.hypot(0.1, 0.025) / 2)
 
 
 @pytest.mark.parametrize(

@@ -25,7 +25,13 @@ from pathlib import Path
 import pandas as pd
 
 from gaze_pipeline import evaluation as ev
-from gaze_pipeline.learning import driver_means, fold_bounds, projected_repeats, standard_errors
+from gaze_pipeline.learning import (
+    driver_means,
+    fold_bounds,
+    projected_repeats,
+    standard_errors,
+    table_precision,
+)
 from gaze_pipeline.learning.presets import PRESETS
 from gaze_pipeline.report import owlness_figure
 
@@ -88,7 +94,33 @@ def set_cells(per: pd.Series, errors: dict[str, float] | None = None) -> list[st
     return cells
 
 
-def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float, figure: Path, doc: Path) -> str:
+def precision_said(rows: pd.DataFrame, preset: str) -> list[str]:
+    """How precise the table is: each figure's standard error from the drivers and from the forests'
+    randomness (:func:`~gaze_pipeline.learning.table_precision`), in points."""
+    p = table_precision(rows)
+    n = rows.driver.nunique()
+    lines = [
+        f"How precise it is: each figure's standard error from the drivers (another {n} drivers give "
+        "another table: their sd over sqrt N) and from the forests' randomness (sqrt(sum_d se_d^2) / N, "
+        "se_d a driver's over its repeats; `learning.table_precision`), in points. `table_stop` grows a "
+        "fold's set until its se_d is under 0.2 of the spread between drivers, which holds the ratio "
+        f"under 0.2; these folds were grown with `{preset}`:",
+        "",
+        "| figure | drivers | value | se, drivers | se, forests | forests / drivers |",
+        "|:--|--:|--:|--:|--:|--:|",
+    ]
+    scores = (("kept accuracy", "accuracy"), ("kept share", "kept_share"), ("every decision", "accuracy_all"))
+    figures = [(f"{what}, {name}", (fs, score)) for what, score in scores for fs, name in SETS]
+    figures += [("increase, kept", ("increase", "accuracy")),
+                ("increase, every decision", ("increase", "accuracy_all"))]  # fmt: skip
+    for label, key in figures:
+        x = p.loc[key]
+        lines.append(f"| {label} | {int(x.drivers)} | {100 * x.value:.1f} | {100 * x.drivers_se:.2f} | "
+                     f"{100 * x.forests_se:.2f} | {x.ratio:.2f} |")  # fmt: skip
+    return lines
+
+
+def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, preset: str, figure: Path, doc: Path) -> str:
     """The paper's table over every fold, the owl / lizard groups, each driver's owlness and
     increase, and the figure of the two (written to ``figure``, linked from ``doc``)."""
     # The figures as the run prints them; the groups again only for what the dict leaves out (each
@@ -100,7 +132,7 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float, figur
         c: f[f"r(owlness, increase), {label}"]
         for c, label in (("increase", "kept"), ("increase_all", "every decision"))
     }
-    owlness_figure(per_driver, r, bounds, threshold, figure)
+    owlness_figure(per_driver, r, bounds, PRESETS[preset].confidence_threshold, figure)
 
     def row(label: str, key: str, show, paper: str = "", target: str = "") -> str:
         return (
@@ -170,6 +202,8 @@ def paper_section(rows: pd.DataFrame, owl: pd.DataFrame, threshold: float, figur
         "Targets (issue 26): "
         + "; ".join(f"{what} ({target}): {'met' if ok else 'NOT met'}" for what, target, ok in targets)
         + ".",
+        "",
+        *precision_said(rows, preset),
         "",
         f"r(owlness, increase) over kept decisions: {r['increase']:.2f}"
         + (f" ({listed(left_out)} left out: no kept head decision, so no increase)" if left_out else "")
@@ -534,9 +568,10 @@ def main(argv: list[str] | None = None) -> None:
     head = doc[: min(doc.index(h) for h in GENERATED if h in doc)]
     # The run records the population's owlness once every fold is grown (then the table, too).
     owl = owlness_path(record)
-    threshold = PRESETS[meta["settings"]["preset"]].confidence_threshold
     paper = (
-        paper_section(rows, pd.read_parquet(owl), threshold, record / "owlness_increase.png", doc_path)
+        paper_section(
+            rows, pd.read_parquet(owl), meta["settings"]["preset"], record / "owlness_increase.png", doc_path
+        )
         if grown == total and owl.is_file()
         else ""
     )

@@ -61,6 +61,7 @@ from gaze_pipeline.learning.stopping import (
     standard_errors,
     stopped_sets,
     table_bounds,
+    table_precision,
     table_settled,
 )
 
@@ -112,6 +113,7 @@ __all__ = [
     "standard_errors",
     "stopped_sets",
     "table_bounds",
+    "table_precision",
     "table_settled",
     "train_forest",
     "train_on_drivers",

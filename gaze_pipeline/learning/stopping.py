@@ -101,6 +101,51 @@ def fold_standard_errors(rows) -> dict[tuple[str, str], float]:
     return out
 
 
+def table_precision(rows) -> pd.DataFrame:
+    """The two uncertainties of each headline figure that ``table_stop`` weighs: the drivers'
+    (``sigma / sqrt N``, which no repeat reduces) and the forests' (``sqrt(sum_d se_d**2) / N``,
+    se_d a driver's :func:`fold_standard_errors`), so a grown table shows whether the rule met its
+    aim: the forests' well under the drivers' (a fold stops at se_d under 0.2 sigma, so the ratio
+    is under 0.2 unless the half-point floor or the first pass's 5 repeats kept it above).
+
+    Parameters
+    ----------
+    rows : DataFrame
+        ``loso_folds`` rows of every driver (``driver``, ``features`` and :data:`TABLE_SCORES`).
+
+    Returns
+    -------
+    DataFrame
+        Index ``(feature set, score)``, the sets of the rows and ``("increase", score)`` for kept
+        and every-decision accuracy (head + eye minus head; a driver's se_d is both sets' in
+        quadrature, their forests being independent); columns ``drivers`` (N, the drivers defining
+        the figure), ``value`` (the mean over them), ``drivers_se``, ``forests_se`` and ``ratio``
+        (forests' over drivers'), all fractions.
+    """
+    rows = pd.DataFrame(rows)
+    rows["driver"] = rows.driver.astype(str)
+    means = driver_means(rows)
+    errors = pd.DataFrame({d: fold_standard_errors(g) for d, g in rows.groupby("driver")}).T.reindex(
+        index=means.index, columns=means.columns
+    )
+    if all((fs, "accuracy") in means.columns for fs in INCREASE):
+        for score in ("accuracy", "accuracy_all"):
+            head, head_eye = ((fs, score) for fs in INCREASE)
+            means[("increase", score)] = means[head_eye] - means[head]
+            errors[("increase", score)] = np.hypot(errors[head_eye], errors[head])
+    out = {}
+    for key in means.columns:
+        defined = means[key].notna()  # kept accuracy: the drivers that kept a decision
+        n = int(defined.sum())
+        drivers = means[key][defined].std(ddof=1) / np.sqrt(n)
+        forests = np.sqrt((errors[key][defined] ** 2).sum()) / n
+        with np.errstate(divide="ignore", invalid="ignore"):  # drivers all alike: no ratio
+            ratio = np.float64(forests) / drivers
+        out[key] = {"drivers": n, "value": means[key][defined].mean(), "drivers_se": drivers,
+                    "forests_se": forests, "ratio": ratio}  # fmt: skip
+    return pd.DataFrame(out).T.astype({"drivers": int})
+
+
 def table_bounds(
     spread: dict[tuple[str, str], float], stop_spread: float, stop_se: float
 ) -> dict[tuple[str, str], float]:
