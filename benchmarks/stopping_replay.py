@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gaze_pipeline.learning import PRESETS, driver_means, stopped_sets
+from gaze_pipeline.learning import PRESETS, driver_means, stopped_sets, table_precision
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from identities import owlness_path, paper_table  # noqa: E402  (the record's own table)
@@ -162,7 +162,10 @@ def replay_table(record: Record, rules: dict) -> tuple[pd.DataFrame, dict]:
     for rule, preset in rules.items():
         rows, hours, ran_out = _replay(record, rule, preset, drivers)
         mine = figures(rows, record.owl)
-        about[rule] = {"forests": len(rows), "hours": hours, "ran_out": ran_out}
+        # The replayed table's own precision: its forests' standard error beside the drivers'.
+        noise = table_precision(rows)
+        about[rule] = {"forests": len(rows), "hours": hours, "ran_out": ran_out,
+                       "forests_se": noise.forests_se.max(), "ratio": noise.ratio.max()}  # fmt: skip
         for name, _, _ in FIGURES:
             out.append({"figure": name, "rule": rule, "value": mine[name], "full_record": full[name],
                         "difference": mine[name] - full[name], "hours": hours})  # fmt: skip
@@ -282,7 +285,9 @@ def main() -> int:
     print()
     for rule, a in about.items():
         ran = ", ".join(f"{d} {fs}" for d, fs in a["ran_out"]) or "none"
-        print(f"{rule}: {a['forests']} forests, {a['hours']:.2f} h; ran out of record: {ran}")
+        print(f"{rule}: {a['forests']} forests, {a['hours']:.2f} h; the forests' standard error of a "
+              f"figure at most {100 * a['forests_se']:.2f} points, {a['ratio']:.2f} of the drivers'; "
+              f"ran out of record: {ran}")  # fmt: skip
     print(f"(written to {args.csv}; {time.perf_counter() - start:.0f} s)\n")
     if args.orders:
         runs = random_orders(record, rules, args.orders, args.seed, args.shuffle)
