@@ -462,7 +462,8 @@ def two_passes(first: tuple, second: tuple, total: int) -> tuple[str | None, str
     passes = (
         f"Two passes: {pass_('first', first_meta, first_grown, part_way(first_repeats))}; "
         f"{pass_('second', meta, grown, part_way(repeats))}; "
-        f"{hours(first_meta) + hours(meta):.2f} h of forests in all so far."
+        f"{hours(first_meta) + hours(meta):.2f} h of forests in all"
+        + (" so far." if min(first_grown, grown) < total else ".")
         + (
             projected_said(first_meta, first_rows, rows, repeats, total, meta["settings"])
             if grown < total
@@ -470,6 +471,11 @@ def two_passes(first: tuple, second: tuple, total: int) -> tuple[str | None, str
         )
     )
     meta["seconds"] = {d: t + first_meta["seconds"].get(d, 0.0) for d, t in meta["seconds"].items()}
+    # A fold had the machine to itself only if it did at the end of both passes: most folds' forests
+    # are the first pass's, and a second pass that grows none ends in a second.
+    loads = [m.get("load_15min", {}) for m in (first_meta, meta)]
+    meta["load_15min"] = {d: max(x[d] for x in loads if d in x) for d in set().union(*loads)}
+    meta["machine"] = first_meta.get("machine", {}) | meta.get("machine", {})
     if first_grown < total:
         return f"Not finished: the first pass has {first_grown} of {total} folds.", passes, first, False
     if grown == 0:
