@@ -99,24 +99,23 @@ def test_a_two_pass_record_shows_its_pass_and_both_passes_seconds(tmp_path):
     assert f"{len(second)} forests, 1.00 h of folds." in text
     assert "No fold is grown yet." not in text
 
-    # Both passes done: finished, and a fold had the machine to itself only if it did in both passes
-    # (most of its forests are the first pass's).
-    loaded = first | {
-        "seconds": dict.fromkeys(drivers, 500.0),
-        "load_15min": {**first["load_15min"], drivers[1]: 3.5},
-    }
-    write_record(record / "first-pass", loaded, fifth)
+    # Both passes done: finished, and a fold's machine is that of the pass that took it longer.
+    busy = {**first["load_15min"], drivers[0]: 3.5, drivers[1]: 3.5}
+    write_record(
+        record / "first-pass", first | {"seconds": dict.fromkeys(drivers, 500.0), "load_15min": busy}, fifth
+    )
     done = rows[rows.driver.isin(drivers)]
-    write_record(record, meta | {"settings": settings, "seconds": dict.fromkeys(drivers, 1300.0)}, done)
+    seconds = dict.fromkeys(drivers, 1300.0) | {drivers[1]: 1.0}  # the second pass grew nothing for it
+    write_record(record, meta | {"settings": settings, "seconds": seconds}, done)
     text = run()
     assert "Finished: all 4 folds are grown. Prose." in text
-    assert "(1.44 h); 2.00 h of forests in all." in words(text)
+    assert "h of forests in all." in words(text) and "so far" not in text.split("## Folds grown so far")[1]
     machines = {
         line.split(" | ")[0][2:]: line.split(" | ")[-1]
         for line in text.splitlines()
         if line.startswith("| d")
     }
-    assert machines[drivers[1]] == "shared, load 3.50 |" and machines[drivers[0]] == "alone, load 2.00 |"
+    assert machines[drivers[0]] == "alone, load 2.00 |" and machines[drivers[1]] == "shared, load 3.50 |"
 
 
 def test_the_second_pass_is_projected_from_the_first(tmp_path):

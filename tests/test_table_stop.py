@@ -108,18 +108,25 @@ def test_the_tables_precision_sets_the_forests_against_the_drivers():
     a = _rows("a", [0.6, 0.8], head_eye=[0.9, 0.9])
     b = _rows("b", [0.9, 0.9], head_eye=[0.95, 1.0])
     c = _rows("c", [np.nan, np.nan], head_eye=[1.0, 1.0])  # kept no head decision
-    p = table_precision(pd.DataFrame(a + b + c))
+    d = _rows("d", [0.7, 0.9], head_eye=[0.9, 1.0])  # both sets vary
+    rows = pd.DataFrame(d + c + a + b).sample(frac=1, random_state=0)  # in no order
+    p = table_precision(rows)
+    se = {"a": 0.1, "b": 0.0, "d": 0.1}  # head: sd over sqrt 2 of each driver's two repeats
     head = p.loc[("head", "accuracy")]
-    assert head.drivers == 2 and head.value == pytest.approx(0.8)  # c is in no kept head figure
-    assert head.drivers_se == pytest.approx(np.std([0.7, 0.9], ddof=1) / np.sqrt(2))
-    assert head.forests_se == pytest.approx(np.std([0.6, 0.8], ddof=1) / np.sqrt(2) / 2)  # b's is 0
+    assert head.drivers == 3 and head.value == pytest.approx(0.8)  # c is in no kept head figure
+    assert head.drivers_se == pytest.approx(np.std([0.7, 0.9, 0.8], ddof=1) / np.sqrt(3))
+    assert head.forests_se == pytest.approx(np.sqrt(sum(v**2 for v in se.values())) / 3)
     assert head.ratio == pytest.approx(head.forests_se / head.drivers_se)
-    assert p.loc[("head_eye", "accuracy")].drivers == 3
-    # The increase (0.2 and 0.075): a driver's forests add both sets' errors in quadrature, a's head
-    # set's 0.1 and b's head + eye set's 0.025.
+    assert p.loc[("head_eye", "accuracy")].drivers == 4
+    # The increase per driver (a 0.2, b 0.075, d 0.15), its spread paired over the same drivers; a
+    # driver's forests add both sets' errors in quadrature (d: 0.1 and 0.05).
     inc = p.loc[("increase", "accuracy")]
-    assert inc.drivers == 2 and inc.value == pytest.approx(0.1375)
-    assert inc.forests_se == pytest.approx(np.hypot(0.1, 0.025) / 2)
+    assert inc.drivers == 3 and inc.value == pytest.approx(np.mean([0.2, 0.075, 0.15]))
+    assert inc.drivers_se == pytest.approx(np.std([0.2, 0.075, 0.15], ddof=1) / np.sqrt(3))
+    assert inc.forests_se == pytest.approx(np.sqrt(0.1**2 + 0.025**2 + 0.1**2 + 0.05**2) / 3)
+    # A driver with one defined repeat has no standard error yet: nor has the figure.
+    once = pd.DataFrame(a + b + _rows("e", [np.nan, 0.5]))
+    assert table_precision(once).loc[("head", "accuracy"), "forests_se"] == np.inf
 
 
 @pytest.mark.parametrize(

@@ -103,8 +103,10 @@ def precision_said(rows: pd.DataFrame, preset: str) -> list[str]:
         f"How precise it is: each figure's standard error from the drivers (another {n} drivers give "
         "another table: their sd over sqrt N) and from the forests' randomness (sqrt(sum_d se_d^2) / N, "
         "se_d a driver's over its repeats; `learning.table_precision`), in points. `table_stop` grows a "
-        "fold's set until its se_d is under 0.2 of the spread between drivers, which holds the ratio "
-        f"under 0.2; these folds were grown with `{preset}`:",
+        "fold's set until its se_d is under 0.2 of the spread between drivers it sees, which keeps the "
+        "ratio at about 0.2 at most (above it only where the half-point floor is over 0.2 of the "
+        "spread, the 100-repeat cap stopped a set, or the spread narrowed after a fold stopped); these "
+        f"folds were grown with `{preset}`:",
         "",
         "| figure | drivers | value | se, drivers | se, forests | forests / drivers |",
         "|:--|--:|--:|--:|--:|--:|",
@@ -470,12 +472,14 @@ def two_passes(first: tuple, second: tuple, total: int) -> tuple[str | None, str
             else ""
         )
     )
+    # A fold's machine is the one of the pass that took it longer: a pass that grows no forest for
+    # it ends in a second, at whatever load the fold before it left.
+    longer = {
+        d: first_meta if first_meta["seconds"].get(d, 0.0) > t else meta for d, t in meta["seconds"].items()
+    }
+    meta["load_15min"] = {d: m.get("load_15min", {}).get(d, float("nan")) for d, m in longer.items()}
+    meta["machine"] = {d: m["machine"][d] for d, m in longer.items() if d in m.get("machine", {})}
     meta["seconds"] = {d: t + first_meta["seconds"].get(d, 0.0) for d, t in meta["seconds"].items()}
-    # A fold had the machine to itself only if it did at the end of both passes: most folds' forests
-    # are the first pass's, and a second pass that grows none ends in a second.
-    loads = [m.get("load_15min", {}) for m in (first_meta, meta)]
-    meta["load_15min"] = {d: max(x[d] for x in loads if d in x) for d in set().union(*loads)}
-    meta["machine"] = first_meta.get("machine", {}) | meta.get("machine", {})
     if first_grown < total:
         return f"Not finished: the first pass has {first_grown} of {total} folds.", passes, first, False
     if grown == 0:

@@ -105,8 +105,10 @@ def table_precision(rows) -> pd.DataFrame:
     """The two uncertainties of each headline figure that ``table_stop`` weighs: the drivers'
     (``sigma / sqrt N``, which no repeat reduces) and the forests' (``sqrt(sum_d se_d**2) / N``,
     se_d a driver's :func:`fold_standard_errors`), so a grown table shows whether the rule met its
-    aim: the forests' well under the drivers' (a fold stops at se_d under 0.2 sigma, so the ratio
-    is under 0.2 unless the half-point floor or the first pass's 5 repeats kept it above).
+    aim: the forests' well under the drivers'. A fold's set stops at se_d under ``stop_spread``
+    times the sigma it saw then, so the ratio is at most about ``stop_spread``; it can go above
+    where the half-point floor is over that, where the 100-repeat cap stopped a set, or where the
+    spread narrowed after a fold stopped.
 
     Parameters
     ----------
@@ -137,9 +139,9 @@ def table_precision(rows) -> pd.DataFrame:
     for key in means.columns:
         defined = means[key].notna()  # kept accuracy: the drivers that kept a decision
         n = int(defined.sum())
-        drivers = means[key][defined].std(ddof=1) / np.sqrt(n)
-        forests = np.sqrt((errors[key][defined] ** 2).sum()) / n
-        with np.errstate(divide="ignore", invalid="ignore"):  # drivers all alike: no ratio
+        with np.errstate(divide="ignore", invalid="ignore"):  # no driver, or drivers all alike
+            drivers = means[key][defined].std(ddof=1) / np.sqrt(n)
+            forests = np.sqrt((errors[key][defined] ** 2).sum(skipna=False)) / n
             ratio = np.float64(forests) / drivers
         out[key] = {"drivers": n, "value": means[key][defined].mean(), "drivers_se": drivers,
                     "forests_se": forests, "ratio": ratio}  # fmt: skip
