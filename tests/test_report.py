@@ -84,6 +84,17 @@ def test_the_report_says_how_many_repeats_the_stopping_rule_ran(tmp_path):
     assert "1-2 repeats per driver and feature set (median 2;" in text
     assert "under 0.5 points, from 5 to 100)" in text
     assert "100 repeats" not in text
+    # How precise: the drivers' standard error beside the forests' (d002's one head repeat: none yet).
+    se = ev.per_driver_accuracy(results).accuracy_head_eye.std(ddof=1) / np.sqrt(len(DRIVERS))
+    assert (
+        f"{100 * se:.2f}/" in text.split("Standard error from the drivers")[1].split("(head + eye pose)")[0]
+    )
+    assert f"/{BLANK} (head pose)" in text
+    inputs = ReportInputs(
+        results, accuracy, groups, summary, screen, (0.3, 0.4), PRESETS["table_stop"].as_dict()
+    )
+    text = write_report(tmp_path, inputs).read_text()
+    assert "under 0.2 of the spread between drivers of each figure of the table it enters" in text
 
 
 def test_confusion_weighs_each_driver_by_a_repeat_whatever_its_repeats():

@@ -1,8 +1,8 @@
-"""The gaze report (:mod:`.report`: Markdown with PNG figures, after the paper's "Results") and the
-figures beside it (:mod:`.figures`: the glance timeline)."""
+"""The gaze report (:mod:`.report`: Markdown, after the paper's "Results") and its figures
+(:mod:`.figures`: the paper's figures as PNGs, and the glance timeline)."""
 
-from gaze_pipeline.report.figures import REGION_COLOURS, glance_timeline_figure
-from gaze_pipeline.report.report import BLANK, ReportInputs, markdown_table, owlness_figure, write_report
+from gaze_pipeline.report.figures import BLANK, REGION_COLOURS, glance_timeline_figure, owlness_figure
+from gaze_pipeline.report.report import ReportInputs, markdown_table, write_report
 
 __all__ = [
     "BLANK",

@@ -4,34 +4,33 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # no screen: render to files
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import numpy as np
+import pandas as pd
 
 from gaze_pipeline.evaluation import (
-    GROUPS,
     confidence_tradeoff,
-    confusion,
     overall,
     owlness_increase_correlation,
-    regions_of,
 )
-from gaze_pipeline.report.figures import glance_timeline_figure  # noqa: E402
-from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme, is_default  # noqa: E402
-from gaze_pipeline.warehouse.atomic import write_atomic  # noqa: E402
+from gaze_pipeline.learning.stopping import table_precision
+from gaze_pipeline.report.figures import (
+    BLANK,
+    confusion_figure,
+    glance_timeline_figure,
+    group_figure,
+    owlness_figure,
+    per_driver_figure,
+    percent,
+    region_increase_figure,
+    save_figure,
+    tradeoff_figure,
+)
+from gaze_pipeline.scheme import DEFAULT_SCHEME, CodingScheme, is_default
+from gaze_pipeline.warehouse.atomic import write_atomic
 
-LABEL = {"head": "head pose", "head_eye": "head + eye pose"}
 #: The regions whose glance recall the report's glance table shows under the paper's scheme (under
 #: another, every region's).
 PAPER_RECALLS = ("road", "rearview_mirror")
-
-
-#: What an undefined number shows in the report's tables (an accuracy with no decision kept, a group
-#: without drivers).
-BLANK = "—"
 
 
 def markdown_table(df: pd.DataFrame, floatfmt: str = ".3f") -> str:
@@ -48,168 +47,6 @@ def markdown_table(df: pd.DataFrame, floatfmt: str = ".3f") -> str:
     return cells.to_markdown(index=False, disable_numparse=True, colalign=align)
 
 
-def _percent(value: float, digits: int = 1) -> str:
-    return BLANK if pd.isna(value) else f"{value:.{digits}%}"
-
-
-def _save(fig: plt.Figure, path: Path) -> None:
-    # "tight" crops to what was drawn, labels included, however many drivers the axes hold. Through a
-    # temporary file: a killed run leaves the previous figure, never a truncated one.
-    write_atomic(
-        path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight", pad_inches=0.1)
-    )
-    plt.close(fig)
-
-
-def _short(region: str) -> str:
-    """A region's name on a figure's axis: its words, one to a line (the paper's as they always were)."""
-    return region.replace("_", "\n").replace(" ", "\n")
-
-
-def _confusion_figure(results: pd.DataFrame, path: Path) -> None:
-    regions = regions_of(results)  # the coding scheme's, however many
-    k = len(regions)
-    size = (11, 4.8) if k <= 6 else (11 + 1.1 * (k - 6), 4.8 + 0.55 * (k - 6))
-    fig, axes = plt.subplots(1, 2, figsize=size, layout="constrained")
-    for ax, fs in zip(axes, ("head", "head_eye")):
-        m = confusion(results, fs).to_numpy(float)
-        share = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
-        ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
-        for i in range(k):
-            for j in range(k):
-                ax.text(
-                    j,
-                    i,
-                    f"{share[i, j]:.0%}",
-                    ha="center",
-                    va="center",
-                    fontsize=8,
-                    color="white" if share[i, j] > 0.6 else "black",
-                )
-        acc = np.trace(m) / max(m.sum(), 1)
-        ax.set_title(f"{LABEL[fs]}: {acc:.1%} of kept decisions (pooled, a repeat per driver)", fontsize=10)
-        ax.set_xticks(range(k), [_short(r) for r in regions], fontsize=8)
-        ax.set_yticks(range(k), [_short(r) for r in regions], fontsize=8)
-        ax.set_xlabel("predicted")
-        ax.set_ylabel("true")
-    _save(fig, path)
-
-
-def _region_increase_figure(table: pd.DataFrame, path: Path) -> None:
-    regions = regions_of(table)
-    head, both = table.set_index("features").loc["head"], table.set_index("features").loc["head_eye"]
-    inc = [both[f"accuracy_{r}"] - head[f"accuracy_{r}"] for r in regions]
-    fig, ax = plt.subplots(
-        figsize=(7 if len(regions) <= 6 else 7 + 0.9 * (len(regions) - 6), 3.6), layout="constrained"
-    )
-    ax.bar(range(len(regions)), np.array(inc) * 100, color=["#4c72b0" if v >= 0 else "#c44e52" for v in inc])
-    ax.axhline(0, color="black", lw=0.8)
-    ax.set_xticks(range(len(regions)), [_short(r) for r in regions], fontsize=8)
-    ax.set_ylabel("accuracy increase (points)")
-    ax.set_title("Increase in accuracy per region from adding eye pose")
-    _save(fig, path)
-
-
-def _per_driver_figure(acc: pd.DataFrame, path: Path) -> None:
-    n = len(acc)
-    fig, axes = plt.subplots(1, 2, figsize=(max(8.0, 4 + 0.35 * n), 3.8), sharey=True, layout="constrained")
-    # Room above the highest error bar, which a fixed 105 % cut off.
-    tops = pd.concat([acc[f"accuracy_{fs}"] + acc[f"std_{fs}"] for fs in ("head", "head_eye")])
-    top = 100 * max(1.0, float(tops.fillna(0).max()))
-    for ax, fs in zip(axes, ("head", "head_eye")):
-        d = acc.sort_values(f"accuracy_{fs}", na_position="first")
-        x = np.arange(n)
-        ax.bar(
-            x,
-            d[f"accuracy_{fs}"] * 100,
-            yerr=d[f"std_{fs}"] * 100,
-            color="#4c72b0",
-            error_kw={"elinewidth": 0.8, "capsize": 2},
-        )
-        # A driver without a kept decision has no accuracy: say so where its bar would be.
-        for i in np.flatnonzero(d[f"accuracy_{fs}"].isna().to_numpy()):
-            ax.text(i, 2, "none kept", rotation=90, ha="center", va="bottom", fontsize=7, color="#555555")
-        ax.set_xticks(x, d.driver, rotation=90 if n > 8 else 0, fontsize=8 if n <= 16 else 6)
-        ax.set_xlim(-0.6, n - 0.4)
-        ax.set_title(f"{LABEL[fs]}: mean {_percent(acc[f'accuracy_{fs}'].mean())}")
-        ax.set_ylim(0, top + 3)
-    axes[0].set_ylabel("accuracy (%), error bars: std over repeats")
-    _save(fig, path)
-
-
-def owlness_figure(
-    groups: pd.DataFrame, r: dict[str, float], thresholds: tuple[float, float], threshold: float, path: Path
-) -> None:
-    """Owlness against the accuracy increase from eye pose, kept decisions and every decision side by
-    side (the paper's per-user correlation figure), written to ``path`` as PNG.
-
-    Parameters
-    ----------
-    groups : DataFrame
-        :func:`~gaze_pipeline.evaluation.owl_lizard_groups`'s ``per_driver``.
-    r : dict
-        Pearson r per increase column (``increase``, ``increase_all``), for the titles.
-    thresholds : (float, float)
-        The groups' owlness bounds (lizard below, owl above), drawn as dashed lines.
-    threshold : float
-        The confidence threshold of the kept decisions, for the left title.
-    """
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, sharey=True, layout="constrained")
-    colors = {"lizard": "#55a868", "mixed": "#8172b2", "owl": "#c44e52"}
-    for ax, column, what in (
-        (axes[0], "increase", f"kept decisions (confidence > {threshold:g})"),
-        (axes[1], "increase_all", "every decision"),
-    ):
-        for g in GROUPS:
-            d = groups[groups.group == g]
-            ax.scatter(d.owlness, d[column] * 100, label=g, color=colors[g], s=22)
-        for t in thresholds:
-            ax.axvline(t, color="grey", ls="--", lw=0.8)
-        ax.axhline(0, color="black", lw=0.6)
-        ax.set_xlabel("owlness M = d_h / (d_h + d_p)")
-        ax.set_title(f"{what}: Pearson r = {r[column]:.2f}", fontsize=10)
-    axes[0].set_ylabel("accuracy increase from eye pose (points)")
-    axes[0].legend()
-    _save(fig, path)
-
-
-def _tradeoff_figure(tradeoff: pd.DataFrame, threshold: float, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
-    for fs, color in (("head", "#c44e52"), ("head_eye", "#4c72b0")):
-        d = tradeoff[tradeoff.features == fs]
-        ax.plot(d.kept_share * 100, d.accuracy * 100, "o-", color=color, label=LABEL[fs])
-        # One label per distinct point: thresholds that keep the same decisions share it.
-        for _, row in d.drop_duplicates(["kept_share", "accuracy"]).iterrows():
-            name = "all" if row.threshold == 1 else f">{row.threshold:g}"
-            weight = "bold" if row.threshold == threshold else "normal"
-            ax.annotate(name, (row.kept_share * 100, row.accuracy * 100), textcoords="offset points",
-                        xytext=(4, 4), fontsize=7, fontweight=weight)  # fmt: skip
-    ax.set_xscale("log")
-    ax.set_xlabel("share of decisions kept (%)")
-    ax.set_ylabel("accuracy of the kept decisions (%)")
-    ax.set_title("What the confidence threshold trades")
-    ax.legend()
-    _save(fig, path)
-
-
-def _group_figure(summary: pd.DataFrame, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(5, 3.6), layout="constrained")
-    x = np.arange(len(summary))
-    ax.bar(
-        x,
-        summary.increase.fillna(0) * 100,
-        yerr=summary.increase_std.fillna(0) * 100,
-        color=["#55a868", "#8172b2", "#c44e52"],
-        capsize=3,
-    )
-    # The group sizes go under the axis, where no bar or error bar can cover them.
-    ax.set_xticks(x, [f"{g}\nn = {n}" for g, n in zip(summary.group, summary.drivers)])
-    ax.axhline(0, color="black", lw=0.6)
-    ax.set_ylabel("mean accuracy increase (points)")
-    ax.set_title("Accuracy increase by gaze strategy")
-    _save(fig, path)
-
-
 def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
     drivers = int(tradeoff.drivers.max())
 
@@ -217,7 +54,7 @@ def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
         n = int(row[("drivers", fs)])
         if n == 0:
             return "none kept"
-        return _percent(row[("accuracy", fs)]) + (f" ({n} of {drivers} drivers)" if n < drivers else "")
+        return percent(row[("accuracy", fs)]) + (f" ({n} of {drivers} drivers)" if n < drivers else "")
 
     t = tradeoff.pivot(index="threshold", columns="features")
     lines = [
@@ -227,8 +64,8 @@ def _tradeoff_table(tradeoff: pd.DataFrame) -> str:
     for threshold, row in t.iterrows():
         name = "every decision" if threshold == 1 else f"> {threshold:g}"
         lines.append(
-            f"| {name} | {_percent(row[('kept_share', 'head')])} | {accuracy(row, 'head')} "
-            f"| {_percent(row[('kept_share', 'head_eye')])} | {accuracy(row, 'head_eye')} |"
+            f"| {name} | {percent(row[('kept_share', 'head')])} | {accuracy(row, 'head')} "
+            f"| {percent(row[('kept_share', 'head_eye')])} | {accuracy(row, 'head_eye')} |"
         )
     return "\n".join(lines)
 
@@ -307,17 +144,19 @@ class ReportInputs:
 
 
 def _write_figures(inputs: ReportInputs, out: Path) -> None:
-    _confusion_figure(inputs.results, out / "confusion.png")
-    _region_increase_figure(inputs.overall, out / "region_increase.png")
-    _per_driver_figure(inputs.accuracy, out / "per_driver_accuracy.png")
+    confusion_figure(inputs.results, out / "confusion.png")
+    region_increase_figure(inputs.overall, out / "region_increase.png")
+    per_driver_figure(inputs.accuracy, out / "per_driver_accuracy.png")
     r = {column: r for column, (r, _) in inputs.correlations.items()}
     owlness_figure(inputs.groups, r, inputs.thresholds, inputs.threshold, out / "owlness_increase.png")
-    _tradeoff_figure(inputs.tradeoff, inputs.threshold, out / "confidence_tradeoff.png")
-    _group_figure(inputs.group_summary, out / "groups.png")
+    tradeoff_figure(inputs.tradeoff, inputs.threshold, out / "confidence_tradeoff.png")
+    group_figure(inputs.group_summary, out / "groups.png")
     if inputs.timelines:
-        _save(glance_timeline_figure(inputs.timelines, scheme=inputs.scheme), out / "glance_timeline.png")
+        save_figure(
+            glance_timeline_figure(inputs.timelines, scheme=inputs.scheme), out / "glance_timeline.png"
+        )
     if inputs.outside_timelines:
-        _save(
+        save_figure(
             glance_timeline_figure(inputs.outside_timelines, scheme=inputs.scheme),
             out / "outside_timeline.png",
         )
@@ -331,16 +170,16 @@ def _accuracy_table(t: pd.DataFrame, paper_regions: bool) -> list[str]:
     """The head / head + eye table, with the paper's column when the regions are the paper's: under
     another scheme its figures measure another task (more zones, other boundaries)."""
 
-    def percent(column: str) -> tuple[str, str]:
-        return _percent(t.loc["head", column]), _percent(t.loc["head_eye", column])
+    def both(column: str) -> tuple[str, str]:
+        return percent(t.loc["head", column]), percent(t.loc["head_eye", column])
 
     def rate(column: str) -> tuple[str, str]:
         return tuple(BLANK if pd.isna(v) else f"{v:.2f} Hz" for v in t.loc[["head", "head_eye"], column])
 
     rows = [
-        ("accuracy (kept decisions)", *percent("accuracy")),
-        ("accuracy (every decision, none dropped)", *percent("accuracy_all")),
-        ("share of decisions kept", *percent("kept_share")),
+        ("accuracy (kept decisions)", *both("accuracy")),
+        ("accuracy (every decision, none dropped)", *both("accuracy_all")),
+        ("share of decisions kept", *both("kept_share")),
         ("confident decisions / s, frames passing detection", *rate("decision_rate_detected_hz")),
         ("confident decisions / s, all frames", *rate("decision_rate_all_hz")),
     ]
@@ -355,6 +194,23 @@ def _accuracy_table(t: pd.DataFrame, paper_regions: bool) -> list[str]:
         "The paper's figures (89.2% / 94.6% kept accuracy, 7.1% kept) are on its 6 regions; this "
         "scheme's regions are another task, so they are not set beside these.",
     ]
+
+
+def _precision_line(results: pd.DataFrame) -> str:
+    """How precise the accuracies are: their standard error from the drivers (another set of drivers
+    gives another figure) beside the one from the forests' randomness (more repeats reduce it)."""
+    p = table_precision(results)
+
+    def pair(fs: str, score: str) -> str:
+        x = p.loc[(fs, score)]
+        return "/".join(f"{100 * v:.2f}" if np.isfinite(v) else BLANK for v in (x.drivers_se, x.forests_se))
+
+    return (
+        "Standard error from the drivers / from the forests' randomness, in points: kept accuracy "
+        f"{pair('head', 'accuracy')} (head pose), {pair('head_eye', 'accuracy')} (head + eye pose); every "
+        f"decision {pair('head', 'accuracy_all')}, {pair('head_eye', 'accuracy_all')}. More repeats shrink "
+        f"only the second; more drivers, both ({BLANK}: a driver with one repeat gives it none yet)."
+    )
 
 
 def _accuracy_section(inputs: ReportInputs) -> list[str]:
@@ -387,10 +243,15 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
     repeats = f"{preset['repeats']} repeats"
     if preset.get("stop_se") is not None:
         n = inputs.results.groupby(["driver", "features"]).repeat.nunique()
+        until = (
+            f"the standard error of its mean accuracy is under {100 * preset['stop_se']:g} points"
+            if preset.get("stop_spread") is None
+            else f"its standard errors are under {preset['stop_spread']:g} of the spread between drivers of "
+            f"each figure of the table it enters, and never need be under {100 * preset['stop_se']:g} points"
+        )
         repeats = (
             f"{n.min()}-{n.max()} repeats per driver and feature set (median {n.median():g}; each repeats "
-            f"until the standard error of its mean accuracy is under {100 * preset['stop_se']:g} points, "
-            f"from {preset['min_repeats']} to {preset['repeats']})"
+            f"until {until}, from {preset['min_repeats']} to {preset['repeats']})"
         )
     return [
         "# Gaze classification report",
@@ -406,6 +267,8 @@ def _accuracy_section(inputs: ReportInputs) -> list[str]:
         "class-balanced test set; the confusion matrices pool every kept decision.",
         "",
         *_accuracy_table(t, is_default(inputs.scheme)),
+        "",
+        _precision_line(inputs.results),
         "",
         "![confusion matrices](confusion.png)",
         "",
@@ -537,7 +400,7 @@ def _outside_section(inputs: ReportInputs) -> list[str]:
             "driver": t.driver.astype(str),
             "why not evaluated": t.why,
             "in glances, s": t.coded_s,
-            "eyes off road": [_percent(v) for v in t.eyes_off_road_share],
+            "eyes off road": [percent(v) for v in t.eyes_off_road_share],
             "eyes off road, s": t.eyes_off_road_s,
             "off-road glances": t.off_road_glances,
             "over 2 s": t.long_off_road_glances,
