@@ -127,6 +127,7 @@ def table_precision(rows) -> pd.DataFrame:
     rows = pd.DataFrame(rows)
     rows["driver"] = rows.driver.astype(str)
     means = driver_means(rows)
+    spread = between_driver_spread(means)  # the sigma the rule's bounds come from
     errors = pd.DataFrame({d: fold_standard_errors(g) for d, g in rows.groupby("driver")}).T.reindex(
         index=means.index, columns=means.columns
     )
@@ -140,7 +141,7 @@ def table_precision(rows) -> pd.DataFrame:
         defined = means[key].notna()  # kept accuracy: the drivers that kept a decision
         n = int(defined.sum())
         with np.errstate(divide="ignore", invalid="ignore"):  # no driver, or drivers all alike
-            drivers = means[key][defined].std(ddof=1) / np.sqrt(n)
+            drivers = spread[key] / np.sqrt(n)
             forests = np.sqrt((errors[key][defined] ** 2).sum(skipna=False)) / n
             ratio = np.float64(forests) / drivers
         out[key] = {"drivers": n, "value": means[key][defined].mean(), "drivers_se": drivers,
